@@ -1,0 +1,22 @@
+//! vspec makes *virtual concrete specimens* and keeps them in a reproducible database.
+//!
+//! The physics follows Reischl & Curbach, *Virtual concrete specimens: discrete element
+//! simulations of the quasistatic and dynamic material behavior and failure mechanisms of
+//! concrete and mortar*. Units are the paper's throughout: g, mm, ms, so that force is N,
+//! stress is MPa (N/mm²), energy is mJ (N·mm) and velocity is mm/ms (= m/s).
+//!
+//! # Determinism contract
+//! The same inputs and seed give byte-identical results on every run, on every machine and for
+//! any thread count. Only IEEE-exact operations (+ − × ÷ sqrt) are used in the hot paths; there is
+//! no clock, no unseeded randomness and no hash-map iteration order in anything stored.
+//!
+//! # Layout
+//! The library does all the work; the `vspec` binary only parses arguments and prints. The
+//! library never prints.
+
+pub mod error;
+pub mod report;
+pub mod spall1d;
+pub mod store;
+
+pub use error::{Error, Result};

@@ -1,0 +1,4 @@
+//! Pictures: a small RGB raster with text, and the plots drawn on it.
+
+pub mod raster;
+pub mod spacetime;

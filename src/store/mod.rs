@@ -1,0 +1,3 @@
+//! Storage of tables and objects. For now: writing columnar tables to Parquet files.
+
+pub mod parquet;

@@ -1,0 +1,40 @@
+//! Integration tests: they drive the real `vspec` binary in temporary directories.
+
+mod spall1d;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+/// Runs `vspec` with `args` in `dir` and returns its output.
+pub fn vspec(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(args)
+        .current_dir(dir)
+        .env_remove("VSPEC_STORE")
+        .output()
+        .expect("vspec runs")
+}
+
+/// Runs `vspec` with `args` and `--json`, expects success and parses stdout.
+pub fn vspec_json(dir: &Path, args: &[&str]) -> serde_json::Value {
+    let mut all = args.to_vec();
+    all.push("--json");
+    let out = vspec(dir, &all);
+    assert!(out.status.success(), "vspec {all:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("stdout is JSON")
+}
+
+/// Runs `vspec` with `args`, expects failure with exactly one line on stderr, returns it.
+pub fn vspec_fails(dir: &Path, args: &[&str]) -> String {
+    let out = vspec(dir, args);
+    assert!(!out.status.success(), "vspec {args:?} should fail");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(err.trim_end().lines().count(), 1, "vspec {args:?}: not one line: {err}");
+    assert!(out.stdout.is_empty(), "vspec {args:?} printed to stdout on failure");
+    err
+}
+
+/// A fresh temporary directory.
+pub fn tempdir() -> tempfile::TempDir {
+    tempfile::tempdir().expect("temp dir")
+}
