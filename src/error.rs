@@ -4,43 +4,71 @@
 use std::path::PathBuf;
 
 /// Errors returned by the library. Physics kernels are infallible; errors arise only at the
-/// boundaries: parameter validation and I/O.
+/// boundaries: parameter validation, files and the store.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
     /// A parameter is outside its valid range.
     #[error("{name} = {value}: expected {expected}")]
     InvalidParameter {
-        /// The parameter's name, as spelled on the command line and in config files.
-        name: &'static str,
+        /// The parameter's name, as spelled on the command line and in files; list entries
+        /// carry their 0-based index (`sieves_mm[3]`).
+        name: String,
         /// The offending value, with its unit.
         value: String,
         /// What a valid value looks like.
         expected: String,
     },
+    /// A file's content could not be understood.
+    #[error("{}:{line}: {message}", path.display())]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// The 1-based line (0 if unknown).
+        line: usize,
+        /// What was wrong.
+        message: String,
+    },
     /// Reading or writing a file failed.
-    #[error("{path}: {source}")]
+    #[error("{}: {source}", path.display())]
     Io {
         /// The file involved.
         path: PathBuf,
         /// The underlying error.
         source: std::io::Error,
     },
-    /// Writing a Parquet table failed.
-    #[error("{path}: parquet: {message}")]
+    /// Reading or writing a Parquet table failed.
+    #[error("{}: parquet: {message}", path.display())]
     Parquet {
         /// The file involved.
         path: PathBuf,
-        /// The writer's message.
+        /// The library's message.
         message: String,
     },
     /// Encoding a PNG picture failed.
-    #[error("{path}: png: {message}")]
+    #[error("{}: png: {message}", path.display())]
     Png {
         /// The file involved.
         path: PathBuf,
         /// The encoder's message.
         message: String,
     },
+    /// The catalog database failed.
+    #[error("catalog: {0}")]
+    Sqlite(#[from] rusqlite::Error),
+    /// No object has this id or prefix.
+    #[error("id {0}: no object with this id or prefix in the store")]
+    NotFound(String),
+    /// An id prefix matches several objects.
+    #[error("id {prefix}: ambiguous prefix, matches {count} objects; give more characters")]
+    Ambiguous {
+        /// The prefix given.
+        prefix: String,
+        /// How many objects it matches.
+        count: usize,
+    },
+    /// The store is not in the state an operation needs.
+    #[error("store: {0}")]
+    Store(String),
 }
 
 /// The crate's result type.
@@ -49,8 +77,13 @@ pub type Result<T> = std::result::Result<T, Error>;
 impl Error {
     /// An [`Error::InvalidParameter`] for `name`, whose value is `value`, with `expected` saying
     /// what a valid value is.
-    pub fn invalid(name: &'static str, value: impl ToString, expected: impl ToString) -> Self {
-        Self::InvalidParameter { name, value: value.to_string(), expected: expected.to_string() }
+    pub fn invalid(name: impl Into<String>, value: impl ToString, expected: impl ToString) -> Self {
+        Self::InvalidParameter { name: name.into(), value: value.to_string(), expected: expected.to_string() }
+    }
+
+    /// An [`Error::InvalidParameter`] for entry `index` (0-based) of the list `name`.
+    pub fn invalid_at(name: &str, index: usize, value: impl ToString, expected: impl ToString) -> Self {
+        Self::invalid(format!("{name}[{index}]"), value, expected)
     }
 
     /// An [`Error::Io`] for `path`.

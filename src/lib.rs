@@ -14,8 +14,11 @@
 //! The library does all the work; the `vspec` binary only parses arguments and prints. The
 //! library never prints.
 
+pub mod aggregate;
 pub mod error;
+pub mod grading;
 pub mod report;
+pub mod rng;
 pub mod spall1d;
 pub mod store;
 
