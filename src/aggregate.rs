@@ -6,7 +6,7 @@
 //! reached (the last particle overshoots by less than one particle), largest class first. Filling
 //! by volume reproduces the mass curve by construction; the particle count per class is random.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::grading::{GradingCurve, Within};
 use crate::rng::Stream;
@@ -17,8 +17,52 @@ pub fn sphere_volume(d: f64) -> f64 {
     std::f64::consts::PI / 6.0 * d * d * d
 }
 
+/// The volume an aggregate set is drawn for: `cube:A` (A³), `box:WxDxH` or `cylinder:DxH`
+/// (π D² H/4), all in mm.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Fill {
+    /// A cube of edge A, mm.
+    Cube(f64),
+    /// A box W × D × H, mm.
+    Box(f64, f64, f64),
+    /// A cylinder of diameter D and height H, mm.
+    Cylinder(f64, f64),
+}
+
+impl Fill {
+    /// Parses `cube:A`, `box:WxDxH` or `cylinder:DxH`; errors name `fill`.
+    pub fn parse(spec: &str) -> Result<Self> {
+        let bad = |what: &str| Error::invalid("fill", spec, what);
+        let (shape, dims) =
+            spec.split_once(':').ok_or_else(|| bad("cube:A, box:WxDxH or cylinder:DxH (mm)"))?;
+        let v: Vec<f64> = dims
+            .split(['x', 'X', '×'])
+            .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0))
+            .collect::<Option<_>>()
+            .ok_or_else(|| bad("sizes that are numbers > 0 mm"))?;
+        match (shape, v.as_slice()) {
+            ("cube", [a]) => Ok(Self::Cube(*a)),
+            ("box", [w, d, h]) => Ok(Self::Box(*w, *d, *h)),
+            ("cylinder", [d, h]) => Ok(Self::Cylinder(*d, *h)),
+            ("cube", _) => Err(bad("cube:A with one size in mm")),
+            ("box", _) => Err(bad("box:WxDxH with three sizes in mm")),
+            ("cylinder", _) => Err(bad("cylinder:DxH with two sizes in mm")),
+            _ => Err(bad("cube:A, box:WxDxH or cylinder:DxH (mm)")),
+        }
+    }
+
+    /// The volume, mm³.
+    pub fn volume_mm3(&self) -> f64 {
+        match *self {
+            Self::Cube(a) => a * a * a,
+            Self::Box(w, d, h) => w * d * h,
+            Self::Cylinder(d, h) => std::f64::consts::PI * d * d / 4.0 * h,
+        }
+    }
+}
+
 /// What φ counts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Convention {
     /// φ is the volume fraction of *all* aggregate; the part below the cut goes to the mortar,
@@ -40,7 +84,7 @@ impl Convention {
 }
 
 /// Inputs of one draw.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct AggregateParams {
     /// The grading curve (cumulative % passing by mass).
     pub grading: GradingCurve,

@@ -19,6 +19,7 @@ pub mod error;
 pub mod grading;
 pub mod report;
 pub mod rng;
+pub mod runner;
 pub mod spall1d;
 pub mod store;
 

@@ -150,3 +150,17 @@ fn bad_parameters_are_named() {
         }
     }
 }
+
+#[test]
+fn fill_specs_give_closed_form_volumes_and_clear_errors() {
+    assert_eq!(Fill::parse("cube:150").unwrap().volume_mm3(), 3_375_000.0);
+    assert_eq!(Fill::parse("box:100x200x50").unwrap().volume_mm3(), 1_000_000.0);
+    let cyl = Fill::parse("cylinder:150x300").unwrap().volume_mm3();
+    assert!((cyl - std::f64::consts::PI * 75.0 * 75.0 * 300.0).abs() < 1e-6);
+    for bad in ["cube", "cube:0", "cube:1x2", "box:1x2", "sphere:3", "cylinder:-1x3", "cube:abc"] {
+        match Fill::parse(bad) {
+            Err(Error::InvalidParameter { name, .. }) => assert_eq!(name, "fill"),
+            other => panic!("{bad}: {other:?}"),
+        }
+    }
+}

@@ -9,7 +9,7 @@ mod within;
 pub use builtin::{BUILTIN_NAMES, STANDARD_SIEVES_MM, builtin, describe_builtin};
 pub use within::Within;
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::{Error, Result};
 
@@ -17,7 +17,7 @@ use crate::{Error, Result};
 pub const K_VALUE_SIEVES_MM: [f64; 9] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 31.5, 63.0];
 
 /// A grading curve: `passing_pct[i]` % of the aggregate mass passes the sieve `sieves_mm[i]`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct GradingCurve {
     /// Name (a built-in name, a `fuller:`/`funk-dinger:` spec, or the file's stem).
     pub name: String,

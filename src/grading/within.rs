@@ -3,10 +3,10 @@
 //! fraction below d and, for sampling, the inverse CDF of the *number* distribution
 //! n(d) ∝ p_m(d)/d³, since a generator draws particles, not mass.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// The assumed mass distribution inside a sieve class.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case", tag = "shape")]
 pub enum Within {
     /// Passing linear in log d (straight lines on the usual sieve chart): p_m ∝ 1/d, n ∝ d⁻⁴.

@@ -1,3 +1,447 @@
-//! Storage of tables and objects. For now: writing columnar tables to Parquet files.
+//! The content-addressed store: a SQLite catalog plus one Parquet file per object table.
+//!
+//! ```text
+//! ROOT/catalog.sqlite                   objects, recipes, lineage (migrations/, applied on open)
+//! ROOT/objects/ab/<id>.<table>.parquet  an object's tables, named by its content id
+//! ```
+//!
+//! A write is: canonical bytes → id → Parquet to a temporary file beside its destination →
+//! fsync → rename → fsync of the directory → one SQLite transaction inserting all rows. A crash
+//! at any point leaves either nothing or a whole object; an orphan file without a row is harmless
+//! and [`Store::verify`] reports it.
 
+pub mod canonical;
 pub mod parquet;
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use rusqlite::{Connection, OptionalExtension, params};
+use serde::Serialize;
+use serde_json::Value;
+
+use self::canonical::{Recipe, content_id};
+use self::parquet::{ColumnBuf, ColumnData, TableBuf, read_table, write_table};
+use crate::{Error, Result};
+
+/// The catalog's migrations, in order: (name, SQL). Never edit a landed one; add the next.
+const MIGRATIONS: [(&str, &str); 1] = [("01-init", include_str!("../../migrations/01-init/up.sql"))];
+
+/// The file name of the catalog inside the store root.
+pub const CATALOG: &str = "catalog.sqlite";
+
+/// The default store root, relative to the working directory.
+pub const DEFAULT_ROOT: &str = "specimens";
+
+/// Environment variable that, set to `after-rename`, aborts the process between the rename of an
+/// object's file and the catalog transaction. For crash-safety tests only.
+pub const TEST_ABORT_ENV: &str = "VSPEC_TEST_ABORT";
+
+/// An object a stage produced, ready to be stored.
+#[derive(Debug, Clone)]
+pub struct NewObject {
+    /// `aggregate`, `specimen`, `case` or `result`.
+    pub kind: &'static str,
+    /// The canonical layout tag, e.g. `vspec/aggregate/v1`.
+    pub layout: &'static str,
+    /// Its tables: (name, columns in layout order).
+    pub tables: Vec<(&'static str, Vec<(&'static str, ColumnBuf)>)>,
+    /// One line for listings.
+    pub summary: String,
+    /// The stage's report (kept in the catalog, not hashed).
+    pub meta: Value,
+}
+
+impl NewObject {
+    /// The content id of the object's tables.
+    pub fn id(&self) -> String {
+        let cols: Vec<Vec<(&str, ColumnData<'_>)>> =
+            self.tables.iter().map(|(_, c)| c.iter().map(|(n, b)| (*n, b.as_data())).collect()).collect();
+        let tables: Vec<(&str, &[(&str, ColumnData<'_>)])> =
+            self.tables.iter().zip(&cols).map(|((name, _), c)| (*name, c.as_slice())).collect();
+        content_id(self.layout, &tables)
+    }
+}
+
+/// A catalog row.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ObjectRecord {
+    /// Content id.
+    pub id: String,
+    /// Kind.
+    pub kind: String,
+    /// Canonical layout tag.
+    pub layout: String,
+    /// When it was first stored, UTC.
+    pub created_utc: String,
+    /// One line.
+    pub summary: String,
+    /// The stage's report.
+    pub meta: Value,
+    /// Tables: (name, file relative to the root, rows).
+    pub tables: Vec<TableFile>,
+    /// Recipes that give this object.
+    pub recipes: Vec<RecipeRecord>,
+    /// Parents: (role, id).
+    pub parents: Vec<Parent>,
+}
+
+/// A table file of an object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TableFile {
+    /// Table name.
+    pub name: String,
+    /// Path relative to the store root.
+    pub file: String,
+    /// Number of rows.
+    pub rows: u64,
+}
+
+/// A recipe that maps to an object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RecipeRecord {
+    /// Recipe key.
+    pub key: String,
+    /// The recipe's inputs.
+    pub recipe: Value,
+}
+
+/// A parent of an object.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Parent {
+    /// What the parent is to the child (e.g. `source`).
+    pub role: String,
+    /// The parent's id.
+    pub id: String,
+}
+
+/// What [`Store::verify`] found.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct VerifyReport {
+    /// Objects whose files hash to their ids.
+    pub ok: Vec<String>,
+    /// Objects whose recomputed id differs: (id, recomputed or the read error).
+    pub mismatch: Vec<Mismatch>,
+    /// Table files named in the catalog but absent: (id, file).
+    pub missing: Vec<Missing>,
+    /// Files under objects/ that no catalog row names (harmless leftovers of interrupted writes).
+    pub orphan: Vec<String>,
+}
+
+/// An object whose content does not give its id.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Mismatch {
+    /// The catalog's id.
+    pub id: String,
+    /// What the files give instead (an id, or why they could not be read).
+    pub found: String,
+}
+
+/// A table file the catalog names but the disk lacks.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Missing {
+    /// The object.
+    pub id: String,
+    /// The file, relative to the root.
+    pub file: String,
+}
+
+impl VerifyReport {
+    /// True if nothing is wrong (orphans included).
+    pub fn is_clean(&self) -> bool {
+        self.mismatch.is_empty() && self.missing.is_empty() && self.orphan.is_empty()
+    }
+}
+
+/// An open store.
+#[derive(Debug)]
+pub struct Store {
+    root: PathBuf,
+    conn: Connection,
+}
+
+fn now_sql() -> &'static str {
+    "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"
+}
+
+impl Store {
+    /// Opens the store at `root`, creating it if needed, and applies pending migrations.
+    pub fn open(root: &Path) -> Result<Self> {
+        std::fs::create_dir_all(root.join("objects")).map_err(|e| Error::io(root, e))?;
+        Self::connect(root)
+    }
+
+    /// Opens an existing store; an error if `root` holds no catalog.
+    pub fn open_existing(root: &Path) -> Result<Self> {
+        if !root.join(CATALOG).is_file() {
+            return Err(Error::Store(format!("{}: no {CATALOG} here (nothing stored yet)", root.display())));
+        }
+        Self::connect(root)
+    }
+
+    fn connect(root: &Path) -> Result<Self> {
+        let mut conn = Connection::open(root.join(CATALOG))?;
+        conn.execute_batch(
+            "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;",
+        )?;
+        let version: i64 = conn.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+        for (i, (_, sql)) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
+            let tx = conn.transaction()?;
+            tx.execute_batch(sql)?;
+            tx.execute_batch(&format!("PRAGMA user_version = {}", i + 1))?;
+            tx.commit()?;
+        }
+        Ok(Self { root: root.to_path_buf(), conn })
+    }
+
+    /// The store's root directory.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The object a recipe key maps to, if the work was done already.
+    pub fn recipe_object(&self, key: &str) -> Result<Option<String>> {
+        Ok(self
+            .conn
+            .query_row("SELECT object_id FROM recipes WHERE key = ?1", [key], |r| r.get(0))
+            .optional()?)
+    }
+
+    /// Stores `object` made by `recipe` from `parents` ((role, id)); returns its id. If an
+    /// object with the same content exists, only the recipe and lineage rows are added.
+    pub fn put(&mut self, object: &NewObject, recipe: &Recipe, parents: &[(&str, &str)]) -> Result<String> {
+        let id = object.id();
+        let exists: bool =
+            self.conn
+                .query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [&id], |r| r.get(0))?;
+        let mut files = Vec::new();
+        if !exists {
+            let dir = self.root.join("objects").join(&id[..2]);
+            std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+            for (name, columns) in &object.tables {
+                let rel = format!("objects/{}/{id}.{name}.parquet", &id[..2]);
+                let cols: Vec<parquet::Column<'_>> =
+                    columns.iter().map(|(n, b)| parquet::Column { name: n, data: b.as_data() }).collect();
+                let rows = cols.first().map_or(0, |c| c.data.len());
+                write_table(
+                    &self.root.join(&rel),
+                    &cols,
+                    &[("vspec.layout", object.layout), ("vspec.id", &id)],
+                )?;
+                files.push((*name, rel, rows));
+            }
+            // The renames must be durable before the catalog names the files.
+            if let Ok(d) = std::fs::File::open(&dir) {
+                let _ = d.sync_all();
+            }
+            if std::env::var(TEST_ABORT_ENV).is_ok_and(|v| v == "after-rename") {
+                std::process::abort();
+            }
+        }
+        let tx = self.conn.transaction()?;
+        if !exists {
+            tx.execute(
+                &format!(
+                    "INSERT INTO objects (id, kind, layout, created_utc, summary, meta_json) \
+                     VALUES (?1, ?2, ?3, {}, ?4, ?5)",
+                    now_sql()
+                ),
+                params![id, object.kind, object.layout, object.summary, object.meta.to_string()],
+            )?;
+            for (name, file, rows) in &files {
+                tx.execute(
+                    "INSERT INTO object_tables (object_id, name, file, rows) VALUES (?1, ?2, ?3, ?4)",
+                    params![id, name, file, *rows as i64],
+                )?;
+            }
+        }
+        tx.execute(
+            &format!(
+                "INSERT OR IGNORE INTO recipes (key, object_id, stage, recipe_json, created_utc) \
+                 VALUES (?1, ?2, ?3, ?4, {})",
+                now_sql()
+            ),
+            params![recipe.key(), id, recipe.stage, recipe.to_json().to_string()],
+        )?;
+        for (role, parent) in parents {
+            tx.execute(
+                "INSERT OR IGNORE INTO lineage (child_id, parent_id, role) VALUES (?1, ?2, ?3)",
+                params![id, parent, role],
+            )?;
+        }
+        tx.commit()?;
+        Ok(id)
+    }
+
+    /// The full id of the one object whose id starts with `prefix`.
+    pub fn resolve(&self, prefix: &str) -> Result<String> {
+        let p = prefix.to_ascii_lowercase();
+        if p.is_empty() || p.len() > 64 || !p.chars().all(|c| c.is_ascii_hexdigit()) {
+            return Err(Error::invalid("id", prefix, "a hexadecimal id or unique id prefix"));
+        }
+        let mut stmt = self.conn.prepare("SELECT id FROM objects WHERE substr(id, 1, ?2) = ?1 LIMIT 2")?;
+        let ids: Vec<String> =
+            stmt.query_map(params![p, p.len() as i64], |r| r.get(0))?.collect::<rusqlite::Result<_>>()?;
+        match ids.len() {
+            0 => Err(Error::NotFound(prefix.to_string())),
+            1 => Ok(ids.into_iter().next().unwrap_or_default()),
+            _ => {
+                let count: i64 = self.conn.query_row(
+                    "SELECT COUNT(*) FROM objects WHERE substr(id, 1, ?2) = ?1",
+                    params![p, p.len() as i64],
+                    |r| r.get(0),
+                )?;
+                Err(Error::Ambiguous { prefix: prefix.to_string(), count: count as usize })
+            }
+        }
+    }
+
+    /// The catalog row of `id` (a full id), with its tables, recipes and parents.
+    pub fn object(&self, id: &str) -> Result<ObjectRecord> {
+        let (kind, layout, created_utc, summary, meta): (String, String, String, String, String) = self
+            .conn
+            .query_row(
+                "SELECT kind, layout, created_utc, summary, meta_json FROM objects WHERE id = ?1",
+                [id],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
+            )
+            .optional()?
+            .ok_or_else(|| Error::NotFound(id.to_string()))?;
+        let meta = serde_json::from_str(&meta).map_err(|e| Error::Store(format!("{id}: meta_json: {e}")))?;
+        let mut stmt = self
+            .conn
+            .prepare("SELECT name, file, rows FROM object_tables WHERE object_id = ?1 ORDER BY name")?;
+        let tables = stmt
+            .query_map([id], |r| {
+                Ok(TableFile { name: r.get(0)?, file: r.get(1)?, rows: r.get::<_, i64>(2)? as u64 })
+            })?
+            .collect::<rusqlite::Result<_>>()?;
+        let mut stmt = self
+            .conn
+            .prepare("SELECT key, recipe_json FROM recipes WHERE object_id = ?1 ORDER BY created_utc, key")?;
+        let recipes = stmt
+            .query_map([id], |r| Ok((r.get::<_, String>(0)?, r.get::<_, String>(1)?)))?
+            .collect::<rusqlite::Result<Vec<_>>>()?
+            .into_iter()
+            .map(|(key, json)| RecipeRecord {
+                key,
+                recipe: serde_json::from_str(&json).unwrap_or(Value::Null),
+            })
+            .collect();
+        let mut stmt = self
+            .conn
+            .prepare("SELECT role, parent_id FROM lineage WHERE child_id = ?1 ORDER BY role, parent_id")?;
+        let parents = stmt
+            .query_map([id], |r| Ok(Parent { role: r.get(0)?, id: r.get(1)? }))?
+            .collect::<rusqlite::Result<_>>()?;
+        Ok(ObjectRecord {
+            id: id.to_string(),
+            kind,
+            layout,
+            created_utc,
+            summary,
+            meta,
+            tables,
+            recipes,
+            parents,
+        })
+    }
+
+    /// All objects, optionally of one kind, oldest first.
+    pub fn list(&self, kind: Option<&str>) -> Result<Vec<ObjectRecord>> {
+        let mut stmt = self
+            .conn
+            .prepare("SELECT id FROM objects WHERE ?1 IS NULL OR kind = ?1 ORDER BY created_utc, id")?;
+        let ids: Vec<String> = stmt.query_map([kind], |r| r.get(0))?.collect::<rusqlite::Result<_>>()?;
+        ids.iter().map(|id| self.object(id)).collect()
+    }
+
+    /// Reads the table `name` of object `id`.
+    pub fn read(&self, id: &str, name: &str) -> Result<TableBuf> {
+        let rec = self.object(id)?;
+        let t = rec
+            .tables
+            .iter()
+            .find(|t| t.name == name)
+            .ok_or_else(|| Error::Store(format!("{id}: no table {name}")))?;
+        read_table(&self.root.join(&t.file))
+    }
+
+    /// Recomputes every object's id from its files and looks for missing and orphan files.
+    pub fn verify(&self) -> Result<VerifyReport> {
+        let mut report = VerifyReport::default();
+        let mut known = BTreeSet::new();
+        for rec in self.list(None)? {
+            let mut tables = Vec::new();
+            let mut problem = None;
+            for t in &rec.tables {
+                known.insert(t.file.clone());
+                let path = self.root.join(&t.file);
+                if !path.exists() {
+                    report.missing.push(Missing { id: rec.id.clone(), file: t.file.clone() });
+                    problem = Some(String::new());
+                    continue;
+                }
+                match read_table(&path) {
+                    Ok(buf) => tables.push((t.name.clone(), buf)),
+                    Err(e) => problem = Some(e.to_string()),
+                }
+            }
+            match problem {
+                Some(p) if p.is_empty() => {} // reported as missing
+                Some(p) => report.mismatch.push(Mismatch { id: rec.id.clone(), found: p }),
+                None => {
+                    let found = recompute_id(&rec.layout, &tables);
+                    if found == rec.id {
+                        report.ok.push(rec.id);
+                    } else {
+                        report.mismatch.push(Mismatch { id: rec.id, found });
+                    }
+                }
+            }
+        }
+        let objects = self.root.join("objects");
+        let mut files = Vec::new();
+        walk(&objects, &mut files).map_err(|e| Error::io(&objects, e))?;
+        for f in files {
+            let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
+            if !known.contains(&rel) {
+                report.orphan.push(rel);
+            }
+        }
+        report.orphan.sort();
+        Ok(report)
+    }
+}
+
+/// The id the tables give, in the catalog's table order (by name).
+fn recompute_id(layout: &str, tables: &[(String, TableBuf)]) -> String {
+    let cols: Vec<Vec<(&str, ColumnData<'_>)>> = tables
+        .iter()
+        .map(|(_, t)| t.columns.iter().map(|(n, c)| (n.as_str(), c.as_data())).collect())
+        .collect();
+    let refs: Vec<(&str, &[(&str, ColumnData<'_>)])> =
+        tables.iter().zip(&cols).map(|((name, _), c)| (name.as_str(), c.as_slice())).collect();
+    content_id(layout, &refs)
+}
+
+/// Every file below `dir`.
+fn walk(dir: &Path, out: &mut Vec<PathBuf>) -> std::io::Result<()> {
+    if !dir.exists() {
+        return Ok(());
+    }
+    let mut entries: Vec<_> = std::fs::read_dir(dir)?.collect::<std::io::Result<_>>()?;
+    entries.sort_by_key(|e| e.path());
+    for e in entries {
+        let p = e.path();
+        if p.is_dir() {
+            walk(&p, out)?;
+        } else {
+            out.push(p);
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,28 +1,54 @@
-//! Writing columnar tables to Parquet, atomically: the file is written under a temporary name
+//! Columnar tables in Parquet, written atomically: the file is written under a temporary name
 //! beside its destination, synced, then renamed, so a reader never sees half a file.
 
 use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{ArrayRef, Float64Array, RecordBatch, UInt32Array};
+use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, UInt16Array, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
+use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use parquet::basic::Compression;
+use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
 use crate::{Error, Result};
 
-/// The values of one column.
-#[derive(Debug, Clone, Copy)]
+/// The values of one column, borrowed.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ColumnData<'a> {
     /// 64-bit floats.
     F64(&'a [f64]),
     /// Unsigned 32-bit integers.
     U32(&'a [u32]),
+    /// Unsigned 16-bit integers.
+    U16(&'a [u16]),
 }
 
-/// One named column; the name should carry the unit (`t_ms`, `x_mm`).
+/// The values of one column, owned (as read back from a file).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ColumnBuf {
+    /// 64-bit floats.
+    F64(Vec<f64>),
+    /// Unsigned 32-bit integers.
+    U32(Vec<u32>),
+    /// Unsigned 16-bit integers.
+    U16(Vec<u16>),
+}
+
+impl ColumnBuf {
+    /// A borrowed view.
+    pub fn as_data(&self) -> ColumnData<'_> {
+        match self {
+            Self::F64(v) => ColumnData::F64(v),
+            Self::U32(v) => ColumnData::U32(v),
+            Self::U16(v) => ColumnData::U16(v),
+        }
+    }
+}
+
+/// One named column; the name should carry the unit (`t_ms`, `d_mm`).
 #[derive(Debug, Clone, Copy)]
 pub struct Column<'a> {
     /// Column name.
@@ -32,10 +58,34 @@ pub struct Column<'a> {
 }
 
 impl ColumnData<'_> {
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        match self {
+            Self::F64(v) => v.len(),
+            Self::U32(v) => v.len(),
+            Self::U16(v) => v.len(),
+        }
+    }
+
+    /// True if there are no values.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The value at `row` as text (shortest form that reads back exactly).
+    pub fn display(&self, row: usize) -> String {
+        match self {
+            Self::F64(v) => format!("{}", v[row]),
+            Self::U32(v) => v[row].to_string(),
+            Self::U16(v) => v[row].to_string(),
+        }
+    }
+
     fn data_type(&self) -> DataType {
         match self {
             Self::F64(_) => DataType::Float64,
             Self::U32(_) => DataType::UInt32,
+            Self::U16(_) => DataType::UInt16,
         }
     }
 
@@ -43,28 +93,43 @@ impl ColumnData<'_> {
         match self {
             Self::F64(v) => Arc::new(Float64Array::from(v.to_vec())),
             Self::U32(v) => Arc::new(UInt32Array::from(v.to_vec())),
+            Self::U16(v) => Arc::new(UInt16Array::from(v.to_vec())),
         }
     }
 }
 
-/// Writes `columns` (all of equal length, none nullable) as one Parquet table at `path`.
-pub fn write_table(path: &Path, columns: &[Column<'_>]) -> Result<()> {
-    let parquet_err =
-        |e: &dyn std::fmt::Display| Error::Parquet { path: path.to_path_buf(), message: e.to_string() };
-    let schema = Arc::new(Schema::new(
+fn parquet_err(path: &Path, e: &dyn std::fmt::Display) -> Error {
+    Error::Parquet { path: path.to_path_buf(), message: e.to_string() }
+}
+
+/// Writes `columns` (all of equal length, none nullable) as one Parquet table at `path`, with
+/// `metadata` as the file's key–value metadata. The data reach the disk (fsync) before the rename.
+pub fn write_table(path: &Path, columns: &[Column<'_>], metadata: &[(&str, &str)]) -> Result<()> {
+    // The metadata go both into the Arrow schema (embedded by the writer; pyarrow's
+    // `schema.metadata`) and into the file's key–value metadata (DuckDB, `parquet-tools`).
+    let schema = Arc::new(Schema::new_with_metadata(
         columns.iter().map(|c| Field::new(c.name, c.data.data_type(), false)).collect::<Vec<_>>(),
+        metadata
+            .iter()
+            .map(|(k, v)| ((*k).to_string(), (*v).to_string()))
+            .collect::<std::collections::HashMap<_, _>>(),
     ));
     let arrays = columns.iter().map(|c| c.data.array()).collect::<Vec<_>>();
-    let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| parquet_err(&e))?;
-    let props = WriterProperties::builder().set_compression(Compression::SNAPPY).build();
-    let tmp = path.with_extension("parquet.tmp");
-    let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    let batch = RecordBatch::try_new(schema.clone(), arrays).map_err(|e| parquet_err(path, &e))?;
+    let kv = metadata.iter().map(|(k, v)| KeyValue::new((*k).to_string(), (*v).to_string())).collect();
+    let props = WriterProperties::builder()
+        .set_compression(Compression::SNAPPY)
+        .set_key_value_metadata(Some(kv))
+        .build();
+    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
     let write = || -> Result<()> {
+        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         let mut writer =
-            ArrowWriter::try_new(file.try_clone().map_err(|e| Error::io(&tmp, e))?, schema, Some(props))
-                .map_err(|e| parquet_err(&e))?;
-        writer.write(&batch).map_err(|e| parquet_err(&e))?;
-        writer.close().map_err(|e| parquet_err(&e))?;
+            ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| parquet_err(path, &e))?;
+        writer.write(&batch).map_err(|e| parquet_err(path, &e))?;
+        let file = writer.into_inner().map_err(|e| parquet_err(path, &e))?;
         file.sync_all().map_err(|e| Error::io(&tmp, e))?;
         std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
     };
@@ -73,4 +138,108 @@ pub fn write_table(path: &Path, columns: &[Column<'_>]) -> Result<()> {
         let _ = std::fs::remove_file(&tmp);
     }
     result
+}
+
+/// A table read back: its columns in file order and the file's key–value metadata.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableBuf {
+    /// (name, values) in the file's column order.
+    pub columns: Vec<(String, ColumnBuf)>,
+    /// Key–value metadata.
+    pub metadata: Vec<(String, String)>,
+}
+
+impl TableBuf {
+    /// The metadata value of `key`.
+    pub fn meta(&self, key: &str) -> Option<&str> {
+        self.metadata.iter().find(|(k, _)| k == key).map(|(_, v)| v.as_str())
+    }
+
+    /// The column `name`.
+    pub fn column(&self, name: &str) -> Option<&ColumnBuf> {
+        self.columns.iter().find(|(n, _)| n == name).map(|(_, c)| c)
+    }
+}
+
+/// Reads a whole table written by [`write_table`].
+pub fn read_table(path: &Path) -> Result<TableBuf> {
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let builder = ParquetRecordBatchReaderBuilder::try_new(file).map_err(|e| parquet_err(path, &e))?;
+    let schema = builder.schema().clone();
+    let mut metadata: Vec<(String, String)> =
+        schema.metadata().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    for e in builder.metadata().file_metadata().key_value_metadata().into_iter().flatten() {
+        if e.key != "ARROW:schema" && !metadata.iter().any(|(k, _)| *k == e.key) {
+            metadata.push((e.key.clone(), e.value.clone().unwrap_or_default()));
+        }
+    }
+    metadata.sort();
+    let mut columns: Vec<(String, ColumnBuf)> = schema
+        .fields()
+        .iter()
+        .map(|f| {
+            let buf = match f.data_type() {
+                DataType::Float64 => Ok(ColumnBuf::F64(Vec::new())),
+                DataType::UInt32 => Ok(ColumnBuf::U32(Vec::new())),
+                DataType::UInt16 => Ok(ColumnBuf::U16(Vec::new())),
+                other => Err(parquet_err(path, &format!("column {}: unsupported type {other}", f.name()))),
+            }?;
+            Ok((f.name().clone(), buf))
+        })
+        .collect::<Result<_>>()?;
+    let reader = builder.build().map_err(|e| parquet_err(path, &e))?;
+    for batch in reader {
+        let batch = batch.map_err(|e| parquet_err(path, &e))?;
+        for (i, (name, buf)) in columns.iter_mut().enumerate() {
+            let array = batch.column(i);
+            if array.null_count() > 0 {
+                return Err(parquet_err(path, &format!("column {name} has nulls")));
+            }
+            let any = array.as_any();
+            let ok = match buf {
+                ColumnBuf::F64(v) => {
+                    any.downcast_ref::<Float64Array>().map(|a| v.extend_from_slice(a.values()))
+                }
+                ColumnBuf::U32(v) => {
+                    any.downcast_ref::<UInt32Array>().map(|a| v.extend_from_slice(a.values()))
+                }
+                ColumnBuf::U16(v) => {
+                    any.downcast_ref::<UInt16Array>().map(|a| v.extend_from_slice(a.values()))
+                }
+            };
+            ok.ok_or_else(|| parquet_err(path, &format!("column {name}: unexpected array type")))?;
+        }
+    }
+    Ok(TableBuf { columns, metadata })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_table_round_trips_bit_for_bit_with_its_metadata() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.parquet");
+        let d = [1.0, f64::MIN_POSITIVE, -0.0, 1e300, std::f64::consts::PI];
+        let id = [0u32, 1, 2, 3, u32::MAX];
+        let class = [1u16, 2, 3, 4, u16::MAX];
+        let cols = [
+            Column { name: "id", data: ColumnData::U32(&id) },
+            Column { name: "d_mm", data: ColumnData::F64(&d) },
+            Column { name: "class", data: ColumnData::U16(&class) },
+        ];
+        write_table(&path, &cols, &[("vspec.layout", "vspec/test/v1")]).unwrap();
+        let t = read_table(&path).unwrap();
+        assert_eq!(t.meta("vspec.layout"), Some("vspec/test/v1"));
+        let names: Vec<&str> = t.columns.iter().map(|(n, _)| n.as_str()).collect();
+        assert_eq!(names, ["id", "d_mm", "class"]);
+        match t.column("d_mm") {
+            Some(ColumnBuf::F64(v)) => assert!(v.iter().zip(&d).all(|(a, b)| a.to_bits() == b.to_bits())),
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(t.column("id"), Some(&ColumnBuf::U32(id.to_vec())));
+        assert_eq!(t.column("class"), Some(&ColumnBuf::U16(class.to_vec())));
+        assert!(!dir.path().join("t.parquet.tmp").exists());
+    }
 }

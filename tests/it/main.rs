@@ -1,6 +1,8 @@
 //! Integration tests: they drive the real `vspec` binary in temporary directories.
 
+mod aggregate;
 mod spall1d;
+mod store;
 
 use std::path::Path;
 use std::process::{Command, Output};

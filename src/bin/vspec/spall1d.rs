@@ -1,34 +1,18 @@
-//! The `vspec` command line: parses arguments, calls the library, prints. No physics here.
+//! `vspec spall1d`: the paper's 1D spall model.
 
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
-use clap::{Args, Parser, Subcommand, ValueEnum};
+use clap::{Args, ValueEnum};
 use serde::Deserialize;
 use serde_json::json;
 use vspec::report::spacetime::{self, SpacetimeStyle};
 use vspec::spall1d::{self, AfterRamp, BondLaw, Spall1dParams, Spall1dResult};
 use vspec::store::parquet::{Column, ColumnData, write_table};
 
-/// vspec: virtual concrete specimens in a reproducible database (units: g, mm, ms, N, MPa).
-#[derive(Parser)]
-#[command(name = "vspec", version, about)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand)]
-enum Command {
-    /// The paper's 1D spall model (§2, eqs 1–13): a chain of overlapping segments, its left end
-    /// driven by a velocity ramp and then released, integrated with Störmer–Verlet.
-    #[command(allow_negative_numbers = true)]
-    Spall1d(Spall1dArgs),
-}
-
+/// Arguments of `vspec spall1d`.
 #[derive(Args)]
-struct Spall1dArgs {
+pub struct Spall1dArgs {
     #[command(flatten)]
     model: Spall1dModel,
     /// Read parameters from a TOML file with the same names as the flags (`length-mm = 200`);
@@ -159,7 +143,8 @@ fn read_config(path: &Path) -> Result<Spall1dModel> {
     })
 }
 
-fn spall1d_cmd(args: Spall1dArgs) -> Result<()> {
+/// Runs `vspec spall1d`.
+pub fn run(args: Spall1dArgs) -> Result<std::process::ExitCode> {
     let model = match &args.config {
         Some(path) => args.model.or(read_config(path)?),
         None => args.model,
@@ -176,7 +161,7 @@ fn spall1d_cmd(args: Spall1dArgs) -> Result<()> {
     } else {
         print_summary(&params, &result, written.as_ref());
     }
-    Ok(())
+    Ok(std::process::ExitCode::SUCCESS)
 }
 
 /// Writes series.parquet and spacetime.png; returns their paths.
@@ -193,6 +178,7 @@ fn write_outputs(dir: &Path, params: &Spall1dParams, r: &Spall1dResult) -> Resul
             Column { name: "v_mm_per_ms", data: ColumnData::F64(&series.v_mm_per_ms) },
             Column { name: "strain", data: ColumnData::F64(&series.strain) },
         ],
+        &[("vspec.table", "spall1d/series")],
     )?;
     let png = dir.join("spacetime.png");
     let eps_max = params.sigma_max_mpa / params.e_mpa;
@@ -287,31 +273,5 @@ fn print_summary(p: &Spall1dParams, r: &Spall1dResult, written: Option<&[PathBuf
     println!("  velocities (mm/ms): {}", speeds.join(" / "));
     if let Some([series, png]) = written {
         println!("wrote {} and {}", series.display(), png.display());
-    }
-}
-
-fn main() -> ExitCode {
-    let cli = match Cli::try_parse() {
-        Ok(cli) => cli,
-        Err(e) if e.use_stderr() => {
-            // One line: clap's first line names the flag, the value and what was expected.
-            let text = e.to_string();
-            eprintln!("{}", text.lines().next().unwrap_or("error: invalid arguments"));
-            return ExitCode::from(2);
-        }
-        Err(e) => {
-            let _ = e.print();
-            return ExitCode::SUCCESS;
-        }
-    };
-    let result = match cli.command {
-        Command::Spall1d(args) => spall1d_cmd(args),
-    };
-    match result {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
-        }
     }
 }

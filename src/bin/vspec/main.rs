@@ -1,0 +1,78 @@
+//! The `vspec` command line: parses arguments, calls the library, prints. No physics here.
+
+mod aggregate;
+mod grading;
+mod spall1d;
+mod store;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+/// vspec: virtual concrete specimens in a reproducible database (units: g, mm, ms, N, MPa).
+#[derive(Parser)]
+#[command(name = "vspec", version, about)]
+struct Cli {
+    /// The store's root directory.
+    #[arg(long, global = true, env = "VSPEC_STORE", default_value = vspec::store::DEFAULT_ROOT, value_name = "DIR")]
+    store: PathBuf,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// The paper's 1D spall model (§2, eqs 1–13): a chain of overlapping segments, its left end
+    /// driven by a velocity ramp and then released, integrated with Störmer–Verlet.
+    #[command(allow_negative_numbers = true)]
+    Spall1d(spall1d::Spall1dArgs),
+    /// Grading (sieve) curves: list the built-in ones, show one.
+    #[command(subcommand)]
+    Grading(grading::GradingCommand),
+    /// Draw an aggregate set from a grading curve (or perturb a stored one) and store it.
+    #[command(allow_negative_numbers = true)]
+    Aggregate(aggregate::AggregateArgs),
+    /// List the stored objects.
+    Catalog(store::CatalogArgs),
+    /// Show one stored object: recipe, parents, summary, files and report.
+    Show(store::ShowArgs),
+    /// Recompute every object's id from its files; report mismatches, missing and orphan files.
+    Verify(store::VerifyArgs),
+    /// Export an object's table as CSV.
+    Export(store::ExportArgs),
+}
+
+fn main() -> ExitCode {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) if e.use_stderr() => {
+            // One line: clap's first paragraph names the flag, the value and what was expected.
+            let text = e.to_string();
+            let first: Vec<&str> = text.lines().map(str::trim).take_while(|l| !l.is_empty()).collect();
+            eprintln!("{}", first.join(" "));
+            return ExitCode::from(2);
+        }
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::SUCCESS;
+        }
+    };
+    let root = cli.store;
+    let result = match cli.command {
+        Command::Spall1d(args) => spall1d::run(args),
+        Command::Grading(cmd) => grading::run(cmd),
+        Command::Aggregate(args) => aggregate::run(&root, args),
+        Command::Catalog(args) => store::catalog(&root, args),
+        Command::Show(args) => store::show(&root, args),
+        Command::Verify(args) => store::verify(&root, args),
+        Command::Export(args) => store::export(&root, args),
+    };
+    match result {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

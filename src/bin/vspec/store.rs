@@ -1,0 +1,200 @@
+//! `vspec catalog`, `show`, `verify` and `export`: they only read the store.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, ValueEnum};
+use serde_json::json;
+use vspec::store::Store;
+use vspec::store::parquet::ColumnData;
+
+/// Arguments of `vspec catalog`.
+#[derive(Args)]
+pub struct CatalogArgs {
+    /// Only objects of this kind.
+    #[arg(long, value_enum)]
+    kind: Option<Kind>,
+    /// Print JSON: [{id, id_prefix, kind, created_utc, summary}].
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Kind {
+    Aggregate,
+    Specimen,
+    Case,
+    Result,
+}
+
+impl Kind {
+    fn name(self) -> &'static str {
+        match self {
+            Self::Aggregate => "aggregate",
+            Self::Specimen => "specimen",
+            Self::Case => "case",
+            Self::Result => "result",
+        }
+    }
+}
+
+/// Arguments of `vspec show`.
+#[derive(Args)]
+pub struct ShowArgs {
+    /// The object's id or a unique prefix of it.
+    id: String,
+    /// Print JSON: the whole catalog row (id, kind, layout, created_utc, summary, meta, tables,
+    /// recipes, parents).
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `vspec verify`.
+#[derive(Args)]
+pub struct VerifyArgs {
+    /// Print JSON: {ok, mismatch, missing, orphan, clean}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `vspec export`.
+#[derive(Args)]
+pub struct ExportArgs {
+    /// The object's id or a unique prefix of it.
+    id: String,
+    /// Write the object's table as CSV to this file (a header line, then one row per particle).
+    #[arg(long, value_name = "FILE")]
+    csv: PathBuf,
+    /// Which table, for objects with several [default: the first]
+    #[arg(long, value_name = "NAME")]
+    table: Option<String>,
+}
+
+/// The first 12 characters of an id, as listings show it.
+fn short(id: &str) -> &str {
+    &id[..id.len().min(12)]
+}
+
+/// Runs `vspec catalog`.
+pub fn catalog(root: &Path, args: CatalogArgs) -> Result<ExitCode> {
+    let rows = if root.join(vspec::store::CATALOG).is_file() {
+        Store::open_existing(root)?.list(args.kind.map(Kind::name))?
+    } else {
+        Vec::new()
+    };
+    if args.json {
+        let v: Vec<_> = rows
+            .iter()
+            .map(|r| {
+                json!({"id": r.id, "id_prefix": short(&r.id), "kind": r.kind, "created_utc": r.created_utc, "summary": r.summary})
+            })
+            .collect();
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else if rows.is_empty() {
+        println!("{}: no objects", root.display());
+    } else {
+        println!("{:<12}  {:<9}  {:<24}  summary", "id", "kind", "created (UTC)");
+        for r in &rows {
+            println!("{:<12}  {:<9}  {:<24}  {}", short(&r.id), r.kind, r.created_utc, r.summary);
+        }
+        println!("{} objects in {}", rows.len(), root.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `vspec show`.
+pub fn show(root: &Path, args: ShowArgs) -> Result<ExitCode> {
+    let store = Store::open_existing(root)?;
+    let rec = store.object(&store.resolve(&args.id)?)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rec)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("{} {}", rec.kind, rec.id);
+    println!("summary: {}", rec.summary);
+    println!("layout:  {}; created {}", rec.layout, rec.created_utc);
+    for t in &rec.tables {
+        println!("table {}: {} rows in {}", t.name, t.rows, root.join(&t.file).display());
+    }
+    for p in &rec.parents {
+        println!("parent ({}): {}", p.role, p.id);
+    }
+    for r in &rec.recipes {
+        println!("recipe {}: {}", short(&r.key), r.recipe);
+    }
+    if rec.kind == "aggregate" {
+        crate::aggregate::print_analysis(&rec.meta);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `vspec verify`; exits with 1 if anything is wrong (orphans included).
+pub fn verify(root: &Path, args: VerifyArgs) -> Result<ExitCode> {
+    let r = Store::open_existing(root)?.verify()?;
+    if args.json {
+        let mut v = serde_json::to_value(&r)?;
+        v["clean"] = json!(r.is_clean());
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!("ok: {} objects", r.ok.len());
+        for m in &r.mismatch {
+            println!("MISMATCH {}: files give {}", m.id, m.found);
+        }
+        for m in &r.missing {
+            println!("MISSING {}: {}", m.id, m.file);
+        }
+        for o in &r.orphan {
+            println!("ORPHAN {o} (no catalog row; left by an interrupted write, safe to delete)");
+        }
+        if r.is_clean() {
+            println!("store {} is consistent", root.display());
+        }
+    }
+    Ok(if r.is_clean() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// Runs `vspec export`.
+pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
+    let store = Store::open_existing(root)?;
+    let id = store.resolve(&args.id)?;
+    let rec = store.object(&id)?;
+    let name = match &args.table {
+        Some(t) => t.clone(),
+        None => rec.tables.first().map(|t| t.name.clone()).context("the object has no tables")?,
+    };
+    if !rec.tables.iter().any(|t| t.name == name) {
+        bail!("table = {name}: expected one of {:?}", rec.tables.iter().map(|t| &t.name).collect::<Vec<_>>());
+    }
+    let t = store.read(&id, &name)?;
+    let mut tmp_name = args.csv.file_name().context("csv: expected a file name")?.to_os_string();
+    tmp_name.push(".tmp");
+    let tmp = args.csv.with_file_name(tmp_name);
+    let write = || -> Result<usize> {
+        let mut out = std::io::BufWriter::new(
+            std::fs::File::create(&tmp).with_context(|| format!("csv {}", tmp.display()))?,
+        );
+        let cols: Vec<(&str, ColumnData<'_>)> =
+            t.columns.iter().map(|(n, c)| (n.as_str(), c.as_data())).collect();
+        writeln!(out, "{}", cols.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(","))?;
+        let rows = cols.first().map_or(0, |(_, c)| c.len());
+        for row in 0..rows {
+            let line: Vec<String> = cols.iter().map(|(_, c)| c.display(row)).collect();
+            writeln!(out, "{}", line.join(","))?;
+        }
+        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        std::fs::rename(&tmp, &args.csv)?;
+        Ok(rows)
+    };
+    match write() {
+        Ok(rows) => {
+            println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), args.csv.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            Err(e)
+        }
+    }
+}

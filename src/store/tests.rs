@@ -1,0 +1,118 @@
+//! The store: round trips, memoization, prefixes, verification and crash leftovers.
+
+use super::*;
+use crate::store::canonical::RecipeValue;
+
+fn object(values: &[f64]) -> NewObject {
+    NewObject {
+        kind: "aggregate",
+        layout: "vspec/test/v1",
+        tables: vec![(
+            "particles",
+            vec![
+                ("id", ColumnBuf::U32((0..values.len() as u32).collect())),
+                ("d_mm", ColumnBuf::F64(values.to_vec())),
+            ],
+        )],
+        summary: format!("{} values", values.len()),
+        meta: serde_json::json!({"n": values.len()}),
+    }
+}
+
+fn recipe(seed: u64) -> Recipe {
+    Recipe::new("test", 1).with("seed", RecipeValue::U64(seed))
+}
+
+#[test]
+fn an_object_round_trips_and_its_file_hashes_to_its_id() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let obj = object(&[1.0, 2.5, 3.25]);
+    let id = store.put(&obj, &recipe(1), &[]).unwrap();
+    assert_eq!(id, obj.id());
+    assert_eq!(id.len(), 64);
+    assert_eq!(store.recipe_object(&recipe(1).key()).unwrap().as_deref(), Some(id.as_str()));
+    let rec = store.object(&id).unwrap();
+    assert_eq!(rec.summary, "3 values");
+    assert_eq!(rec.tables[0].file, format!("objects/{}/{id}.particles.parquet", &id[..2]));
+    assert_eq!(rec.tables[0].rows, 3);
+    let t = store.read(&id, "particles").unwrap();
+    assert_eq!(t.column("d_mm"), Some(&ColumnBuf::F64(vec![1.0, 2.5, 3.25])));
+    assert_eq!(t.meta("vspec.id"), Some(id.as_str()));
+    let report = store.verify().unwrap();
+    assert_eq!(report.ok, vec![id]);
+    assert!(report.is_clean());
+}
+
+#[test]
+fn the_same_content_from_two_recipes_is_one_object_with_two_recipes() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let a = store.put(&object(&[1.0]), &recipe(1), &[]).unwrap();
+    let b = store.put(&object(&[1.0]), &recipe(2), &[]).unwrap();
+    assert_eq!(a, b);
+    assert_eq!(store.list(None).unwrap().len(), 1);
+    assert_eq!(store.object(&a).unwrap().recipes.len(), 2);
+    let c = store.put(&object(&[2.0]), &recipe(3), &[("source", &a)]).unwrap();
+    assert_ne!(a, c);
+    assert_eq!(store.object(&c).unwrap().parents, vec![Parent { role: "source".into(), id: a.clone() }]);
+    // Reopening applies no migration twice and keeps everything.
+    drop(store);
+    let store = Store::open_existing(dir.path()).unwrap();
+    assert_eq!(store.list(Some("aggregate")).unwrap().len(), 2);
+    assert_eq!(store.list(Some("specimen")).unwrap().len(), 0);
+}
+
+#[test]
+fn prefixes_resolve_uniquely_or_say_why_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let ids: Vec<String> =
+        (0..40).map(|i| store.put(&object(&[i as f64]), &recipe(i), &[]).unwrap()).collect();
+    let id = &ids[0];
+    assert_eq!(&store.resolve(&id[..12]).unwrap(), id);
+    assert_eq!(&store.resolve(&id.to_uppercase()).unwrap(), id);
+    // 40 ids share some first hex digit: that one-character prefix is ambiguous.
+    let mut counts = [0usize; 16];
+    ids.iter().for_each(|i| counts[usize::from_str_radix(&i[..1], 16).unwrap()] += 1);
+    let digit = counts.iter().position(|&c| c > 1).unwrap();
+    let prefix = format!("{digit:x}");
+    assert!(matches!(store.resolve(&prefix), Err(Error::Ambiguous { count, .. }) if count == counts[digit]));
+    let absent = (0..16).map(|d| format!("{d:x}")).find(|p| !ids.iter().any(|i| i.starts_with(p.as_str())));
+    if let Some(p) = absent {
+        assert!(matches!(store.resolve(&p), Err(Error::NotFound(_))));
+    }
+    assert!(matches!(store.resolve("xyz"), Err(Error::InvalidParameter { .. })));
+}
+
+#[test]
+fn verify_finds_tampered_missing_and_orphan_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let a = store.put(&object(&[1.0, 2.0]), &recipe(1), &[]).unwrap();
+    let b = store.put(&object(&[3.0]), &recipe(2), &[]).unwrap();
+    // Tamper: rewrite a's file with other values under the same name.
+    let fa = dir.path().join(&store.object(&a).unwrap().tables[0].file);
+    let vals = [1.0, 2.0000001];
+    let ids = [0u32, 1];
+    write_table(
+        &fa,
+        &[
+            parquet::Column { name: "id", data: ColumnData::U32(&ids) },
+            parquet::Column { name: "d_mm", data: ColumnData::F64(&vals) },
+        ],
+        &[],
+    )
+    .unwrap();
+    std::fs::remove_file(dir.path().join(&store.object(&b).unwrap().tables[0].file)).unwrap();
+    std::fs::write(dir.path().join("objects/ab.particles.parquet.tmp"), b"half").unwrap();
+    let r = store.verify().unwrap();
+    assert_eq!(r.mismatch.len(), 1);
+    assert_eq!(r.mismatch[0].id, a);
+    assert_eq!(
+        r.missing,
+        vec![Missing { id: b.clone(), file: store.object(&b).unwrap().tables[0].file.clone() }]
+    );
+    assert_eq!(r.orphan, vec!["objects/ab.particles.parquet.tmp".to_string()]);
+    assert!(!r.is_clean());
+}
