@@ -66,6 +66,9 @@ pub enum Error {
         /// How many objects it matches.
         count: usize,
     },
+    /// A simulation became unstable (NaN, or particles moving too far per step).
+    #[error("unstable: {0}")]
+    Unstable(String),
     /// The store is not in the state an operation needs.
     #[error("store: {0}")]
     Store(String),

@@ -15,7 +15,9 @@
 //! library never prints.
 
 pub mod aggregate;
+pub mod dem;
 pub mod error;
+pub mod geometry;
 pub mod grading;
 pub mod report;
 pub mod rng;

@@ -1,0 +1,15 @@
+//! The discrete element engine: particles, the paper's contact law (and Hooke for comparisons),
+//! walls, hierarchical linked cells with a Verlet list, and deterministic parallel stepping.
+
+pub mod law;
+pub mod neighbours;
+pub mod vec3;
+pub mod walls;
+pub mod world;
+
+pub use law::{ContactGeom, HookeLaw, NormalLaw, Tangential, VolumeLaw};
+pub use walls::{Face, Wall};
+pub use world::{Body, DT_SAFETY, Diagnostics, World, WorldParams};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,273 @@
+//! Neighbour search: hierarchical linked cells (one grid per size level, each with cells as wide
+//! as that level's largest diameter plus the skin; paper §4, Ogarko & Luding 2012) and the
+//! half Verlet list they produce.
+//!
+//! Particles are put into levels by size: level 0 holds diameters in (d_max/2, d_max], level 1 in
+//! (d_max/4, d_max/2], and so on. A particle searches its own level (pairs with a larger index)
+//! and every coarser level (larger particles), always in the 3×3×3 block of cells around it; so
+//! the cross-level search runs from small to large and finds each pair exactly once.
+//!
+//! The list is a CSR half list: row i holds the partners j > i with |x_i − x_j| < r_i + r_j +
+//! skin, sorted; `lo` holds, for every particle, the slots of the rows where it is the partner.
+
+use rayon::prelude::*;
+
+use super::vec3::{Vec3, norm2, sub};
+
+/// At most this many size levels; smaller particles share the last one.
+const MAX_LEVELS: usize = 8;
+
+/// A half neighbour list in CSR form plus the transposed index.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct NeighbourList {
+    /// Row i is `partner[row_start[i]..row_start[i+1]]` (length n + 1).
+    pub row_start: Vec<u32>,
+    /// Partners j > i, sorted within each row.
+    pub partner: Vec<u32>,
+    /// The slots where particle j is the partner: `lo_slot[lo_start[j]..lo_start[j+1]]`, ascending.
+    pub lo_start: Vec<u32>,
+    /// Slot indices (into `partner`).
+    pub lo_slot: Vec<u32>,
+}
+
+impl NeighbourList {
+    /// Number of pairs.
+    pub fn len(&self) -> usize {
+        self.partner.len()
+    }
+    /// True if there are no pairs.
+    pub fn is_empty(&self) -> bool {
+        self.partner.is_empty()
+    }
+    /// The pairs (i, j), i < j, in slot order.
+    pub fn pairs(&self) -> Vec<(u32, u32)> {
+        let mut out = Vec::with_capacity(self.len());
+        for i in 0..self.row_start.len().saturating_sub(1) {
+            for s in self.row_start[i]..self.row_start[i + 1] {
+                out.push((i as u32, self.partner[s as usize]));
+            }
+        }
+        out
+    }
+    /// The slot of pair (i, j), i < j, if listed.
+    pub fn slot(&self, i: usize, j: u32) -> Option<usize> {
+        let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
+        self.partner[a..b].binary_search(&j).ok().map(|k| a + k)
+    }
+}
+
+/// One level's grid: cells of width `cell` from `origin`, particles counting-sorted by cell.
+struct Grid {
+    origin: Vec3,
+    cell: f64,
+    dims: [usize; 3],
+    start: Vec<u32>,
+    items: Vec<u32>,
+    r_max: f64,
+}
+
+impl Grid {
+    fn coord(&self, x: f64, axis: usize) -> isize {
+        ((x - self.origin[axis]) / self.cell).floor() as isize
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+}
+
+/// Builds the half list of all pairs closer than r_i + r_j + `skin`.
+pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
+    let n = x.len();
+    if n == 0 {
+        return NeighbourList { row_start: vec![0], lo_start: vec![0], ..Default::default() };
+    }
+    let d_max = 2.0 * r.iter().copied().fold(0.0, f64::max);
+    let level_of = |ri: f64| {
+        let mut l = 0;
+        let mut bound = d_max / 2.0;
+        while l + 1 < MAX_LEVELS && 2.0 * ri <= bound {
+            l += 1;
+            bound /= 2.0;
+        }
+        l
+    };
+    let level: Vec<usize> = r.par_iter().map(|&ri| level_of(ri)).collect();
+    let levels = level.iter().copied().max().unwrap_or(0) + 1;
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for p in x {
+        for a in 0..3 {
+            lo[a] = lo[a].min(p[a]);
+            hi[a] = hi[a].max(p[a]);
+        }
+    }
+    let grids: Vec<Grid> = (0..levels)
+        .map(|l| {
+            let r_max = (0..n).filter(|&i| level[i] == l).map(|i| r[i]).fold(0.0, f64::max);
+            let mut cell = (2.0 * r_max + skin).max(1e-9);
+            // Keep the number of cells near the number of particles in sparse domains.
+            let cells =
+                |c: f64| (0..3).map(|a| ((hi[a] - lo[a]) / c).floor() as usize + 1).product::<usize>();
+            while cells(cell) > 4 * n + 64 {
+                cell *= 1.5;
+            }
+            let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
+            let mut g = Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), r_max };
+            let ncell = dims[0] * dims[1] * dims[2];
+            let cell_of = |i: usize| {
+                let c = [0, 1, 2].map(|a| (g.coord(x[i][a], a).max(0) as usize).min(dims[a] - 1));
+                g.index(c)
+            };
+            let mut count = vec![0u32; ncell + 1];
+            let members: Vec<usize> = (0..n).filter(|&i| level[i] == l).collect();
+            let cells_of: Vec<usize> = members.iter().map(|&i| cell_of(i)).collect();
+            for &c in &cells_of {
+                count[c + 1] += 1;
+            }
+            for c in 0..ncell {
+                count[c + 1] += count[c];
+            }
+            let mut fill = count.clone();
+            let mut items = vec![0u32; members.len()];
+            for (&i, &c) in members.iter().zip(&cells_of) {
+                items[fill[c] as usize] = i as u32;
+                fill[c] += 1;
+            }
+            g.start = count;
+            g.items = items;
+            g
+        })
+        .collect();
+
+    // Each particle's partners: same level with a larger index, and all coarser levels.
+    let found: Vec<Vec<u32>> = (0..n)
+        .into_par_iter()
+        .map(|i| {
+            let mut out = Vec::new();
+            let a = level[i];
+            for (b, g) in grids.iter().enumerate().take(a + 1) {
+                let reach = r[i] + g.r_max + skin;
+                let range = [0, 1, 2].map(|ax| {
+                    let c0 = g.coord(x[i][ax] - reach, ax).max(0) as usize;
+                    let c1 = (g.coord(x[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
+                    (c0.min(g.dims[ax] - 1), c1)
+                });
+                for cz in range[2].0..=range[2].1 {
+                    for cy in range[1].0..=range[1].1 {
+                        for cx in range[0].0..=range[0].1 {
+                            let c = g.index([cx, cy, cz]);
+                            for &j in &g.items[g.start[c] as usize..g.start[c + 1] as usize] {
+                                let ju = j as usize;
+                                if (b == a && ju <= i) || ju == i {
+                                    continue;
+                                }
+                                let cut = r[i] + r[ju] + skin;
+                                if norm2(sub(x[i], x[ju])) < cut * cut {
+                                    out.push(j);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            out
+        })
+        .collect();
+
+    // Half list by the smaller index, rows sorted.
+    let mut row_start = vec![0u32; n + 1];
+    for (i, f) in found.iter().enumerate() {
+        for &j in f {
+            row_start[(j as usize).min(i) + 1] += 1;
+        }
+    }
+    for i in 0..n {
+        row_start[i + 1] += row_start[i];
+    }
+    let mut fill = row_start.clone();
+    let mut partner = vec![0u32; row_start[n] as usize];
+    for (i, f) in found.iter().enumerate() {
+        for &j in f {
+            let (row, other) = if (j as usize) > i { (i, j) } else { (j as usize, i as u32) };
+            partner[fill[row] as usize] = other;
+            fill[row] += 1;
+        }
+    }
+    for i in 0..n {
+        partner[row_start[i] as usize..row_start[i + 1] as usize].sort_unstable();
+    }
+    let mut lo_start = vec![0u32; n + 1];
+    for &j in &partner {
+        lo_start[j as usize + 1] += 1;
+    }
+    for i in 0..n {
+        lo_start[i + 1] += lo_start[i];
+    }
+    let mut fill = lo_start.clone();
+    let mut lo_slot = vec![0u32; partner.len()];
+    for (s, &j) in partner.iter().enumerate() {
+        lo_slot[fill[j as usize] as usize] = s as u32;
+        fill[j as usize] += 1;
+    }
+    NeighbourList { row_start, partner, lo_start, lo_slot }
+}
+
+/// All pairs (i < j) closer than r_i + r_j + `skin`, by checking every pair: the reference for
+/// tests.
+pub fn brute_force(x: &[Vec3], r: &[f64], skin: f64) -> Vec<(u32, u32)> {
+    let mut out = Vec::new();
+    for i in 0..x.len() {
+        for j in i + 1..x.len() {
+            let cut = r[i] + r[j] + skin;
+            if norm2(sub(x[i], x[j])) < cut * cut {
+                out.push((i as u32, j as u32));
+            }
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::rng::Stream;
+
+    /// `n` random particles in a `side`³ box, diameters log-uniform in [d_min, d_min·ratio].
+    fn cloud(n: usize, side: f64, d_min: f64, ratio: f64, seed: u64) -> (Vec<Vec3>, Vec<f64>) {
+        let mut rng = Stream::new(seed, "test");
+        let x = (0..n).map(|_| [0, 1, 2].map(|_| side * rng.uniform_open())).collect();
+        let r = (0..n).map(|_| 0.5 * d_min * libm::pow(ratio, rng.uniform_open())).collect();
+        (x, r)
+    }
+
+    #[test]
+    fn the_hierarchical_list_equals_brute_force_for_size_ratios_1_to_16() {
+        for (k, ratio) in [1.0, 2.0, 4.0, 8.0, 16.0].into_iter().enumerate() {
+            for skin in [0.0, 0.3] {
+                let (x, r) = cloud(1500, 40.0, 1.0, ratio, k as u64);
+                let list = build(&x, &r, skin);
+                assert_eq!(list.pairs(), brute_force(&x, &r, skin), "ratio {ratio}, skin {skin}");
+                // The transposed index lists every slot once, under its partner.
+                let mut seen = vec![false; list.len()];
+                for j in 0..x.len() {
+                    for &s in &list.lo_slot[list.lo_start[j] as usize..list.lo_start[j + 1] as usize] {
+                        assert_eq!(list.partner[s as usize] as usize, j);
+                        assert!(!seen[s as usize]);
+                        seen[s as usize] = true;
+                    }
+                }
+                assert!(seen.iter().all(|&s| s));
+            }
+        }
+    }
+
+    #[test]
+    fn a_sparse_tall_domain_and_a_single_particle_work() {
+        let (mut x, r) = cloud(300, 10.0, 0.5, 8.0, 9);
+        for (k, p) in x.iter_mut().enumerate() {
+            p[2] *= 50.0 + k as f64; // very tall and sparse
+        }
+        assert_eq!(build(&x, &r, 0.2).pairs(), brute_force(&x, &r, 0.2));
+        assert!(build(&x[..1], &r[..1], 0.2).is_empty());
+    }
+}

@@ -1,0 +1,242 @@
+//! Engine tests against closed-form mechanics: restitution, equilibrium overlap, the 5/7 rolling
+//! law, momentum conservation, wall forces, brute-force contact sets and determinism.
+
+use super::vec3::{norm2, sub};
+use super::*;
+use crate::geometry::sphere_volume;
+use crate::rng::Stream;
+
+const RHO: f64 = 2.65e-3;
+
+fn body(x: [f64; 3], r: f64, v: [f64; 3]) -> Body {
+    Body { x, v, r, m: RHO * sphere_volume(r), ..Default::default() }
+}
+
+fn params(dt: f64, gravity: [f64; 3]) -> WorldParams {
+    WorldParams { dt_ms: dt, gravity, skin_mm: 0.2, kappa_new: 0.0 }
+}
+
+/// Restitution of a linear spring–dashpot that lets go when its force reaches zero: the
+/// oscillator solution h(t) = v0/ω_d e^(−ζω0 t) sin(ω_d t), ended where k h + c ḣ = 0.
+fn hooke_restitution(zeta: f64) -> f64 {
+    let wd = (1.0 - zeta * zeta).sqrt();
+    // ω0 = 1, v0 = 1: f(θ) ∝ h + 2ζ ḣ.
+    let h = |t: f64| (-zeta * t).exp() * (wd * t).sin() / wd;
+    let hd = |t: f64| (-zeta * t).exp() * ((wd * t).cos() - zeta / wd * (wd * t).sin());
+    let f = |t: f64| h(t) + 2.0 * zeta * hd(t);
+    let (mut a, mut b) = (0.5 * std::f64::consts::PI / wd, std::f64::consts::PI / wd);
+    for _ in 0..200 {
+        let m = 0.5 * (a + b);
+        if f(m) > 0.0 {
+            a = m;
+        } else {
+            b = m;
+        }
+    }
+    -hd(0.5 * (a + b))
+}
+
+/// Two equal spheres colliding head-on at relative speed 1 mm/ms: the relative speed after.
+fn collide<L: NormalLaw>(law: L, dt: f64) -> f64 {
+    let r = 1.0;
+    let bodies = vec![body([0.0, 0.0, 0.0], r, [0.5, 0.0, 0.0]), body([2.05, 0.0, 0.0], r, [-0.5, 0.0, 0.0])];
+    let mut w = World::new(bodies, &[], law, Tangential::default(), params(dt, [0.0; 3])).unwrap();
+    for _ in 0..200_000 {
+        w.step().unwrap();
+        let b = w.bodies();
+        if b[1].x[0] - b[0].x[0] > 2.1 {
+            break;
+        }
+    }
+    let b = w.bodies();
+    b[1].v[0] - b[0].v[0]
+}
+
+#[test]
+fn hooke_restitution_matches_the_damped_oscillator() {
+    let m = RHO * sphere_volume(1.0);
+    let m_eff = m / 2.0;
+    let kn = 5.0;
+    for zeta in [0.0, 0.05, 0.2] {
+        let cn = 2.0 * zeta * (kn * m_eff).sqrt();
+        let period = std::f64::consts::PI * (m_eff / kn).sqrt();
+        let e = collide(HookeLaw { kn_n_per_mm: kn, cn_g_per_ms: cn }, period / 200.0);
+        let want = hooke_restitution(zeta);
+        assert!((e - want).abs() < 0.01 * want, "ζ = {zeta}: e = {e}, oscillator {want}");
+    }
+}
+
+#[test]
+fn the_undamped_volume_law_is_elastic() {
+    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 0.0, s_max: 0.05 };
+    let e = collide(law, 2e-3);
+    assert!((e - 1.0).abs() < 0.005, "e = {e}");
+}
+
+#[test]
+fn a_sphere_resting_on_the_floor_sinks_to_the_volume_laws_equilibrium_and_loads_the_wall() {
+    // (k/d) V_rel V_min = m g with d = 2r, V_min = V: V_rel = 2 ρ g r / k, and V_rel = s²(3 − 2s).
+    let (r, k) = (2.0, 1.0);
+    let g = 9.81e-3;
+    let law = VolumeLaw { k_mpa: k, gamma_n_per_ms: 2.0, s_max: 0.2 };
+    let floor = Wall::plane([0.0; 3], [0.0, 0.0, 1.0]);
+    let b = body([0.0, 0.0, r], r, [0.0; 3]);
+    let m = b.m;
+    let mut w =
+        World::new(vec![b], &[floor], law, Tangential::default(), params(2e-2, [0.0, 0.0, -g])).unwrap();
+    for _ in 0..100_000 {
+        w.step().unwrap();
+    }
+    let target = 2.0 * RHO * g * r / k;
+    let mut s = 0.0;
+    for _ in 0..100 {
+        s = (target / (3.0 - 2.0 * s)).sqrt(); // fixed point of s²(3 − 2s) = V_rel
+    }
+    let h = r - w.bodies()[0].x[2];
+    assert!((h / (2.0 * r) - s).abs() < 0.01 * s, "depth {} vs {s}", h / (2.0 * r));
+    let fz = w.wall_forces()[0][2];
+    assert!((fz + m * g).abs() < 1e-6 * m * g, "wall force {fz} vs −m g = {}", -m * g);
+}
+
+#[test]
+fn a_sliding_sphere_rolls_at_five_sevenths_of_its_speed() {
+    // Kinetic friction brings a sliding solid sphere to rolling at v = 5/7 v0, whatever μ.
+    let r = 2.0;
+    let g = 9.81e-3;
+    let law = HookeLaw { kn_n_per_mm: 50.0, cn_g_per_ms: 0.5 };
+    let tang = Tangential { kt_n_per_mm: 50.0 * 2.0 / 7.0, mu: 0.5, ..Default::default() };
+    let floor = Wall::plane([0.0; 3], [0.0, 0.0, 1.0]);
+    let m = RHO * sphere_volume(r);
+    let sink = m * g / 50.0;
+    let b = body([0.0, 0.0, r - sink], r, [1.0, 0.0, 0.0]);
+    let mut w = World::new(vec![b], &[floor], law, tang, params(5e-3, [0.0, 0.0, -g])).unwrap();
+    for _ in 0..200_000 {
+        w.step().unwrap();
+    }
+    let b = w.bodies()[0];
+    assert!((b.v[0] - 5.0 / 7.0).abs() < 0.01, "v = {}", b.v[0]);
+    // Rolling without slip: v = −ω_y r.
+    assert!((b.v[0] - b.w[1] * b.r).abs() < 0.01, "v {} vs ω r {}", b.v[0], b.w[1] * b.r);
+}
+
+/// A dense polydisperse set in a box: `n` particles, radii 0.5–2.5 mm (ratio 5), on a jittered
+/// cubic lattice of spacing 4.9 mm, so neighbours touch or overlap slightly.
+fn dense(n: usize, seed: u64) -> (Vec<Body>, Vec<Wall>) {
+    let mut rng = Stream::new(seed, "test");
+    let per_side = (n as f64).cbrt().ceil() as usize;
+    let a = 4.9;
+    let side = per_side as f64 * a;
+    let bodies = (0..n)
+        .map(|k| {
+            let r = 0.5 * libm::pow(5.0, rng.uniform_open());
+            let cell = [k % per_side, (k / per_side) % per_side, k / (per_side * per_side)];
+            let x = cell.map(|c| (c as f64 + 0.5) * a + 0.1 * rng.symmetric());
+            body(x, r, [0, 1, 2].map(|_| 0.1 * rng.symmetric()))
+        })
+        .collect();
+    let walls = vec![
+        Wall::plane([0.0; 3], [0.0, 0.0, 1.0]),
+        Wall::Prism { vertices: vec![[0.0, 0.0], [side, 0.0], [side, side], [0.0, side]] },
+        Wall::plane([0.0, 0.0, side], [0.0, 0.0, -1.0]),
+    ];
+    (bodies, walls)
+}
+
+fn hooke_world(bodies: Vec<Body>, walls: &[Wall]) -> World<HookeLaw> {
+    let law = HookeLaw { kn_n_per_mm: 5.0, cn_g_per_ms: 0.05 };
+    let tang = Tangential { kt_n_per_mm: 5.0 * 2.0 / 7.0, mu: 0.5, ..Default::default() };
+    World::new(bodies, walls, law, tang, params(4e-3, [0.0, 0.0, -9.81e-3])).unwrap()
+}
+
+#[test]
+fn contacts_equal_brute_force_with_and_without_walls() {
+    let (bodies, walls) = dense(2000, 3);
+    for with_walls in [false, true] {
+        let w = hooke_world(bodies.clone(), if with_walls { &walls } else { &[] });
+        let mut brute = Vec::new();
+        for i in 0..bodies.len() {
+            for j in i + 1..bodies.len() {
+                let cut = bodies[i].r + bodies[j].r;
+                if norm2(sub(bodies[i].x, bodies[j].x)) < cut * cut {
+                    brute.push((i as u32, j as u32));
+                }
+            }
+        }
+        assert!(!brute.is_empty());
+        assert_eq!(w.contacts(), brute);
+        if with_walls {
+            let side = (2000.0f64).cbrt().ceil() * 4.9;
+            let mut by_hand = Vec::new();
+            for (i, b) in bodies.iter().enumerate() {
+                // Faces: floor, four sides (x = 0, y = 0… counter-clockwise from y = 0), lid.
+                let d = [b.x[2], b.x[1], side - b.x[0], side - b.x[1], b.x[0], side - b.x[2]];
+                for (k, dist) in d.iter().enumerate() {
+                    if *dist < b.r {
+                        by_hand.push((i as u32, k as u32));
+                    }
+                }
+            }
+            assert_eq!(w.wall_contacts(), by_hand);
+        }
+    }
+}
+
+#[test]
+fn momentum_is_conserved_in_a_free_colliding_cloud() {
+    let (mut bodies, _) = dense(1500, 4);
+    bodies.iter_mut().for_each(|b| b.v = [0, 1, 2].map(|a| b.v[a] * 5.0));
+    let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1 };
+    let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.4, gamma_t_per_ms: 0.1, gamma_rel_per_ms: 0.05 };
+    let mut w = World::new(bodies, &[], law, tang, params(1.5e-3, [0.0; 3])).unwrap();
+    let p = |w: &World<VolumeLaw>| {
+        w.bodies().iter().fold([0.0; 3], |s, b| super::vec3::add(s, super::vec3::scale(b.v, b.m)))
+    };
+    let p0 = p(&w);
+    let scale: f64 = w.bodies().iter().map(|b| b.m * norm2(b.v).sqrt()).sum();
+    for _ in 0..500 {
+        w.step().unwrap();
+    }
+    assert!(!w.contacts().is_empty());
+    let p1 = p(&w);
+    for a in 0..3 {
+        assert!((p1[a] - p0[a]).abs() < 1e-12 * scale, "axis {a}: {} vs {}", p1[a], p0[a]);
+    }
+}
+
+#[test]
+fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| {
+            let (bodies, walls) = dense(3000, 5);
+            let mut w = hooke_world(bodies, &walls);
+            for _ in 0..1000 {
+                w.step().unwrap();
+            }
+            let bits: Vec<u64> = w
+                .bodies()
+                .iter()
+                .flat_map(|b| b.x.into_iter().chain(b.v).chain(b.w))
+                .map(f64::to_bits)
+                .collect();
+            (bits, w.diagnostics().rebuilds, w.wall_forces().to_vec())
+        })
+    };
+    let one = run(1);
+    assert!(one.1 > 1, "the run must rebuild its list");
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(1));
+}
+
+#[test]
+fn a_too_large_step_is_refused_and_a_blow_up_is_caught() {
+    let law = HookeLaw { kn_n_per_mm: 5.0, cn_g_per_ms: 0.0 };
+    let bodies = vec![body([0.0; 3], 1.0, [0.0; 3])];
+    let m = bodies[0].m;
+    let limit = DT_SAFETY * (m / 5.0).sqrt();
+    let err = World::new(bodies.clone(), &[], law, Tangential::default(), params(1.01 * limit, [0.0; 3]));
+    assert!(matches!(err, Err(crate::Error::InvalidParameter { ref name, .. }) if name == "dt-ms"));
+    let mut w =
+        World::new(bodies, &[], law, Tangential::default(), params(limit, [0.0, 0.0, f64::NAN])).unwrap();
+    assert!(matches!(w.step(), Err(crate::Error::Unstable(_))));
+}

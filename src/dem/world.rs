@@ -1,0 +1,524 @@
+//! The DEM world: particles, walls, a contact law, and velocity-Verlet stepping, in parallel
+//! and bit-for-bit deterministic for any thread count (DESIGN.md §3, §5).
+//!
+//! Each step: (1) half kick and drift of every particle; (2) if some particle moved more than
+//! half the skin since the last build, rebuild the neighbour list, carrying tangential history
+//! and κ over; (3) every listed pair computes its force once, in parallel, into its own slot;
+//! (4) every particle gathers its slots (+ as row owner, − as partner) in a fixed order, adds
+//! gravity and its wall contacts, and takes the second half kick. Wall forces are summed over
+//! fixed chunks of particles, then over chunks in order. No atomics, no thread-dependent
+//! reductions.
+
+use rayon::prelude::*;
+
+use super::law::{ContactGeom, NormalLaw, Tangential};
+use super::neighbours::{self, NeighbourList};
+use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
+use super::walls::{Face, Wall};
+use crate::{Error, Result};
+
+/// Particles per chunk in per-particle passes and fixed-order reductions.
+const CHUNK: usize = 1024;
+
+/// Safety factor C of the time-step limit Δt_max = C·√(m_min/k_max). A particle pressed between
+/// two contacts of stiffness k oscillates at ω = √(2k/m); C = 0.3 keeps ωΔt ≤ 0.43, a fifth of
+/// Verlet's limit of 2, which leaves room for many simultaneous contacts and for damping.
+pub const DT_SAFETY: f64 = 0.3;
+
+/// The dynamic state of one particle.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Body {
+    /// Centre, mm.
+    pub x: Vec3,
+    /// Velocity, mm/ms.
+    pub v: Vec3,
+    /// Angular velocity, rad/ms.
+    pub w: Vec3,
+    /// Force at the last step, N.
+    pub f: Vec3,
+    /// Torque at the last step, N·mm.
+    pub t: Vec3,
+    /// Radius, mm.
+    pub r: f64,
+    /// Mass, g.
+    pub m: f64,
+}
+
+impl Body {
+    /// Moment of inertia of a solid sphere, I = m d²/10 = 2/5 m r², g·mm².
+    pub fn inertia(&self) -> f64 {
+        0.4 * self.m * self.r * self.r
+    }
+}
+
+/// Engine parameters.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldParams {
+    /// Time step Δt, ms. Must not exceed [`World::dt_max`].
+    pub dt_ms: f64,
+    /// Gravity, mm/ms² (Earth: [0, 0, −9.81e-3]).
+    pub gravity: Vec3,
+    /// Verlet skin, mm: pairs closer than r_i + r_j + skin are listed; the list is rebuilt when
+    /// a particle has moved more than skin/2.
+    pub skin_mm: f64,
+    /// κ of contacts that form (eq 20). Default 0.
+    pub kappa_new: f64,
+}
+
+/// Running diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Diagnostics {
+    /// Steps taken.
+    pub steps: u64,
+    /// Neighbour-list builds (the first included).
+    pub rebuilds: u64,
+    /// Largest speed at the last step, mm/ms.
+    pub v_max: f64,
+}
+
+/// A chunk of particles for the gather pass: its index, bodies and wall histories.
+type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>);
+
+/// Per-slot pair outputs: the force on the row owner and n × F.
+#[derive(Debug, Clone, Copy, Default)]
+struct Slot {
+    f: Vec3,
+    nxf: Vec3,
+}
+
+/// The world.
+pub struct World<L: NormalLaw> {
+    /// Parameters.
+    pub params: WorldParams,
+    law: L,
+    tang: Tangential,
+    bodies: Vec<Body>,
+    x_ref: Vec<Vec3>,
+    faces: Vec<Face>,
+    face_wall: Vec<usize>,
+    walls: usize,
+    wall_hist: Vec<Vec3>,
+    wall_force: Vec<Vec3>,
+    list: NeighbourList,
+    hist: Vec<Vec3>,
+    kappa: Vec<f64>,
+    slots: Vec<Slot>,
+    diag: Diagnostics,
+    track_history: bool,
+    track_kappa: bool,
+}
+
+/// Contact geometry and tangential update shared by pairs and walls: returns the force on
+/// particle i and updates the spring `xi`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn contact_force<L: NormalLaw>(
+    law: &L,
+    tang: &Tangential,
+    g: &ContactGeom,
+    n: Vec3,
+    vrel: Vec3,
+    spin: Vec3,
+    xi: &mut Vec3,
+    dt: f64,
+) -> Vec3 {
+    let f_n = law.force(g);
+    let mut force = scale(n, f_n);
+    // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
+    let vc = sub(vrel, cross(spin, n));
+    let vt = sub(vc, scale(n, dot(vc, n)));
+    if tang.kt_n_per_mm > 0.0 {
+        let mut s = sub(*xi, scale(n, dot(*xi, n)));
+        s = add(s, scale(vt, dt));
+        let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
+        let mut ft = scale(add(scale(s, tang.kt_n_per_mm), damp), -1.0);
+        let limit = tang.mu * f_n.abs();
+        let ft2 = norm2(ft);
+        if ft2 > limit * limit {
+            let k = limit / ft2.sqrt();
+            ft = scale(ft, k);
+            // The spring is reset to what the limited force needs.
+            s = scale(add(ft, damp), -1.0 / tang.kt_n_per_mm);
+        }
+        *xi = s;
+        force = add(force, ft);
+    } else if tang.gamma_t_per_ms > 0.0 {
+        let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
+        let limit = tang.mu * f_n.abs();
+        if tang.mu > 0.0 && norm2(ft) > limit * limit {
+            ft = scale(ft, limit / norm2(ft).sqrt());
+        }
+        force = add(force, ft);
+    }
+    force
+}
+
+impl<L: NormalLaw> World<L> {
+    /// A world of `bodies` (velocities, radii, masses set; forces are computed here) inside
+    /// `walls`, with the normal law `law` and tangential law `tang`. Refuses a Δt above
+    /// [`World::dt_max`] and invalid walls.
+    pub fn new(
+        bodies: Vec<Body>,
+        walls: &[Wall],
+        law: L,
+        tang: Tangential,
+        params: WorldParams,
+    ) -> Result<Self> {
+        if bodies.is_empty() {
+            return Err(Error::invalid("particles", 0, "at least one particle"));
+        }
+        for (i, b) in bodies.iter().enumerate() {
+            if !(b.r > 0.0 && b.m > 0.0 && b.r.is_finite() && b.m.is_finite()) {
+                return Err(Error::invalid_at(
+                    "particles",
+                    i,
+                    format!("r = {} mm, m = {} g", b.r, b.m),
+                    "r > 0, m > 0",
+                ));
+            }
+        }
+        if !(params.skin_mm.is_finite() && params.skin_mm >= 0.0) {
+            return Err(Error::invalid("skin-mm", format!("{} mm", params.skin_mm), "a skin ≥ 0"));
+        }
+        let mut faces = Vec::new();
+        let mut face_wall = Vec::new();
+        for (w, wall) in walls.iter().enumerate() {
+            for f in wall.faces()? {
+                faces.push(f);
+                face_wall.push(w);
+            }
+        }
+        let n = bodies.len();
+        let track_history = tang.kt_n_per_mm > 0.0;
+        let mut world = Self {
+            params,
+            track_kappa: law.name() == "volume",
+            law,
+            tang,
+            x_ref: bodies.iter().map(|b| b.x).collect(),
+            bodies,
+            wall_hist: if track_history { vec![[0.0; 3]; n * faces.len()] } else { Vec::new() },
+            wall_force: vec![[0.0; 3]; walls.len()],
+            walls: walls.len(),
+            faces,
+            face_wall,
+            list: NeighbourList::default(),
+            hist: Vec::new(),
+            kappa: Vec::new(),
+            slots: Vec::new(),
+            diag: Diagnostics::default(),
+            track_history,
+        };
+        let dt_max = world.dt_max();
+        if !(params.dt_ms.is_finite() && params.dt_ms > 0.0 && params.dt_ms <= dt_max) {
+            return Err(Error::invalid(
+                "dt-ms",
+                format!("{} ms", params.dt_ms),
+                format!("a step > 0 and at most Δt_max = {DT_SAFETY}·√(m_min/k_max) = {dt_max:.6e} ms"),
+            ));
+        }
+        world.rebuild();
+        world.forces_and_kick(0.0);
+        Ok(world)
+    }
+
+    /// The largest stable step: [`DT_SAFETY`]·√(m_min/k_max), ms.
+    pub fn dt_max(&self) -> f64 {
+        let m_min = self.bodies.iter().map(|b| b.m).fold(f64::INFINITY, f64::min);
+        let r_max = self.bodies.iter().map(|b| b.r).fold(0.0, f64::max);
+        let k = self.law.max_stiffness(r_max).max(self.tang.kt_n_per_mm);
+        DT_SAFETY * (m_min / k).sqrt()
+    }
+
+    /// The particles, in id order.
+    pub fn bodies(&self) -> &[Body] {
+        &self.bodies
+    }
+    /// The total force on each wall at the last step (the reaction of the particles on it), N.
+    pub fn wall_forces(&self) -> &[Vec3] {
+        &self.wall_force
+    }
+    /// Diagnostics.
+    pub fn diagnostics(&self) -> Diagnostics {
+        self.diag
+    }
+    /// The neighbour list.
+    pub fn neighbours(&self) -> &NeighbourList {
+        &self.list
+    }
+    /// Sets the κ of every listed contact (for curing). No effect for laws without κ.
+    pub fn set_kappa_all(&mut self, kappa: f64) {
+        self.kappa.iter_mut().for_each(|k| *k = kappa);
+        self.params.kappa_new = kappa;
+    }
+
+    /// Kinetic energy (translation + rotation), mJ, summed in a fixed order.
+    pub fn kinetic_energy(&self) -> f64 {
+        let parts: Vec<f64> = self
+            .bodies
+            .par_chunks(CHUNK)
+            .map(|c| c.iter().map(|b| 0.5 * b.m * norm2(b.v) + 0.5 * b.inertia() * norm2(b.w)).sum())
+            .collect();
+        parts.iter().sum()
+    }
+
+    /// Pairs of particles that overlap now, (i, j) with i < j.
+    pub fn contacts(&self) -> Vec<(u32, u32)> {
+        self.list
+            .pairs()
+            .into_iter()
+            .filter(|&(i, j)| {
+                let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
+                let cut = a.r + b.r;
+                norm2(sub(a.x, b.x)) < cut * cut
+            })
+            .collect()
+    }
+
+    /// Particle–face contacts now, (particle, face).
+    pub fn wall_contacts(&self) -> Vec<(u32, u32)> {
+        let mut out = Vec::new();
+        for (i, b) in self.bodies.iter().enumerate() {
+            for (k, f) in self.faces.iter().enumerate() {
+                if f.contact(b.x, b.r).is_some() {
+                    out.push((i as u32, k as u32));
+                }
+            }
+        }
+        out
+    }
+
+    fn rebuild(&mut self) {
+        let x: Vec<Vec3> = self.bodies.iter().map(|b| b.x).collect();
+        let r: Vec<f64> = self.bodies.iter().map(|b| b.r).collect();
+        let new = neighbours::build(&x, &r, self.params.skin_mm);
+        let old = std::mem::take(&mut self.list);
+        let carry = |i: usize, j: u32| if old.row_start.len() > i + 1 { old.slot(i, j) } else { None };
+        let m = new.len();
+        let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
+        let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
+        if self.track_history || self.track_kappa {
+            for i in 0..x.len() {
+                for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
+                    if let Some(o) = carry(i, new.partner[s]) {
+                        if self.track_history {
+                            hist[s] = self.hist[o];
+                        }
+                        if self.track_kappa {
+                            kappa[s] = self.kappa[o];
+                        }
+                    }
+                }
+            }
+        }
+        self.hist = hist;
+        self.kappa = kappa;
+        self.slots = vec![Slot::default(); m];
+        self.list = new;
+        self.x_ref = x;
+        self.diag.rebuilds += 1;
+    }
+
+    /// Pair forces into slots, in parallel over blocks of rows.
+    fn pair_forces(&mut self) {
+        let dt = self.params.dt_ms;
+        let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
+        let n = bodies.len();
+        let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
+        let mut slot_parts = Vec::with_capacity(blocks.len());
+        let mut hist_parts = Vec::with_capacity(blocks.len());
+        let mut kappa_parts = Vec::with_capacity(blocks.len());
+        let (mut slots, mut hist, mut kappa) = (&mut self.slots[..], &mut self.hist[..], &mut self.kappa[..]);
+        for &(a, b) in &blocks {
+            let len = (list.row_start[b] - list.row_start[a]) as usize;
+            let (s, rest) = slots.split_at_mut(len);
+            slot_parts.push(s);
+            slots = rest;
+            let hl = if hist.is_empty() { 0 } else { len };
+            let (h, rest) = hist.split_at_mut(hl);
+            hist_parts.push(h);
+            hist = rest;
+            let kl = if kappa.is_empty() { 0 } else { len };
+            let (k, rest) = kappa.split_at_mut(kl);
+            kappa_parts.push(k);
+            kappa = rest;
+        }
+        let kappa_new = self.params.kappa_new;
+        blocks.into_par_iter().zip(slot_parts).zip(hist_parts).zip(kappa_parts).for_each(
+            |((((a, b), slots), hist), kappa)| {
+                let base = list.row_start[a] as usize;
+                let mut dummy = [0.0; 3];
+                for i in a..b {
+                    let bi = &bodies[i];
+                    for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                        let k = s - base;
+                        let bj = &bodies[list.partner[s] as usize];
+                        let d = sub(bi.x, bj.x);
+                        let dist2 = norm2(d);
+                        let cut = bi.r + bj.r;
+                        if dist2 >= cut * cut {
+                            slots[k] = Slot::default();
+                            if !hist.is_empty() {
+                                hist[k] = [0.0; 3];
+                            }
+                            continue;
+                        }
+                        let dist = dist2.sqrt();
+                        let n = scale(d, 1.0 / dist);
+                        let vrel = sub(bi.v, bj.v);
+                        let g = ContactGeom {
+                            h: cut - dist,
+                            dist,
+                            ri: bi.r,
+                            rj: bj.r,
+                            m_eff: bi.m * bj.m / (bi.m + bj.m),
+                            vn: dot(vrel, n),
+                            kappa: if kappa.is_empty() { kappa_new } else { kappa[k] },
+                        };
+                        let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
+                        let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
+                        let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
+                        if tang.gamma_rel_per_ms > 0.0 {
+                            f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
+                        }
+                        slots[k] = Slot { f, nxf: cross(n, f) };
+                    }
+                }
+            },
+        );
+    }
+
+    /// Gathers forces, adds gravity and walls, and kicks velocities by `kick`·Δt.
+    fn forces_and_kick(&mut self, kick: f64) {
+        self.pair_forces();
+        let dt = self.params.dt_ms;
+        let g = self.params.gravity;
+        let (law, tang, list, slots, faces, face_wall) =
+            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall);
+        let nf = faces.len();
+        let walls = self.walls;
+        let track = self.track_history;
+        let mut hist_chunks: Vec<&mut [Vec3]> =
+            if track && nf > 0 { self.wall_hist.chunks_mut(CHUNK * nf).collect() } else { Vec::new() };
+        let work: Vec<Work<'_>> = self
+            .bodies
+            .chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, b)| (c, b, hist_chunks.get_mut(c).map(std::mem::take)))
+            .collect();
+        let partials: Vec<Vec<Vec3>> = work
+            .into_par_iter()
+            .map(|(c, bodies, mut wh)| {
+                let mut wall_sum = vec![[0.0; 3]; walls];
+                let mut dummy = [0.0; 3];
+                for (k, b) in bodies.iter_mut().enumerate() {
+                    let i = c * CHUNK + k;
+                    let mut f = scale(g, b.m);
+                    let mut tq = [0.0; 3];
+                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                        f = add(f, slot.f);
+                        tq = add(tq, slot.nxf);
+                    }
+                    let mut tq_lo = [0.0; 3];
+                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                        f = sub(f, slots[s as usize].f);
+                        tq_lo = add(tq_lo, slots[s as usize].nxf);
+                    }
+                    // Torque −r (n × F) for both partners of a pair.
+                    tq = scale(add(tq, tq_lo), -b.r);
+                    for (fi, face) in faces.iter().enumerate() {
+                        let xi = match wh.as_deref_mut() {
+                            Some(h) => &mut h[k * nf + fi],
+                            None => &mut dummy,
+                        };
+                        let Some((h, n, u)) = face.contact(b.x, b.r) else {
+                            *xi = [0.0; 3];
+                            continue;
+                        };
+                        let vrel = sub(b.v, u);
+                        let geom = ContactGeom {
+                            h,
+                            dist: b.r - h,
+                            ri: b.r,
+                            rj: f64::INFINITY,
+                            m_eff: b.m,
+                            vn: dot(vrel, n),
+                            kappa: 0.0,
+                        };
+                        let fw = contact_force(law, tang, &geom, n, vrel, scale(b.w, b.r), xi, dt);
+                        f = add(f, fw);
+                        tq = add(tq, scale(cross(n, fw), -b.r));
+                        let w = face_wall[fi];
+                        wall_sum[w] = sub(wall_sum[w], fw);
+                    }
+                    b.f = f;
+                    b.t = tq;
+                    if kick != 0.0 {
+                        b.v = add(b.v, scale(f, kick * dt / b.m));
+                        b.w = add(b.w, scale(tq, kick * dt / b.inertia()));
+                    }
+                }
+                wall_sum
+            })
+            .collect();
+        self.wall_force = vec![[0.0; 3]; walls];
+        for p in partials {
+            for (w, f) in p.into_iter().enumerate() {
+                self.wall_force[w] = add(self.wall_force[w], f);
+            }
+        }
+    }
+
+    /// One velocity-Verlet step. Errors if the state becomes NaN or a particle moves more than
+    /// half the smallest radius in one step (an exploding run).
+    pub fn step(&mut self) -> Result<()> {
+        let dt = self.params.dt_ms;
+        let x_ref = &self.x_ref;
+        let half = 0.5 * dt;
+        let moved: f64 = self
+            .bodies
+            .par_chunks_mut(CHUNK)
+            .enumerate()
+            .map(|(c, chunk)| {
+                let mut worst: f64 = 0.0;
+                for (k, b) in chunk.iter_mut().enumerate() {
+                    b.v = add(b.v, scale(b.f, half / b.m));
+                    b.w = add(b.w, scale(b.t, half / b.inertia()));
+                    b.x = add(b.x, scale(b.v, dt));
+                    let d2 = norm2(sub(b.x, x_ref[c * CHUNK + k]));
+                    // NaN propagates as "moved infinitely far".
+                    worst = if d2.is_nan() { f64::INFINITY } else { worst.max(d2) };
+                }
+                worst
+            })
+            .reduce(|| 0.0, f64::max);
+        for f in &mut self.faces {
+            f.advance(dt);
+        }
+        if !moved.is_finite() {
+            return Err(Error::Unstable(format!(
+                "step {}: the state became NaN or infinite",
+                self.diag.steps + 1
+            )));
+        }
+        let skin = self.params.skin_mm;
+        if moved > 0.25 * skin * skin || skin == 0.0 {
+            self.rebuild();
+        }
+        self.forces_and_kick(0.5);
+        self.diag.steps += 1;
+        let v_max2 = self.bodies.par_iter().map(|b| norm2(b.v)).reduce(|| 0.0, f64::max);
+        self.diag.v_max = v_max2.sqrt();
+        let r_min = self.bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
+        if self.diag.v_max.is_nan() || self.diag.v_max * dt > 0.5 * r_min {
+            return Err(Error::Unstable(format!(
+                "step {}: a particle moves {:.3e} mm per step (v = {:.3e} mm/ms), more than half the smallest \
+                 radius {r_min} mm: the run is unstable; reduce dt-ms or the stiffness",
+                self.diag.steps,
+                self.diag.v_max * dt,
+                self.diag.v_max
+            )));
+        }
+        Ok(())
+    }
+}
