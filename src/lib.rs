@@ -15,6 +15,7 @@
 //! library never prints.
 
 pub mod aggregate;
+pub mod bench;
 pub mod dem;
 pub mod error;
 pub mod geometry;

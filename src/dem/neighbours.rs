@@ -17,6 +17,9 @@ use super::vec3::{Vec3, norm2, sub};
 /// At most this many size levels; smaller particles share the last one.
 const MAX_LEVELS: usize = 8;
 
+/// Particles per block of the parallel search.
+const BLOCK: usize = 2048;
+
 /// A half neighbour list in CSR form plus the transposed index.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct NeighbourList {
@@ -139,36 +142,44 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
         })
         .collect();
 
-    // Each particle's partners: same level with a larger index, and all coarser levels.
-    let found: Vec<Vec<u32>> = (0..n)
-        .into_par_iter()
-        .map(|i| {
-            let mut out = Vec::new();
-            let a = level[i];
-            for (b, g) in grids.iter().enumerate().take(a + 1) {
-                let reach = r[i] + g.r_max + skin;
-                let range = [0, 1, 2].map(|ax| {
-                    let c0 = g.coord(x[i][ax] - reach, ax).max(0) as usize;
-                    let c1 = (g.coord(x[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
-                    (c0.min(g.dims[ax] - 1), c1)
-                });
-                for cz in range[2].0..=range[2].1 {
-                    for cy in range[1].0..=range[1].1 {
-                        for cx in range[0].0..=range[0].1 {
-                            let c = g.index([cx, cy, cz]);
-                            for &j in &g.items[g.start[c] as usize..g.start[c + 1] as usize] {
-                                let ju = j as usize;
-                                if (b == a && ju <= i) || ju == i {
-                                    continue;
-                                }
-                                let cut = r[i] + r[ju] + skin;
-                                if norm2(sub(x[i], x[ju])) < cut * cut {
-                                    out.push(j);
-                                }
+    // Each particle's partners: same level with a larger index, and all coarser levels. Found in
+    // parallel over fixed blocks of particles into one flat buffer per block: (i, j) pairs.
+    let search = |i: usize, out: &mut Vec<(u32, u32)>| {
+        let a = level[i];
+        for (b, g) in grids.iter().enumerate().take(a + 1) {
+            let reach = r[i] + g.r_max + skin;
+            let range = [0, 1, 2].map(|ax| {
+                let c0 = g.coord(x[i][ax] - reach, ax).max(0) as usize;
+                let c1 = (g.coord(x[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
+                (c0.min(g.dims[ax] - 1), c1)
+            });
+            for cz in range[2].0..=range[2].1 {
+                for cy in range[1].0..=range[1].1 {
+                    for cx in range[0].0..=range[0].1 {
+                        let c = g.index([cx, cy, cz]);
+                        for &j in &g.items[g.start[c] as usize..g.start[c + 1] as usize] {
+                            let ju = j as usize;
+                            if (b == a && ju <= i) || ju == i {
+                                continue;
+                            }
+                            let cut = r[i] + r[ju] + skin;
+                            if norm2(sub(x[i], x[ju])) < cut * cut {
+                                out.push((i as u32, j));
                             }
                         }
                     }
                 }
+            }
+        }
+    };
+    let found: Vec<Vec<(u32, u32)>> = (0..n)
+        .step_by(BLOCK)
+        .collect::<Vec<_>>()
+        .into_par_iter()
+        .map(|a| {
+            let mut out = Vec::new();
+            for i in a..(a + BLOCK).min(n) {
+                search(i, &mut out);
             }
             out
         })
@@ -176,23 +187,20 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
 
     // Half list by the smaller index, rows sorted.
     let mut row_start = vec![0u32; n + 1];
-    for (i, f) in found.iter().enumerate() {
-        for &j in f {
-            row_start[(j as usize).min(i) + 1] += 1;
-        }
+    for &(i, j) in found.iter().flatten() {
+        row_start[i.min(j) as usize + 1] += 1;
     }
     for i in 0..n {
         row_start[i + 1] += row_start[i];
     }
     let mut fill = row_start.clone();
     let mut partner = vec![0u32; row_start[n] as usize];
-    for (i, f) in found.iter().enumerate() {
-        for &j in f {
-            let (row, other) = if (j as usize) > i { (i, j) } else { (j as usize, i as u32) };
-            partner[fill[row] as usize] = other;
-            fill[row] += 1;
-        }
+    for &(i, j) in found.iter().flatten() {
+        let (row, other) = if j > i { (i as usize, j) } else { (j as usize, i) };
+        partner[fill[row] as usize] = other;
+        fill[row] += 1;
     }
+    drop(found);
     for i in 0..n {
         partner[row_start[i] as usize..row_start[i + 1] as usize].sort_unstable();
     }

@@ -114,6 +114,7 @@ fn a_sliding_sphere_rolls_at_five_sevenths_of_its_speed() {
         w.step().unwrap();
     }
     let b = w.bodies()[0];
+    let b = &b;
     assert!((b.v[0] - 5.0 / 7.0).abs() < 0.01, "v = {}", b.v[0]);
     // Rolling without slip: v = −ω_y r.
     assert!((b.v[0] - b.w[1] * b.r).abs() < 0.01, "v {} vs ω r {}", b.v[0], b.w[1] * b.r);

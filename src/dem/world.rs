@@ -25,23 +25,29 @@ const CHUNK: usize = 1024;
 /// Verlet's limit of 2, which leaves room for many simultaneous contacts and for damping.
 pub const DT_SAFETY: f64 = 0.3;
 
-/// The dynamic state of one particle.
+/// The dynamic state of one particle. The fields a pair needs come first, so that a pair that
+/// does not touch reads one cache line of its partner.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[repr(C)]
 pub struct Body {
     /// Centre, mm.
     pub x: Vec3,
+    /// Radius, mm.
+    pub r: f64,
     /// Velocity, mm/ms.
     pub v: Vec3,
     /// Angular velocity, rad/ms.
     pub w: Vec3,
+    /// 1/m, set by the world.
+    pub(crate) inv_m: f64,
+    /// Mass, g.
+    pub m: f64,
+    /// 1/I, set by the world.
+    pub(crate) inv_i: f64,
     /// Force at the last step, N.
     pub f: Vec3,
     /// Torque at the last step, N·mm.
     pub t: Vec3,
-    /// Radius, mm.
-    pub r: f64,
-    /// Mass, g.
-    pub m: f64,
 }
 
 impl Body {
@@ -92,7 +98,9 @@ pub struct World<L: NormalLaw> {
     pub params: WorldParams,
     law: L,
     tang: Tangential,
+    /// Particles in internal (space-filling-curve) order; `id[k]` is the id of internal k.
     bodies: Vec<Body>,
+    id: Vec<u32>,
     x_ref: Vec<Vec3>,
     faces: Vec<Face>,
     face_wall: Vec<usize>,
@@ -106,6 +114,7 @@ pub struct World<L: NormalLaw> {
     diag: Diagnostics,
     track_history: bool,
     track_kappa: bool,
+    r_min: f64,
 }
 
 /// Contact geometry and tangential update shared by pairs and walls: returns the force on
@@ -189,13 +198,20 @@ impl<L: NormalLaw> World<L> {
             }
         }
         let n = bodies.len();
+        let mut bodies = bodies;
+        for b in &mut bodies {
+            b.inv_m = 1.0 / b.m;
+            b.inv_i = 1.0 / b.inertia();
+        }
         let track_history = tang.kt_n_per_mm > 0.0;
+        let r_min = bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
         let mut world = Self {
             params,
             track_kappa: law.name() == "volume",
             law,
             tang,
             x_ref: bodies.iter().map(|b| b.x).collect(),
+            id: (0..n as u32).collect(),
             bodies,
             wall_hist: if track_history { vec![[0.0; 3]; n * faces.len()] } else { Vec::new() },
             wall_force: vec![[0.0; 3]; walls.len()],
@@ -207,6 +223,7 @@ impl<L: NormalLaw> World<L> {
             kappa: Vec::new(),
             slots: Vec::new(),
             diag: Diagnostics::default(),
+            r_min,
             track_history,
         };
         let dt_max = world.dt_max();
@@ -231,8 +248,12 @@ impl<L: NormalLaw> World<L> {
     }
 
     /// The particles, in id order.
-    pub fn bodies(&self) -> &[Body] {
-        &self.bodies
+    pub fn bodies(&self) -> Vec<Body> {
+        let mut out = vec![Body::default(); self.bodies.len()];
+        for (k, b) in self.bodies.iter().enumerate() {
+            out[self.id[k] as usize] = *b;
+        }
+        out
     }
     /// The total force on each wall at the last step (the reaction of the particles on it), N.
     pub fn wall_forces(&self) -> &[Vec3] {
@@ -262,9 +283,10 @@ impl<L: NormalLaw> World<L> {
         parts.iter().sum()
     }
 
-    /// Pairs of particles that overlap now, (i, j) with i < j.
+    /// Pairs of particles that overlap now, as ids (i, j) with i < j, sorted.
     pub fn contacts(&self) -> Vec<(u32, u32)> {
-        self.list
+        let mut out: Vec<(u32, u32)> = self
+            .list
             .pairs()
             .into_iter()
             .filter(|&(i, j)| {
@@ -272,13 +294,19 @@ impl<L: NormalLaw> World<L> {
                 let cut = a.r + b.r;
                 norm2(sub(a.x, b.x)) < cut * cut
             })
-            .collect()
+            .map(|(i, j)| {
+                let (a, b) = (self.id[i as usize], self.id[j as usize]);
+                (a.min(b), a.max(b))
+            })
+            .collect();
+        out.sort_unstable();
+        out
     }
 
-    /// Particle–face contacts now, (particle, face).
+    /// Particle–face contacts now, (particle id, face), sorted.
     pub fn wall_contacts(&self) -> Vec<(u32, u32)> {
         let mut out = Vec::new();
-        for (i, b) in self.bodies.iter().enumerate() {
+        for (i, b) in self.bodies().iter().enumerate() {
             for (k, f) in self.faces.iter().enumerate() {
                 if f.contact(b.x, b.r).is_some() {
                     out.push((i as u32, k as u32));
@@ -288,21 +316,71 @@ impl<L: NormalLaw> World<L> {
         out
     }
 
+    /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
+    /// so that neighbours sit close in memory. Returns, for each new index, the old one.
+    fn reorder(&mut self) -> Vec<u32> {
+        let n = self.bodies.len();
+        let cell = 2.0 * self.bodies.iter().map(|b| b.r).fold(0.0, f64::max) + self.params.skin_mm;
+        let mut lo = [f64::INFINITY; 3];
+        for b in &self.bodies {
+            for a in 0..3 {
+                lo[a] = lo[a].min(b.x[a]);
+            }
+        }
+        let spread = |v: u64| {
+            // 21 bits, spread two zeros apart.
+            let mut x = v & 0x1f_ffff;
+            x = (x | x << 32) & 0x1f00000000ffff;
+            x = (x | x << 16) & 0x1f0000ff0000ff;
+            x = (x | x << 8) & 0x100f00f00f00f00f;
+            x = (x | x << 4) & 0x10c30c30c30c30c3;
+            (x | x << 2) & 0x1249249249249249
+        };
+        let mut keys: Vec<(u64, u32, u32)> = self
+            .bodies
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                let c = [0, 1, 2].map(|a| (((b.x[a] - lo[a]) / cell).max(0.0) as u64).min(0x1f_ffff));
+                (spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2, self.id[k], k as u32)
+            })
+            .collect();
+        keys.sort_unstable();
+        let old: Vec<u32> = keys.iter().map(|k| k.2).collect();
+        self.bodies = old.iter().map(|&k| self.bodies[k as usize]).collect();
+        self.id = keys.iter().map(|k| k.1).collect();
+        let nf = self.faces.len();
+        if !self.wall_hist.is_empty() && nf > 0 {
+            let mut wh = vec![[0.0; 3]; n * nf];
+            for (k, &o) in old.iter().enumerate() {
+                wh[k * nf..(k + 1) * nf]
+                    .copy_from_slice(&self.wall_hist[o as usize * nf..(o as usize + 1) * nf]);
+            }
+            self.wall_hist = wh;
+        }
+        old
+    }
+
     fn rebuild(&mut self) {
+        // The old slots are recomputed anyway: free them before the new list is made.
+        self.slots = Vec::new();
+        let came_from = self.reorder();
         let x: Vec<Vec3> = self.bodies.iter().map(|b| b.x).collect();
         let r: Vec<f64> = self.bodies.iter().map(|b| b.r).collect();
         let new = neighbours::build(&x, &r, self.params.skin_mm);
         let old = std::mem::take(&mut self.list);
-        let carry = |i: usize, j: u32| if old.row_start.len() > i + 1 { old.slot(i, j) } else { None };
         let m = new.len();
         let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
-        if self.track_history || self.track_kappa {
+        if (self.track_history || self.track_kappa) && old.row_start.len() == x.len() + 1 {
             for i in 0..x.len() {
                 for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
-                    if let Some(o) = carry(i, new.partner[s]) {
+                    let (a, b) = (came_from[i], came_from[new.partner[s] as usize]);
+                    // The history is kept from the row owner's side: it flips with the order.
+                    let (row, other, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+                    if let Some(o) = old.slot(row as usize, other) {
                         if self.track_history {
-                            hist[s] = self.hist[o];
+                            hist[s] = scale(self.hist[o], sign);
                         }
                         if self.track_kappa {
                             kappa[s] = self.kappa[o];
@@ -357,8 +435,11 @@ impl<L: NormalLaw> World<L> {
                         let dist2 = norm2(d);
                         let cut = bi.r + bj.r;
                         if dist2 >= cut * cut {
-                            slots[k] = Slot::default();
-                            if !hist.is_empty() {
+                            // Write only what a contact left behind: most listed pairs never touch.
+                            if slots[k].f != [0.0; 3] || slots[k].nxf != [0.0; 3] {
+                                slots[k] = Slot::default();
+                            }
+                            if !hist.is_empty() && hist[k] != [0.0; 3] {
                                 hist[k] = [0.0; 3];
                             }
                             continue;
@@ -371,7 +452,7 @@ impl<L: NormalLaw> World<L> {
                             dist,
                             ri: bi.r,
                             rj: bj.r,
-                            m_eff: bi.m * bj.m / (bi.m + bj.m),
+                            m_eff: 1.0 / (bi.inv_m + bj.inv_m),
                             vn: dot(vrel, n),
                             kappa: if kappa.is_empty() { kappa_new } else { kappa[k] },
                         };
@@ -406,10 +487,11 @@ impl<L: NormalLaw> World<L> {
             .enumerate()
             .map(|(c, b)| (c, b, hist_chunks.get_mut(c).map(std::mem::take)))
             .collect();
-        let partials: Vec<Vec<Vec3>> = work
+        let partials: Vec<(Vec<Vec3>, f64)> = work
             .into_par_iter()
             .map(|(c, bodies, mut wh)| {
                 let mut wall_sum = vec![[0.0; 3]; walls];
+                let mut v_max2: f64 = 0.0;
                 let mut dummy = [0.0; 3];
                 for (k, b) in bodies.iter_mut().enumerate() {
                     let i = c * CHUNK + k;
@@ -432,7 +514,9 @@ impl<L: NormalLaw> World<L> {
                             None => &mut dummy,
                         };
                         let Some((h, n, u)) = face.contact(b.x, b.r) else {
-                            *xi = [0.0; 3];
+                            if *xi != [0.0; 3] {
+                                *xi = [0.0; 3];
+                            }
                             continue;
                         };
                         let vrel = sub(b.v, u);
@@ -454,19 +538,24 @@ impl<L: NormalLaw> World<L> {
                     b.f = f;
                     b.t = tq;
                     if kick != 0.0 {
-                        b.v = add(b.v, scale(f, kick * dt / b.m));
-                        b.w = add(b.w, scale(tq, kick * dt / b.inertia()));
+                        b.v = add(b.v, scale(f, kick * dt * b.inv_m));
+                        b.w = add(b.w, scale(tq, kick * dt * b.inv_i));
                     }
+                    let v2 = norm2(b.v);
+                    v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
                 }
-                wall_sum
+                (wall_sum, v_max2)
             })
             .collect();
         self.wall_force = vec![[0.0; 3]; walls];
-        for p in partials {
+        let mut v_max2: f64 = 0.0;
+        for (p, v2) in partials {
+            v_max2 = v_max2.max(v2);
             for (w, f) in p.into_iter().enumerate() {
                 self.wall_force[w] = add(self.wall_force[w], f);
             }
         }
+        self.diag.v_max = v_max2.sqrt();
     }
 
     /// One velocity-Verlet step. Errors if the state becomes NaN or a particle moves more than
@@ -482,8 +571,8 @@ impl<L: NormalLaw> World<L> {
             .map(|(c, chunk)| {
                 let mut worst: f64 = 0.0;
                 for (k, b) in chunk.iter_mut().enumerate() {
-                    b.v = add(b.v, scale(b.f, half / b.m));
-                    b.w = add(b.w, scale(b.t, half / b.inertia()));
+                    b.v = add(b.v, scale(b.f, half * b.inv_m));
+                    b.w = add(b.w, scale(b.t, half * b.inv_i));
                     b.x = add(b.x, scale(b.v, dt));
                     let d2 = norm2(sub(b.x, x_ref[c * CHUNK + k]));
                     // NaN propagates as "moved infinitely far".
@@ -507,9 +596,7 @@ impl<L: NormalLaw> World<L> {
         }
         self.forces_and_kick(0.5);
         self.diag.steps += 1;
-        let v_max2 = self.bodies.par_iter().map(|b| norm2(b.v)).reduce(|| 0.0, f64::max);
-        self.diag.v_max = v_max2.sqrt();
-        let r_min = self.bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
+        let r_min = self.r_min;
         if self.diag.v_max.is_nan() || self.diag.v_max * dt > 0.5 * r_min {
             return Err(Error::Unstable(format!(
                 "step {}: a particle moves {:.3e} mm per step (v = {:.3e} mm/ms), more than half the smallest \

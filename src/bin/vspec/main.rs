@@ -1,6 +1,7 @@
 //! The `vspec` command line: parses arguments, calls the library, prints. No physics here.
 
 mod aggregate;
+mod bench;
 mod grading;
 mod spall1d;
 mod store;
@@ -41,6 +42,9 @@ enum Command {
     Verify(store::VerifyArgs),
     /// Export an object's table as CSV.
     Export(store::ExportArgs),
+    /// Benchmarks of whole workloads.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
 }
 
 fn main() -> ExitCode {
@@ -67,6 +71,7 @@ fn main() -> ExitCode {
         Command::Show(args) => store::show(&root, args),
         Command::Verify(args) => store::verify(&root, args),
         Command::Export(args) => store::export(&root, args),
+        Command::Bench(cmd) => bench::run(cmd),
     };
     match result {
         Ok(code) => code,

@@ -1,0 +1,3 @@
+//! Whole-workload benchmarks (`vspec bench …`).
+
+pub mod pour;

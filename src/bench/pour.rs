@@ -1,0 +1,328 @@
+//! The standard "pour" workload of `shared/bench/` (its RESULTS.md): polydisperse spheres,
+//! 2–8 mm with a Fuller-like grading by mass (q = 0.5), fall under gravity into a 100 × 100 mm
+//! box (floor and four frictional side walls), linear spring–dashpot with absolute damping,
+//! Coulomb friction, no rolling resistance. Units here: g, mm, ms.
+
+use std::path::Path;
+use std::time::Instant;
+
+use sha2::{Digest, Sha256};
+
+use crate::dem::{Body, HookeLaw, NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams};
+use crate::geometry::sphere_volume;
+use crate::rng::Stream;
+use crate::store::canonical::hex;
+use crate::{Error, Result};
+
+/// Which normal law the pour uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PourLaw {
+    /// The workload's linear spring–dashpot (as LIGGGHTS `hooke/stiffness`).
+    Hooke,
+    /// The paper's volume law with force scale `k_mpa` and normal damping `gamma_n_per_ms`.
+    Volume {
+        /// Force scale k, MPa.
+        k_mpa: f64,
+        /// Normal damping γ⊥, 1/ms.
+        gamma_n_per_ms: f64,
+    },
+}
+
+/// Parameters of the pour; defaults are the workload's values converted to g–mm–ms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PourParams {
+    /// Number of particles (when generated). Default 10,000.
+    pub n: usize,
+    /// Steps. Default 20,000.
+    pub steps: u64,
+    /// Normal stiffness k_n, N/mm. Default 5 (5000 N/m).
+    pub kn_n_per_mm: f64,
+    /// Tangential stiffness k_t, N/mm. Default 2/7 k_n.
+    pub kt_n_per_mm: f64,
+    /// Absolute normal damping c_n, g/ms (= kg/s). Default 0.3.
+    pub cn_g_per_ms: f64,
+    /// Friction coefficient μ. Default 0.5.
+    pub mu: f64,
+    /// Time step, ms. Default 9.424e-3 (0.2 √(m_min/k_n)).
+    pub dt_ms: f64,
+    /// Verlet skin, mm. Default 0.5.
+    pub skin_mm: f64,
+    /// Box side, mm. Default 100.
+    pub box_mm: f64,
+    /// Gravity, mm/ms². Default 9.81e-3.
+    pub g: f64,
+    /// Particle density, g/mm³. Default 2.65e-3.
+    pub density: f64,
+    /// Seed of the generated initial state. Default 20240601 (the workload's).
+    pub seed: u64,
+    /// The normal law. Default Hooke.
+    pub law: PourLaw,
+}
+
+impl Default for PourParams {
+    fn default() -> Self {
+        Self {
+            n: 10_000,
+            steps: 20_000,
+            kn_n_per_mm: 5.0,
+            kt_n_per_mm: 5.0 * 2.0 / 7.0,
+            cn_g_per_ms: 0.3,
+            mu: 0.5,
+            dt_ms: 9.424e-3,
+            skin_mm: 0.5,
+            box_mm: 100.0,
+            g: 9.81e-3,
+            density: 2.65e-3,
+            seed: 20_240_601,
+            law: PourLaw::Hooke,
+        }
+    }
+}
+
+/// Diameters 2–8 mm from the workload's mass grading P(d) = (√d − √2)/(√8 − √2), drawn from its
+/// number density ∝ d^−3.5, then positions by random sequential addition (largest first, surface
+/// gaps ≥ 0.1 mm) in the box, up to the height that gives a solid fraction of 0.30.
+pub fn generate(n: usize, box_mm: f64, seed: u64) -> Vec<([f64; 3], f64)> {
+    let (d_min, d_max, q, gap, phi0) = (2.0f64, 8.0f64, 0.5f64, 0.1, 0.30);
+    let mut rng = Stream::new(seed, "pour-diameters");
+    let (a, b) = (libm::pow(d_min, q - 3.0), libm::pow(d_max, q - 3.0));
+    let mut d: Vec<f64> =
+        (0..n).map(|_| libm::pow(a - rng.uniform_open() * (a - b), 1.0 / (q - 3.0))).collect();
+    d.sort_by(|x, y| y.total_cmp(x));
+    let volume: f64 = d.iter().map(|&di| std::f64::consts::PI / 6.0 * di * di * di).sum();
+    let h = volume / (box_mm * box_mm * phi0);
+    let cell = d_max + gap;
+    let dims = [box_mm, box_mm, h].map(|s| (s / cell) as usize + 1);
+    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let mut rng = Stream::new(seed, "pour-positions");
+    let mut placed: Vec<([f64; 3], f64)> = Vec::with_capacity(n);
+    for &di in &d {
+        let r = 0.5 * di;
+        loop {
+            let p = [box_mm, box_mm, h].map(|s| r + (s - 2.0 * r) * rng.uniform_open());
+            let c = [0, 1, 2].map(|k| ((p[k] / cell) as usize).min(dims[k] - 1));
+            let mut ok = true;
+            'search: for cz in c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1) {
+                for cy in c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1) {
+                    for cx in c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1) {
+                        for &j in &grid[(cz * dims[1] + cy) * dims[0] + cx] {
+                            let (q, rj) = placed[j];
+                            let lim = r + rj + gap;
+                            let dd = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
+                            if dd[0] * dd[0] + dd[1] * dd[1] + dd[2] * dd[2] < lim * lim {
+                                ok = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if ok {
+                grid[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(placed.len());
+                placed.push((p, r));
+                break;
+            }
+        }
+    }
+    // Shuffle, so that memory order is not sorted by size (as in the workload).
+    let mut rng = Stream::new(seed, "pour-shuffle");
+    for i in (1..placed.len()).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        placed.swap(i, j);
+    }
+    placed
+}
+
+/// Reads the workload's `data/init_N.txt` (`id diameter x y z`, SI units) into mm.
+pub fn read_init(path: &Path) -> Result<Vec<([f64; 3], f64)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let mut out = Vec::new();
+    for (k, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let v: Vec<f64> =
+            line.split_whitespace().map(str::parse).collect::<std::result::Result<_, _>>().map_err(|_| {
+                Error::File {
+                    path: path.to_path_buf(),
+                    line: k + 1,
+                    message: "expected numbers `id d x y z`".into(),
+                }
+            })?;
+        if v.len() < 5 || !(v[1] > 0.0) {
+            return Err(Error::File {
+                path: path.to_path_buf(),
+                line: k + 1,
+                message: "expected `id diameter x y z` in metres with diameter > 0".into(),
+            });
+        }
+        out.push(([v[2] * 1e3, v[3] * 1e3, v[4] * 1e3], 0.5 * v[1] * 1e3));
+    }
+    if out.is_empty() {
+        return Err(Error::File { path: path.to_path_buf(), line: 0, message: "no particles".into() });
+    }
+    Ok(out)
+}
+
+/// What a pour measured. Definitions of `z95_mm`, `phi_core` and `contacts_per_particle` follow
+/// the workload's `postproc.py`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PourReport {
+    /// Particles.
+    pub n: usize,
+    /// Steps.
+    pub steps: u64,
+    /// Wall-clock time of the stepping loop, s.
+    pub loop_s: f64,
+    /// n × steps / loop_s.
+    pub particle_steps_per_s: f64,
+    /// Neighbour-list builds.
+    pub rebuilds: u64,
+    /// 95th percentile of the particle-centre heights (linear interpolation), mm.
+    pub z95_mm: f64,
+    /// Exact solid volume in the slab 0.25 z95 < z < 0.75 z95 over the slab volume.
+    pub phi_core: f64,
+    /// 2 × overlapping particle pairs / n (walls excluded).
+    pub contacts_per_particle: f64,
+    /// Translational kinetic energy per particle, mJ.
+    pub ke_per_particle_mj: f64,
+    /// Largest overlap over the smaller radius.
+    pub max_rel_overlap: f64,
+    /// SHA-256 of the final positions, velocities and angular velocities (f64 bits, LE, id order).
+    pub state_sha256: String,
+}
+
+/// Volume of the part of a sphere (radius r, centre height zc) between z = a and z = b.
+fn slab_volume(r: f64, zc: f64, a: f64, b: f64) -> f64 {
+    let f = |t: f64| std::f64::consts::PI * (r * r * t - t * t * t / 3.0);
+    let (t1, t2) = ((a - zc).clamp(-r, r), (b - zc).clamp(-r, r));
+    (f(t2) - f(t1)).max(0.0)
+}
+
+/// The metrics of a final state.
+fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, String) {
+    let b = w.bodies();
+    let n = b.len();
+    let mut z: Vec<f64> = b.iter().map(|p| p.x[2]).collect();
+    z.sort_by(f64::total_cmp);
+    let pos = 0.95 * (n - 1) as f64;
+    let (lo, frac) = (pos.floor() as usize, pos - pos.floor());
+    let z95 = if lo + 1 < n { z[lo] + frac * (z[lo + 1] - z[lo]) } else { z[lo] };
+    let (a, c) = (0.25 * z95, 0.75 * z95);
+    let solid: f64 = b.iter().map(|p| slab_volume(p.r, p.x[2], a, c)).sum();
+    let phi_core = solid / (area * (c - a));
+    let contacts = w.contacts();
+    let max_rel = contacts
+        .iter()
+        .map(|&(i, j)| {
+            let (p, q) = (&b[i as usize], &b[j as usize]);
+            let d =
+                ((p.x[0] - q.x[0]).powi(2) + (p.x[1] - q.x[1]).powi(2) + (p.x[2] - q.x[2]).powi(2)).sqrt();
+            (p.r + q.r - d) / p.r.min(q.r)
+        })
+        .fold(0.0, f64::max);
+    let ke: f64 = b.iter().map(|p| 0.5 * p.m * (p.v[0] * p.v[0] + p.v[1] * p.v[1] + p.v[2] * p.v[2])).sum();
+    let mut h = Sha256::new();
+    h.update(b"vspec/pour-state/v1\0");
+    for p in b {
+        for v in p.x.iter().chain(&p.v).chain(&p.w) {
+            h.update(v.to_bits().to_le_bytes());
+        }
+    }
+    (z95, phi_core, 2.0 * contacts.len() as f64 / n as f64, ke / n as f64, max_rel, hex(&h.finalize()))
+}
+
+/// Runs the pour on `initial` (centre mm, radius mm), calling `progress(step)` every 1000 steps.
+pub fn run(initial: &[([f64; 3], f64)], p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourReport> {
+    let bodies: Vec<Body> = initial
+        .iter()
+        .map(|&(x, r)| Body { x, r, m: p.density * sphere_volume(r), ..Default::default() })
+        .collect();
+    let s = p.box_mm;
+    let walls = [
+        Wall::plane([0.0; 3], [0.0, 0.0, 1.0]),
+        Wall::Prism { vertices: vec![[0.0, 0.0], [s, 0.0], [s, s], [0.0, s]] },
+    ];
+    let tang = Tangential { kt_n_per_mm: p.kt_n_per_mm, mu: p.mu, ..Default::default() };
+    let params =
+        WorldParams { dt_ms: p.dt_ms, gravity: [0.0, 0.0, -p.g], skin_mm: p.skin_mm, kappa_new: 0.0 };
+    match p.law {
+        PourLaw::Hooke => {
+            let law = HookeLaw { kn_n_per_mm: p.kn_n_per_mm, cn_g_per_ms: p.cn_g_per_ms };
+            drive(World::new(bodies, &walls, law, tang, params)?, p, progress)
+        }
+        PourLaw::Volume { k_mpa, gamma_n_per_ms } => {
+            let law = VolumeLaw { k_mpa, gamma_n_per_ms, s_max: 0.05 };
+            drive(World::new(bodies, &walls, law, tang, params)?, p, progress)
+        }
+    }
+}
+
+fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourReport> {
+    let start = Instant::now();
+    for k in 1..=p.steps {
+        w.step()?;
+        if k % 1000 == 0 {
+            progress(k);
+        }
+    }
+    let loop_s = start.elapsed().as_secs_f64();
+    let n = w.bodies().len();
+    let (z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj, max_rel_overlap, state_sha256) =
+        measure(&w, p.box_mm * p.box_mm);
+    Ok(PourReport {
+        n,
+        steps: p.steps,
+        loop_s,
+        particle_steps_per_s: n as f64 * p.steps as f64 / loop_s,
+        rebuilds: w.diagnostics().rebuilds,
+        z95_mm,
+        phi_core,
+        contacts_per_particle,
+        ke_per_particle_mj,
+        max_rel_overlap,
+        state_sha256,
+    })
+}
+
+/// A memory figure of this process from `/proc/self/status` (`VmRSS`, `VmHWM`), KiB; `None`
+/// where the system has no such file.
+pub fn memory_kib(field: &str) -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = text.lines().find(|l| l.starts_with(field))?;
+    line.split_whitespace().nth(1)?.parse().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_generated_state_follows_the_workload_distribution_without_overlaps() {
+        let init = generate(3000, 100.0, 1);
+        let d: Vec<f64> = init.iter().map(|(_, r)| 2.0 * r).collect();
+        assert!(d.iter().all(|&x| (2.0..=8.0).contains(&x)));
+        // Number density ∝ d^−3.5 on [2, 8]: mean d = 2.5 (a^−1.5 − b^−1.5)/(1.5 (a^−2.5 − b^−2.5)).
+        let (a, b) = (2.0f64, 8.0f64);
+        let mean = 2.5 * (a.powf(-1.5) - b.powf(-1.5)) / (1.5 * (a.powf(-2.5) - b.powf(-2.5)));
+        let got = d.iter().sum::<f64>() / d.len() as f64;
+        assert!((got - mean).abs() < 0.03 * mean, "mean d {got} vs {mean}");
+        for i in 0..init.len() {
+            for j in i + 1..init.len() {
+                let (p, q) = (init[i].0, init[j].0);
+                let dist2 = (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2);
+                assert!(dist2.sqrt() >= init[i].1 + init[j].1 + 0.1 - 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn the_slab_volume_of_a_sphere_is_exact() {
+        let r = 2.0;
+        let whole = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        assert!((slab_volume(r, 0.0, -5.0, 5.0) - whole).abs() < 1e-12);
+        assert!((slab_volume(r, 0.0, 0.0, 5.0) - whole / 2.0).abs() < 1e-12);
+        assert_eq!(slab_volume(r, 10.0, 0.0, 5.0), 0.0);
+    }
+}
