@@ -150,7 +150,7 @@ pub fn read_init(path: &Path) -> Result<Vec<([f64; 3], f64)>> {
                     message: "expected numbers `id d x y z`".into(),
                 }
             })?;
-        if v.len() < 5 || !(v[1] > 0.0) {
+        if v.len() < 5 || v[1].is_nan() || v[1] <= 0.0 {
             return Err(Error::File {
                 path: path.to_path_buf(),
                 line: k + 1,

@@ -321,12 +321,7 @@ impl<L: NormalLaw> World<L> {
     fn reorder(&mut self) -> Vec<u32> {
         let n = self.bodies.len();
         let cell = 2.0 * self.bodies.iter().map(|b| b.r).fold(0.0, f64::max) + self.params.skin_mm;
-        let mut lo = [f64::INFINITY; 3];
-        for b in &self.bodies {
-            for a in 0..3 {
-                lo[a] = lo[a].min(b.x[a]);
-            }
-        }
+        let lo = self.bodies.iter().fold([f64::INFINITY; 3], |lo, b| [0, 1, 2].map(|a| lo[a].min(b.x[a])));
         let spread = |v: u64| {
             // 21 bits, spread two zeros apart.
             let mut x = v & 0x1f_ffff;
