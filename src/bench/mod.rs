@@ -1,3 +1,4 @@
 //! Whole-workload benchmarks (`vspec bench …`).
 
+pub mod grid;
 pub mod pour;

@@ -220,6 +220,31 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
     NeighbourList { row_start, partner, lo_start, lo_slot }
 }
 
+/// The order of the points `x` along the Morton (Z-order) curve of cells of width `cell`, ties
+/// broken by `tie` (e.g. particle ids): `order[k]` is the index of the k-th point.
+pub fn morton_order(x: &[Vec3], cell: f64, tie: &[u32]) -> Vec<u32> {
+    let lo = x.iter().fold([f64::INFINITY; 3], |lo, p| [0, 1, 2].map(|a| lo[a].min(p[a])));
+    // 21 bits per axis, spread two zeros apart.
+    let spread = |v: u64| {
+        let mut x = v & 0x1f_ffff;
+        x = (x | x << 32) & 0x1f_0000_0000_ffff;
+        x = (x | x << 16) & 0x1f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        (x | x << 2) & 0x1249_2492_4924_9249
+    };
+    let mut keys: Vec<(u64, u32, u32)> = x
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let c = [0, 1, 2].map(|a| (((p[a] - lo[a]) / cell).max(0.0) as u64).min(0x1f_ffff));
+            (spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2, tie[k], k as u32)
+        })
+        .collect();
+    keys.sort_unstable();
+    keys.into_iter().map(|k| k.2).collect()
+}
+
 /// All pairs (i < j) closer than r_i + r_j + `skin`, by checking every pair: the reference for
 /// tests.
 pub fn brute_force(x: &[Vec3], r: &[f64], skin: f64) -> Vec<(u32, u32)> {
@@ -267,6 +292,21 @@ mod tests {
                 assert!(seen.iter().all(|&s| s));
             }
         }
+    }
+
+    #[test]
+    fn morton_order_is_a_permutation_that_keeps_neighbours_close() {
+        let (x, _) = cloud(4000, 50.0, 1.0, 1.0, 11);
+        let ids: Vec<u32> = (0..x.len() as u32).collect();
+        let order = morton_order(&x, 2.0, &ids);
+        let mut seen = order.clone();
+        seen.sort_unstable();
+        assert_eq!(seen, ids);
+        // Consecutive points along the curve are much closer than random pairs (mean ≈ 26 mm here).
+        let step: f64 =
+            order.windows(2).map(|w| norm2(sub(x[w[0] as usize], x[w[1] as usize])).sqrt()).sum::<f64>()
+                / (order.len() - 1) as f64;
+        assert!(step < 8.0, "mean step along the curve {step} mm");
     }
 
     #[test]

@@ -321,29 +321,11 @@ impl<L: NormalLaw> World<L> {
     fn reorder(&mut self) -> Vec<u32> {
         let n = self.bodies.len();
         let cell = 2.0 * self.bodies.iter().map(|b| b.r).fold(0.0, f64::max) + self.params.skin_mm;
-        let lo = self.bodies.iter().fold([f64::INFINITY; 3], |lo, b| [0, 1, 2].map(|a| lo[a].min(b.x[a])));
-        let spread = |v: u64| {
-            // 21 bits, spread two zeros apart.
-            let mut x = v & 0x1f_ffff;
-            x = (x | x << 32) & 0x1f00000000ffff;
-            x = (x | x << 16) & 0x1f0000ff0000ff;
-            x = (x | x << 8) & 0x100f00f00f00f00f;
-            x = (x | x << 4) & 0x10c30c30c30c30c3;
-            (x | x << 2) & 0x1249249249249249
-        };
-        let mut keys: Vec<(u64, u32, u32)> = self
-            .bodies
-            .iter()
-            .enumerate()
-            .map(|(k, b)| {
-                let c = [0, 1, 2].map(|a| (((b.x[a] - lo[a]) / cell).max(0.0) as u64).min(0x1f_ffff));
-                (spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2, self.id[k], k as u32)
-            })
-            .collect();
-        keys.sort_unstable();
-        let old: Vec<u32> = keys.iter().map(|k| k.2).collect();
+        let x: Vec<Vec3> = self.bodies.iter().map(|b| b.x).collect();
+        let old = neighbours::morton_order(&x, cell, &self.id);
+        drop(x);
         self.bodies = old.iter().map(|&k| self.bodies[k as usize]).collect();
-        self.id = keys.iter().map(|k| k.1).collect();
+        self.id = old.iter().map(|&k| self.id[k as usize]).collect();
         let nf = self.faces.len();
         if !self.wall_hist.is_empty() && nf > 0 {
             let mut wh = vec![[0.0; 3]; n * nf];

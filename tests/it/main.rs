@@ -1,6 +1,7 @@
 //! Integration tests: they drive the real `vspec` binary in temporary directories.
 
 mod aggregate;
+mod bench;
 mod spall1d;
 mod store;
 

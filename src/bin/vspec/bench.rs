@@ -14,6 +14,32 @@ pub enum BenchCommand {
     /// The pour workload of shared/bench (RESULTS.md there): 2–8 mm spheres fall into a
     /// 100 × 100 mm box.
     Pour(PourArgs),
+    /// Neighbour-search scaling: hierarchical linked cells on N spheres of size ratio 8
+    /// (2–16 mm), cost per particle at each N.
+    Grid(GridArgs),
+}
+
+/// Arguments of `vspec bench grid`.
+#[derive(Args)]
+pub struct GridArgs {
+    /// Particle counts, comma-separated
+    #[arg(long, value_delimiter = ',', default_values_t = [10_000usize, 100_000, 1_000_000])]
+    n: Vec<usize>,
+    /// Size ratio d_max/d_min (d_min = 2 mm)
+    #[arg(long, default_value_t = 8.0)]
+    ratio: f64,
+    /// Verlet skin, mm
+    #[arg(long, default_value_t = 0.5)]
+    skin_mm: f64,
+    /// Builds per N (the fastest counts)
+    #[arg(long, default_value_t = 3)]
+    repeats: usize,
+    /// Worker threads
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Print JSON: [{n, d_min_mm, d_max_mm, pairs, pairs_per_particle, build_s, ns_per_particle}]
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `vspec bench pour`; defaults are the workload's values in g–mm–ms.
@@ -78,7 +104,39 @@ enum LawArg {
 
 /// Runs `vspec bench …`.
 pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
-    let BenchCommand::Pour(a) = cmd;
+    match cmd {
+        BenchCommand::Pour(a) => pour_cmd(a),
+        BenchCommand::Grid(a) => grid_cmd(a),
+    }
+}
+
+fn grid_cmd(a: GridArgs) -> Result<ExitCode> {
+    if !(a.ratio.is_finite() && a.ratio >= 1.0) {
+        anyhow::bail!("ratio = {}: expected a size ratio ≥ 1", a.ratio);
+    }
+    if let Some(&bad) = a.n.iter().find(|&&n| n == 0) {
+        anyhow::bail!("n = {bad}: expected at least one particle");
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build().context("thread pool")?;
+    let rows: Vec<_> =
+        a.n.iter()
+            .map(|&n| pool.install(|| vspec::bench::grid::run(n, a.ratio, a.skin_mm, a.repeats, 1)))
+            .collect();
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+    } else {
+        println!("{:>10}  {:>8}  {:>10}  {:>10}  {:>12}", "N", "d mm", "pairs/N", "build s", "ns/particle");
+        for r in &rows {
+            println!(
+                "{:>10}  {:>3.0}–{:<4.0}  {:>10.2}  {:>10.4}  {:>12.0}",
+                r.n, r.d_min_mm, r.d_max_mm, r.pairs_per_particle, r.build_s, r.ns_per_particle
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
     let baseline = pour::memory_kib("VmRSS:").unwrap_or(0);
     let p = PourParams {
         n: a.n,
