@@ -83,7 +83,20 @@ pub struct Diagnostics {
 }
 
 /// A chunk of particles for the gather pass: its index, bodies and wall histories.
-type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>);
+type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>, &'a mut [u32]);
+
+/// Splits `s` into consecutive parts of `lens` (an empty `s` gives empty parts: an array a law
+/// does not use).
+fn split_blocks<'a, T>(mut s: &'a mut [T], lens: &[usize]) -> Vec<&'a mut [T]> {
+    let mut out = Vec::with_capacity(lens.len());
+    for &len in lens {
+        let take = if s.is_empty() { 0 } else { len };
+        let (head, rest) = std::mem::take(&mut s).split_at_mut(take);
+        out.push(head);
+        s = rest;
+    }
+    out
+}
 
 /// Per-slot pair outputs: the force on the row owner and n × F.
 #[derive(Debug, Clone, Copy, Default)]
@@ -111,6 +124,10 @@ pub struct World<L: NormalLaw> {
     hist: Vec<Vec3>,
     kappa: Vec<f64>,
     slots: Vec<Slot>,
+    /// 1 where the slot's pair touched at the last force computation.
+    touch: Vec<u8>,
+    /// Per particle, bit k set while it touches face k < 32 (its wall history is live).
+    wall_touch: Vec<u32>,
     diag: Diagnostics,
     track_history: bool,
     track_kappa: bool,
@@ -222,6 +239,8 @@ impl<L: NormalLaw> World<L> {
             hist: Vec::new(),
             kappa: Vec::new(),
             slots: Vec::new(),
+            touch: Vec::new(),
+            wall_touch: vec![0; n],
             diag: Diagnostics::default(),
             r_min,
             track_history,
@@ -326,6 +345,7 @@ impl<L: NormalLaw> World<L> {
         drop(x);
         self.bodies = old.iter().map(|&k| self.bodies[k as usize]).collect();
         self.id = old.iter().map(|&k| self.id[k as usize]).collect();
+        self.wall_touch = old.iter().map(|&k| self.wall_touch[k as usize]).collect();
         let nf = self.faces.len();
         if !self.wall_hist.is_empty() && nf > 0 {
             let mut wh = vec![[0.0; 3]; n * nf];
@@ -349,13 +369,15 @@ impl<L: NormalLaw> World<L> {
         let m = new.len();
         let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
-        if (self.track_history || self.track_kappa) && old.row_start.len() == x.len() + 1 {
+        let mut touch = vec![0u8; m];
+        if old.row_start.len() == x.len() + 1 {
             for i in 0..x.len() {
                 for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
                     let (a, b) = (came_from[i], came_from[new.partner[s] as usize]);
                     // The history is kept from the row owner's side: it flips with the order.
                     let (row, other, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
                     if let Some(o) = old.slot(row as usize, other) {
+                        touch[s] = self.touch[o];
                         if self.track_history {
                             hist[s] = scale(self.hist[o], sign);
                         }
@@ -369,6 +391,7 @@ impl<L: NormalLaw> World<L> {
         self.hist = hist;
         self.kappa = kappa;
         self.slots = vec![Slot::default(); m];
+        self.touch = touch;
         self.list = new;
         self.x_ref = x;
         self.diag.rebuilds += 1;
@@ -380,27 +403,15 @@ impl<L: NormalLaw> World<L> {
         let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
         let n = bodies.len();
         let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
-        let mut slot_parts = Vec::with_capacity(blocks.len());
-        let mut hist_parts = Vec::with_capacity(blocks.len());
-        let mut kappa_parts = Vec::with_capacity(blocks.len());
-        let (mut slots, mut hist, mut kappa) = (&mut self.slots[..], &mut self.hist[..], &mut self.kappa[..]);
-        for &(a, b) in &blocks {
-            let len = (list.row_start[b] - list.row_start[a]) as usize;
-            let (s, rest) = slots.split_at_mut(len);
-            slot_parts.push(s);
-            slots = rest;
-            let hl = if hist.is_empty() { 0 } else { len };
-            let (h, rest) = hist.split_at_mut(hl);
-            hist_parts.push(h);
-            hist = rest;
-            let kl = if kappa.is_empty() { 0 } else { len };
-            let (k, rest) = kappa.split_at_mut(kl);
-            kappa_parts.push(k);
-            kappa = rest;
-        }
+        let lens: Vec<usize> =
+            blocks.iter().map(|&(a, b)| (list.row_start[b] - list.row_start[a]) as usize).collect();
+        let slot_parts = split_blocks(&mut self.slots, &lens);
+        let touch_parts = split_blocks(&mut self.touch, &lens);
+        let hist_parts = split_blocks(&mut self.hist, &lens);
+        let kappa_parts = split_blocks(&mut self.kappa, &lens);
         let kappa_new = self.params.kappa_new;
-        blocks.into_par_iter().zip(slot_parts).zip(hist_parts).zip(kappa_parts).for_each(
-            |((((a, b), slots), hist), kappa)| {
+        blocks.into_par_iter().zip(slot_parts).zip(touch_parts).zip(hist_parts).zip(kappa_parts).for_each(
+            |(((((a, b), slots), touch), hist), kappa)| {
                 let base = list.row_start[a] as usize;
                 let mut dummy = [0.0; 3];
                 for i in a..b {
@@ -412,12 +423,14 @@ impl<L: NormalLaw> World<L> {
                         let dist2 = norm2(d);
                         let cut = bi.r + bj.r;
                         if dist2 >= cut * cut {
-                            // Write only what a contact left behind: most listed pairs never touch.
-                            if slots[k].f != [0.0; 3] || slots[k].nxf != [0.0; 3] {
+                            // A contact that ends leaves a zero slot (the gather adds every slot,
+                            // without branches) and no history; pairs that never touch cost no write.
+                            if touch[k] != 0 {
+                                touch[k] = 0;
                                 slots[k] = Slot::default();
-                            }
-                            if !hist.is_empty() && hist[k] != [0.0; 3] {
-                                hist[k] = [0.0; 3];
+                                if !hist.is_empty() {
+                                    hist[k] = [0.0; 3];
+                                }
                             }
                             continue;
                         }
@@ -440,6 +453,7 @@ impl<L: NormalLaw> World<L> {
                             f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
                         }
                         slots[k] = Slot { f, nxf: cross(n, f) };
+                        touch[k] = 1;
                     }
                 }
             },
@@ -461,12 +475,13 @@ impl<L: NormalLaw> World<L> {
         let work: Vec<Work<'_>> = self
             .bodies
             .chunks_mut(CHUNK)
+            .zip(self.wall_touch.chunks_mut(CHUNK))
             .enumerate()
-            .map(|(c, b)| (c, b, hist_chunks.get_mut(c).map(std::mem::take)))
+            .map(|(c, (b, wt))| (c, b, hist_chunks.get_mut(c).map(std::mem::take), wt))
             .collect();
         let partials: Vec<(Vec<Vec3>, f64)> = work
             .into_par_iter()
-            .map(|(c, bodies, mut wh)| {
+            .map(|(c, bodies, mut wh, wt)| {
                 let mut wall_sum = vec![[0.0; 3]; walls];
                 let mut v_max2: f64 = 0.0;
                 let mut dummy = [0.0; 3];
@@ -486,15 +501,21 @@ impl<L: NormalLaw> World<L> {
                     // Torque −r (n × F) for both partners of a pair.
                     tq = scale(add(tq, tq_lo), -b.r);
                     for (fi, face) in faces.iter().enumerate() {
+                        let bit = if fi < 32 { 1u32 << fi } else { 0 };
+                        let Some((h, n, u)) = face.contact(b.x, b.r) else {
+                            // End the contact's history, if it had one.
+                            if wt[k] & bit != 0 || bit == 0 {
+                                wt[k] &= !bit;
+                                if let Some(hh) = wh.as_deref_mut() {
+                                    hh[k * nf + fi] = [0.0; 3];
+                                }
+                            }
+                            continue;
+                        };
+                        wt[k] |= bit;
                         let xi = match wh.as_deref_mut() {
                             Some(h) => &mut h[k * nf + fi],
                             None => &mut dummy,
-                        };
-                        let Some((h, n, u)) = face.contact(b.x, b.r) else {
-                            if *xi != [0.0; 3] {
-                                *xi = [0.0; 3];
-                            }
-                            continue;
                         };
                         let vrel = sub(b.v, u);
                         let geom = ContactGeom {
