@@ -8,7 +8,7 @@ pub mod walls;
 pub mod world;
 
 pub use law::{ContactGeom, HookeLaw, NormalLaw, Tangential, VolumeLaw};
-pub use walls::{Face, Wall};
+pub use walls::{Cylinder, Face, Plane, Wall};
 pub use world::{Body, DT_SAFETY, Diagnostics, World, WorldParams};
 
 #[cfg(test)]

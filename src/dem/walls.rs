@@ -5,28 +5,36 @@
 use super::vec3::{Vec3, dot, norm2, scale, sub};
 use crate::{Error, Result};
 
+/// An infinite plane through `point` with unit `normal` pointing into the domain, moving with
+/// `velocity`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Plane {
+    /// A point of the plane, mm.
+    pub point: Vec3,
+    /// Unit normal pointing to where particles are.
+    pub normal: Vec3,
+    /// Velocity of the plane, mm/ms.
+    pub velocity: Vec3,
+}
+
+/// The inside of the vertical cylinder with axis through (`cx`, `cy`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Cylinder {
+    /// Axis x, mm.
+    pub cx: f64,
+    /// Axis y, mm.
+    pub cy: f64,
+    /// Radius, mm.
+    pub radius: f64,
+}
+
 /// A wall, as a user describes it.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Wall {
-    /// The plane through `point` with unit `normal` pointing into the domain, moving with
-    /// `velocity` (mm/ms).
-    Plane {
-        /// A point of the plane, mm.
-        point: Vec3,
-        /// Unit normal pointing to where particles are.
-        normal: Vec3,
-        /// Velocity of the plane, mm/ms.
-        velocity: Vec3,
-    },
-    /// The inside of the vertical cylinder with axis through (`cx`, `cy`) and `radius`, mm.
-    Cylinder {
-        /// Axis x, mm.
-        cx: f64,
-        /// Axis y, mm.
-        cy: f64,
-        /// Radius, mm.
-        radius: f64,
-    },
+    /// A plane (it may move).
+    Plane(Plane),
+    /// The inside of a vertical cylinder.
+    Cylinder(Cylinder),
     /// The inside of a vertical prism over a convex polygon (vertices counter-clockwise, mm).
     Prism {
         /// The polygon's vertices (x, y), counter-clockwise.
@@ -38,23 +46,9 @@ pub enum Wall {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Face {
     /// A plane: distance = (x − point)·normal.
-    Plane {
-        /// A point of the plane, mm.
-        point: Vec3,
-        /// Inward unit normal.
-        normal: Vec3,
-        /// Velocity, mm/ms.
-        velocity: Vec3,
-    },
-    /// Inside of a vertical cylinder.
-    Cylinder {
-        /// Axis x, mm.
-        cx: f64,
-        /// Axis y, mm.
-        cy: f64,
-        /// Radius, mm.
-        radius: f64,
-    },
+    Plane(Plane),
+    /// The inside of a vertical cylinder.
+    Cylinder(Cylinder),
 }
 
 impl Face {
@@ -63,11 +57,11 @@ impl Face {
     #[inline]
     pub fn contact(&self, x: Vec3, r: f64) -> Option<(f64, Vec3, Vec3)> {
         match *self {
-            Face::Plane { point, normal, velocity } => {
+            Face::Plane(Plane { point, normal, velocity }) => {
                 let h = r - dot(sub(x, point), normal);
                 (h > 0.0).then_some((h, normal, velocity))
             }
-            Face::Cylinder { cx, cy, radius } => {
+            Face::Cylinder(Cylinder { cx, cy, radius }) => {
                 let (dx, dy) = (x[0] - cx, x[1] - cy);
                 let rho2 = dx * dx + dy * dy;
                 let reach = radius - r;
@@ -86,7 +80,7 @@ impl Face {
 
     /// Moves the face by its velocity over `dt`.
     pub fn advance(&mut self, dt: f64) {
-        if let Face::Plane { point, velocity, .. } = self {
+        if let Face::Plane(Plane { point, velocity, .. }) = self {
             *point = [point[0] + velocity[0] * dt, point[1] + velocity[1] * dt, point[2] + velocity[2] * dt];
         }
     }
@@ -96,28 +90,32 @@ impl Wall {
     /// A plane through `point` with inward `normal` (normalised here), at rest.
     pub fn plane(point: Vec3, normal: Vec3) -> Self {
         let len = norm2(normal).sqrt();
-        Wall::Plane { point, normal: scale(normal, 1.0 / len), velocity: [0.0; 3] }
+        Wall::Plane(Plane { point, normal: scale(normal, 1.0 / len), velocity: [0.0; 3] })
     }
 
     /// The faces of this wall; checks the geometry.
     pub fn faces(&self) -> Result<Vec<Face>> {
         match self {
-            Wall::Plane { point, normal, velocity } => {
-                let len = norm2(*normal).sqrt();
-                if !(len > 0.0 && len.is_finite()) {
-                    return Err(Error::invalid("wall normal", format!("{normal:?}"), "a non-zero vector"));
+            Wall::Plane(p) => {
+                let len = norm2(p.normal).sqrt();
+                if len.is_nan() || len == 0.0 || len.is_infinite() {
+                    return Err(Error::invalid(
+                        "wall normal",
+                        format!("{:?}", p.normal),
+                        "a non-zero vector",
+                    ));
                 }
-                Ok(vec![Face::Plane {
-                    point: *point,
-                    normal: scale(*normal, 1.0 / len),
-                    velocity: *velocity,
-                }])
+                Ok(vec![Face::Plane(Plane { normal: scale(p.normal, 1.0 / len), ..*p })])
             }
-            Wall::Cylinder { cx, cy, radius } => {
-                if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(Error::invalid("cylinder radius", format!("{radius} mm"), "a radius > 0"));
+            Wall::Cylinder(c) => {
+                if c.radius.is_nan() || c.radius <= 0.0 || c.radius.is_infinite() {
+                    return Err(Error::invalid(
+                        "cylinder radius",
+                        format!("{} mm", c.radius),
+                        "a radius > 0",
+                    ));
                 }
-                Ok(vec![Face::Cylinder { cx: *cx, cy: *cy, radius: *radius }])
+                Ok(vec![Face::Cylinder(*c)])
             }
             Wall::Prism { vertices } => {
                 let n = vertices.len();
@@ -138,11 +136,11 @@ impl Wall {
                     }
                     let len = (ex * ex + ey * ey).sqrt();
                     // Counter-clockwise: the inside is to the left of each edge.
-                    faces.push(Face::Plane {
+                    faces.push(Face::Plane(Plane {
                         point: [a[0], a[1], 0.0],
                         normal: [-ey / len, ex / len, 0.0],
                         velocity: [0.0; 3],
-                    });
+                    }));
                 }
                 Ok(faces)
             }
@@ -172,7 +170,7 @@ mod tests {
 
     #[test]
     fn the_cylinder_pushes_towards_its_axis() {
-        let f = Wall::Cylinder { cx: 0.0, cy: 0.0, radius: 10.0 }.faces().unwrap()[0];
+        let f = Wall::Cylinder(Cylinder { cx: 0.0, cy: 0.0, radius: 10.0 }).faces().unwrap()[0];
         assert!(f.contact([8.0, 0.0, 1.0], 1.5).is_none());
         let (h, n, _) = f.contact([0.0, 9.0, 1.0], 1.5).unwrap();
         assert!((h - 0.5).abs() < 1e-12);
