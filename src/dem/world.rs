@@ -98,6 +98,31 @@ fn split_blocks<'a, T>(mut s: &'a mut [T], lens: &[usize]) -> Vec<&'a mut [T]> {
     out
 }
 
+/// Reorders `v`, seen as blocks of `width` elements, so that new block k is old block `src[k]`,
+/// in place (cycle by cycle), without a second copy of `v`.
+fn permute_in_place<T: Copy>(v: &mut [T], src: &[u32], width: usize) {
+    let mut done = vec![false; src.len()];
+    let mut tmp = Vec::with_capacity(width);
+    for start in 0..src.len() {
+        if done[start] {
+            continue;
+        }
+        tmp.clear();
+        tmp.extend_from_slice(&v[start * width..(start + 1) * width]);
+        let mut j = start;
+        loop {
+            done[j] = true;
+            let next = src[j] as usize;
+            if next == start {
+                v[j * width..(j + 1) * width].copy_from_slice(&tmp);
+                break;
+            }
+            v.copy_within(next * width..(next + 1) * width, j * width);
+            j = next;
+        }
+    }
+}
+
 /// Per-slot pair outputs: the force on the row owner and n × F.
 #[derive(Debug, Clone, Copy, Default)]
 struct Slot {
@@ -338,22 +363,18 @@ impl<L: NormalLaw> World<L> {
     /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
     /// so that neighbours sit close in memory. Returns, for each new index, the old one.
     fn reorder(&mut self) -> Vec<u32> {
-        let n = self.bodies.len();
         let cell = 2.0 * self.bodies.iter().map(|b| b.r).fold(0.0, f64::max) + self.params.skin_mm;
-        let x: Vec<Vec3> = self.bodies.iter().map(|b| b.x).collect();
-        let old = neighbours::morton_order(&x, cell, &self.id);
-        drop(x);
-        self.bodies = old.iter().map(|&k| self.bodies[k as usize]).collect();
-        self.id = old.iter().map(|&k| self.id[k as usize]).collect();
-        self.wall_touch = old.iter().map(|&k| self.wall_touch[k as usize]).collect();
+        // x_ref is rewritten at the rebuild anyway: use it as scratch for the positions.
+        for (x, b) in self.x_ref.iter_mut().zip(&self.bodies) {
+            *x = b.x;
+        }
+        let old = neighbours::morton_order(&self.x_ref, cell, &self.id);
         let nf = self.faces.len();
+        permute_in_place(&mut self.bodies, &old, 1);
+        permute_in_place(&mut self.id, &old, 1);
+        permute_in_place(&mut self.wall_touch, &old, 1);
         if !self.wall_hist.is_empty() && nf > 0 {
-            let mut wh = vec![[0.0; 3]; n * nf];
-            for (k, &o) in old.iter().enumerate() {
-                wh[k * nf..(k + 1) * nf]
-                    .copy_from_slice(&self.wall_hist[o as usize * nf..(o as usize + 1) * nf]);
-            }
-            self.wall_hist = wh;
+            permute_in_place(&mut self.wall_hist, &old, nf);
         }
         old
     }
@@ -362,16 +383,20 @@ impl<L: NormalLaw> World<L> {
         // The old slots are recomputed anyway: free them before the new list is made.
         self.slots = Vec::new();
         let came_from = self.reorder();
-        let x: Vec<Vec3> = self.bodies.iter().map(|b| b.x).collect();
+        for (x, b) in self.x_ref.iter_mut().zip(&self.bodies) {
+            *x = b.x;
+        }
         let r: Vec<f64> = self.bodies.iter().map(|b| b.r).collect();
-        let new = neighbours::build(&x, &r, self.params.skin_mm);
+        let new = neighbours::build(&self.x_ref, &r, self.params.skin_mm);
+        drop(r);
+        let n = self.bodies.len();
         let old = std::mem::take(&mut self.list);
         let m = new.len();
         let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
         let mut touch = vec![0u8; m];
-        if old.row_start.len() == x.len() + 1 {
-            for i in 0..x.len() {
+        if old.row_start.len() == n + 1 {
+            for i in 0..n {
                 for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
                     let (a, b) = (came_from[i], came_from[new.partner[s] as usize]);
                     // The history is kept from the row owner's side: it flips with the order.
@@ -393,7 +418,6 @@ impl<L: NormalLaw> World<L> {
         self.slots = vec![Slot::default(); m];
         self.touch = touch;
         self.list = new;
-        self.x_ref = x;
         self.diag.rebuilds += 1;
     }
 
@@ -605,5 +629,21 @@ impl<L: NormalLaw> World<L> {
             )));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod permute_tests {
+    use super::permute_in_place;
+
+    #[test]
+    fn in_place_permutation_matches_a_copying_gather() {
+        let src: Vec<u32> = vec![3, 0, 4, 1, 2, 6, 5];
+        let old: Vec<u32> = (0..14).collect();
+        let mut v = old.clone();
+        permute_in_place(&mut v, &src, 2);
+        let want: Vec<u32> =
+            src.iter().flat_map(|&k| [old[2 * k as usize], old[2 * k as usize + 1]]).collect();
+        assert_eq!(v, want);
     }
 }
