@@ -85,6 +85,59 @@ pub struct Diagnostics {
 /// A chunk of particles for the gather pass: its index, bodies and wall histories.
 type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>, &'a mut [u32]);
 
+/// The force on `bi` from `bj` and n × F, or `None` if they do not touch; updates the pair's
+/// tangential spring `xi`.
+#[inline(always)]
+fn pair_kernel<L: NormalLaw>(
+    law: &L,
+    tang: &Tangential,
+    bi: &Body,
+    bj: &Body,
+    xi: &mut Vec3,
+    kappa: f64,
+    dt: f64,
+) -> Option<(Vec3, Vec3)> {
+    let d = sub(bi.x, bj.x);
+    let dist2 = norm2(d);
+    let cut = bi.r + bj.r;
+    if dist2 >= cut * cut {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let n = scale(d, 1.0 / dist);
+    let vrel = sub(bi.v, bj.v);
+    let g = ContactGeom {
+        h: cut - dist,
+        dist,
+        ri: bi.r,
+        rj: bj.r,
+        m_eff: 1.0 / (bi.inv_m + bj.inv_m),
+        vn: dot(vrel, n),
+        kappa,
+    };
+    let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
+    let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
+    if tang.gamma_rel_per_ms > 0.0 {
+        f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
+    }
+    Some((f, cross(n, f)))
+}
+
+/// A pair that does not touch (any more): a contact that ends leaves a zero slot (the gather adds
+/// every slot, without branches) and no history; pairs that never touch cost no write.
+#[inline(always)]
+fn end_contact(touch: &mut [u8], slots: Option<&mut [Slot]>, hist: &mut [Vec3], k: usize) {
+    if touch[k] != 0 {
+        touch[k] = 0;
+        if let Some(slots) = slots {
+            slots[k] = Slot::default();
+        }
+        if !hist.is_empty() {
+            hist[k] = [0.0; 3];
+        }
+    }
+}
+
 /// Splits `s` into consecutive parts of `lens` (an empty `s` gives empty parts: an array a law
 /// does not use).
 fn split_blocks<'a, T>(mut s: &'a mut [T], lens: &[usize]) -> Vec<&'a mut [T]> {
@@ -149,6 +202,8 @@ pub struct World<L: NormalLaw> {
     hist: Vec<Vec3>,
     kappa: Vec<f64>,
     slots: Vec<Slot>,
+    /// Per-particle force and n × F sums of the serial pass.
+    acc: Vec<[Vec3; 2]>,
     /// 1 where the slot's pair touched at the last force computation.
     touch: Vec<u8>,
     /// Per particle, bit k set while it touches face k < 32 (its wall history is live).
@@ -247,6 +302,8 @@ impl<L: NormalLaw> World<L> {
         }
         let track_history = tang.kt_n_per_mm > 0.0;
         let r_min = bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
+        // +0.0 for −0.0, so that sums start from the same zeros on every path.
+        let params = WorldParams { gravity: params.gravity.map(|g| g + 0.0), ..params };
         let mut world = Self {
             params,
             track_kappa: law.name() == "volume",
@@ -265,6 +322,7 @@ impl<L: NormalLaw> World<L> {
             kappa: Vec::new(),
             slots: Vec::new(),
             touch: Vec::new(),
+            acc: Vec::new(),
             wall_touch: vec![0; n],
             diag: Diagnostics::default(),
             r_min,
@@ -415,16 +473,55 @@ impl<L: NormalLaw> World<L> {
         }
         self.hist = hist;
         self.kappa = kappa;
-        self.slots = vec![Slot::default(); m];
         self.touch = touch;
         self.list = new;
         self.diag.rebuilds += 1;
     }
 
-    /// Pair forces into slots, in parallel over blocks of rows.
-    fn pair_forces(&mut self) {
+    /// Pair forces: in parallel into slots, or, on one thread, straight into per-particle sums
+    /// in the order the parallel gather uses (partner contributions, then own row), so both
+    /// give the same bits.
+    fn pair_forces(&mut self, serial: bool) {
+        if serial {
+            self.pair_forces_serial();
+        } else {
+            self.pair_forces_parallel();
+        }
+    }
+
+    fn pair_forces_serial(&mut self) {
+        let dt = self.params.dt_ms;
+        let g = self.params.gravity;
+        let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
+        let kappa_new = self.params.kappa_new;
+        self.acc.clear();
+        self.acc.extend(bodies.iter().map(|b| [scale(g, b.m), [0.0; 3]]));
+        let (acc, touch, hist, kappa) = (&mut self.acc, &mut self.touch, &mut self.hist, &self.kappa);
+        let mut dummy = [0.0; 3];
+        for i in 0..bodies.len() {
+            let bi = &bodies[i];
+            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                let j = list.partner[s] as usize;
+                let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
+                let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
+                match pair_kernel(law, tang, bi, &bodies[j], xi, kap, dt) {
+                    Some((f, nxf)) => {
+                        touch[s] = 1;
+                        acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
+                        acc[i] = [add(acc[i][0], f), add(acc[i][1], nxf)];
+                    }
+                    None => end_contact(touch, None, hist, s),
+                }
+            }
+        }
+    }
+
+    fn pair_forces_parallel(&mut self) {
         let dt = self.params.dt_ms;
         let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
+        if self.slots.len() != list.len() {
+            self.slots = vec![Slot::default(); list.len()];
+        }
         let n = bodies.len();
         let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
         let lens: Vec<usize> =
@@ -442,42 +539,15 @@ impl<L: NormalLaw> World<L> {
                     let bi = &bodies[i];
                     for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                         let k = s - base;
-                        let bj = &bodies[list.partner[s] as usize];
-                        let d = sub(bi.x, bj.x);
-                        let dist2 = norm2(d);
-                        let cut = bi.r + bj.r;
-                        if dist2 >= cut * cut {
-                            // A contact that ends leaves a zero slot (the gather adds every slot,
-                            // without branches) and no history; pairs that never touch cost no write.
-                            if touch[k] != 0 {
-                                touch[k] = 0;
-                                slots[k] = Slot::default();
-                                if !hist.is_empty() {
-                                    hist[k] = [0.0; 3];
-                                }
-                            }
-                            continue;
-                        }
-                        let dist = dist2.sqrt();
-                        let n = scale(d, 1.0 / dist);
-                        let vrel = sub(bi.v, bj.v);
-                        let g = ContactGeom {
-                            h: cut - dist,
-                            dist,
-                            ri: bi.r,
-                            rj: bj.r,
-                            m_eff: 1.0 / (bi.inv_m + bj.inv_m),
-                            vn: dot(vrel, n),
-                            kappa: if kappa.is_empty() { kappa_new } else { kappa[k] },
-                        };
-                        let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
                         let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
-                        let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
-                        if tang.gamma_rel_per_ms > 0.0 {
-                            f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
+                        let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
+                        match pair_kernel(law, tang, bi, &bodies[list.partner[s] as usize], xi, kap, dt) {
+                            Some((f, nxf)) => {
+                                slots[k] = Slot { f, nxf };
+                                touch[k] = 1;
+                            }
+                            None => end_contact(touch, Some(slots), hist, k),
                         }
-                        slots[k] = Slot { f, nxf: cross(n, f) };
-                        touch[k] = 1;
                     }
                 }
             },
@@ -486,11 +556,12 @@ impl<L: NormalLaw> World<L> {
 
     /// Gathers forces, adds gravity and walls, and kicks velocities by `kick`·Δt.
     fn forces_and_kick(&mut self, kick: f64) {
-        self.pair_forces();
+        let serial = rayon::current_num_threads() == 1;
+        self.pair_forces(serial);
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
-        let (law, tang, list, slots, faces, face_wall) =
-            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall);
+        let (law, tang, list, slots, faces, face_wall, acc) =
+            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall, &self.acc);
         let nf = faces.len();
         let walls = self.walls;
         let track = self.track_history;
@@ -511,19 +582,24 @@ impl<L: NormalLaw> World<L> {
                 let mut dummy = [0.0; 3];
                 for (k, b) in bodies.iter_mut().enumerate() {
                     let i = c * CHUNK + k;
-                    let mut f = scale(g, b.m);
-                    let mut tq = [0.0; 3];
-                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
-                        f = add(f, slot.f);
-                        tq = add(tq, slot.nxf);
-                    }
-                    let mut tq_lo = [0.0; 3];
-                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
-                        f = sub(f, slots[s as usize].f);
-                        tq_lo = add(tq_lo, slots[s as usize].nxf);
-                    }
+                    // Gravity, then the pairs where i is the partner, then its own row: the
+                    // order of the serial pass.
+                    let (mut f, mut tq) = if serial {
+                        (acc[i][0], acc[i][1])
+                    } else {
+                        let (mut f, mut tq) = (scale(g, b.m), [0.0; 3]);
+                        for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                            f = sub(f, slots[s as usize].f);
+                            tq = add(tq, slots[s as usize].nxf);
+                        }
+                        for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                            f = add(f, slot.f);
+                            tq = add(tq, slot.nxf);
+                        }
+                        (f, tq)
+                    };
                     // Torque −r (n × F) for both partners of a pair.
-                    tq = scale(add(tq, tq_lo), -b.r);
+                    tq = scale(tq, -b.r);
                     for (fi, face) in faces.iter().enumerate() {
                         let bit = if fi < 32 { 1u32 << fi } else { 0 };
                         let Some((h, n, u)) = face.contact(b.x, b.r) else {
