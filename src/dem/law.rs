@@ -35,6 +35,8 @@ pub trait NormalLaw: Sync + Send {
     fn max_stiffness(&self, r_max: f64) -> f64;
     /// A short name (`volume`, `hooke`).
     fn name(&self) -> &'static str;
+    /// Whether `force` reads `ContactGeom::m_eff` (so that it can be skipped when not).
+    fn uses_mass(&self) -> bool;
 }
 
 /// The paper's volume law (eq 20): f⊥ = (k/d)(V_rel − κ)V_min − γ⊥ m_eff v⊥, with V_rel the
@@ -70,6 +72,10 @@ impl NormalLaw for VolumeLaw {
     fn name(&self) -> &'static str {
         "volume"
     }
+
+    fn uses_mass(&self) -> bool {
+        self.gamma_n_per_ms != 0.0
+    }
 }
 
 /// A linear spring–dashpot: f = k_n h − c_n v_n with absolute damping c_n, never attractive
@@ -94,6 +100,10 @@ impl NormalLaw for HookeLaw {
 
     fn name(&self) -> &'static str {
         "hooke"
+    }
+
+    fn uses_mass(&self) -> bool {
+        false
     }
 }
 

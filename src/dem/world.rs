@@ -111,7 +111,12 @@ fn pair_kernel<L: NormalLaw>(
         dist,
         ri: bi.r,
         rj: bj.r,
-        m_eff: 1.0 / (bi.inv_m + bj.inv_m),
+        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it.
+        m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
+            1.0 / (bi.inv_m + bj.inv_m)
+        } else {
+            0.0
+        },
         vn: dot(vrel, n),
         kappa,
     };
@@ -208,6 +213,9 @@ pub struct World<L: NormalLaw> {
     touch: Vec<u8>,
     /// Per particle, bit k set while it touches face k < 32 (its wall history is live).
     wall_touch: Vec<u32>,
+    /// Per particle, bit k set if face k < 32 was within r + skin at the last rebuild or moves:
+    /// only those can touch it before the next rebuild. All ones with more than 32 faces.
+    wall_near: Vec<u32>,
     diag: Diagnostics,
     track_history: bool,
     track_kappa: bool,
@@ -324,6 +332,7 @@ impl<L: NormalLaw> World<L> {
             touch: Vec::new(),
             acc: Vec::new(),
             wall_touch: vec![0; n],
+            wall_near: vec![u32::MAX; n],
             diag: Diagnostics::default(),
             r_min,
             track_history,
@@ -437,10 +446,33 @@ impl<L: NormalLaw> World<L> {
         old
     }
 
+    /// Marks, per particle, the faces it can reach before the next rebuild: within r + skin now
+    /// (a particle moves less than skin/2 between rebuilds), or moving.
+    fn update_wall_near(&mut self) {
+        let (faces, skin) = (&self.faces, self.params.skin_mm);
+        if faces.len() > 32 {
+            self.wall_near.iter_mut().for_each(|m| *m = u32::MAX);
+            return;
+        }
+        let moving: u32 = faces
+            .iter()
+            .enumerate()
+            .filter(|(_, f)| matches!(f, Face::Plane(p) if p.velocity != [0.0; 3]))
+            .fold(0, |m, (k, _)| m | 1 << k);
+        for (near, b) in self.wall_near.iter_mut().zip(&self.bodies) {
+            *near = faces
+                .iter()
+                .enumerate()
+                .filter(|(_, f)| f.contact(b.x, b.r + skin).is_some())
+                .fold(moving, |m, (k, _)| m | 1 << k);
+        }
+    }
+
     fn rebuild(&mut self) {
         // The old slots are recomputed anyway: free them before the new list is made.
         self.slots = Vec::new();
         let came_from = self.reorder();
+        self.update_wall_near();
         for (x, b) in self.x_ref.iter_mut().zip(&self.bodies) {
             *x = b.x;
         }
@@ -500,6 +532,8 @@ impl<L: NormalLaw> World<L> {
         let mut dummy = [0.0; 3];
         for i in 0..bodies.len() {
             let bi = &bodies[i];
+            // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
+            let [mut fi, mut ti] = acc[i];
             for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                 let j = list.partner[s] as usize;
                 let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
@@ -508,11 +542,13 @@ impl<L: NormalLaw> World<L> {
                     Some((f, nxf)) => {
                         touch[s] = 1;
                         acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
-                        acc[i] = [add(acc[i][0], f), add(acc[i][1], nxf)];
+                        fi = add(fi, f);
+                        ti = add(ti, nxf);
                     }
                     None => end_contact(touch, None, hist, s),
                 }
             }
+            acc[i] = [fi, ti];
         }
     }
 
@@ -574,6 +610,7 @@ impl<L: NormalLaw> World<L> {
             .enumerate()
             .map(|(c, (b, wt))| (c, b, hist_chunks.get_mut(c).map(std::mem::take), wt))
             .collect();
+        let wall_near = &self.wall_near;
         let partials: Vec<(Vec<Vec3>, f64)> = work
             .into_par_iter()
             .map(|(c, bodies, mut wh, wt)| {
@@ -600,8 +637,12 @@ impl<L: NormalLaw> World<L> {
                     };
                     // Torque −r (n × F) for both partners of a pair.
                     tq = scale(tq, -b.r);
+                    let near = wall_near[i];
                     for (fi, face) in faces.iter().enumerate() {
                         let bit = if fi < 32 { 1u32 << fi } else { 0 };
+                        if bit & near == 0 && bit != 0 {
+                            continue; // out of reach until the next rebuild
+                        }
                         let Some((h, n, u)) = face.contact(b.x, b.r) else {
                             // End the contact's history, if it had one.
                             if wt[k] & bit != 0 || bit == 0 {
