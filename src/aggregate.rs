@@ -12,10 +12,7 @@ use crate::grading::{GradingCurve, Within};
 use crate::rng::Stream;
 use crate::{Error, Result};
 
-/// Volume of a sphere of diameter `d`: π d³/6.
-pub fn sphere_volume(d: f64) -> f64 {
-    std::f64::consts::PI / 6.0 * d * d * d
-}
+use crate::geometry::ball_volume as sphere_volume;
 
 /// The volume an aggregate set is drawn for: `cube:A` (A³), `box:WxDxH` or `cylinder:DxH`
 /// (π D² H/4), all in mm.

@@ -35,7 +35,7 @@ pub fn run(n: usize, ratio: f64, skin_mm: f64, repeats: usize, seed: u64) -> Gri
     let (a, b) = (libm::pow(d_min, q - 3.0), libm::pow(d_max, q - 3.0));
     let r: Vec<f64> =
         (0..n).map(|_| 0.5 * libm::pow(a - rng.uniform_open() * (a - b), 1.0 / (q - 3.0))).collect();
-    let volume: f64 = r.iter().map(|&ri| 4.0 / 3.0 * std::f64::consts::PI * ri * ri * ri).sum();
+    let volume: f64 = r.iter().map(|&ri| crate::geometry::sphere_volume(ri)).sum();
     let side = (volume / 0.3).cbrt();
     let x: Vec<[f64; 3]> = (0..n).map(|_| [0, 1, 2].map(|_| side * rng.uniform_open())).collect();
     // Sorted along a space-filling curve, as the world keeps its particles.

@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use sha2::{Digest, Sha256};
 
+use crate::dem::vec3::{norm2, sub};
 use crate::dem::{Body, HookeLaw, NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams};
 use crate::geometry::sphere_volume;
 use crate::rng::Stream;
@@ -89,7 +90,7 @@ pub fn generate(n: usize, box_mm: f64, seed: u64) -> Vec<([f64; 3], f64)> {
     let mut d: Vec<f64> =
         (0..n).map(|_| libm::pow(a - rng.uniform_open() * (a - b), 1.0 / (q - 3.0))).collect();
     d.sort_by(|x, y| y.total_cmp(x));
-    let volume: f64 = d.iter().map(|&di| std::f64::consts::PI / 6.0 * di * di * di).sum();
+    let volume: f64 = d.iter().map(|&di| crate::geometry::ball_volume(di)).sum();
     let h = volume / (box_mm * box_mm * phi0);
     let cell = d_max + gap;
     let dims = [box_mm, box_mm, h].map(|s| (s / cell) as usize + 1);
@@ -217,12 +218,11 @@ fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, S
         .iter()
         .map(|&(i, j)| {
             let (p, q) = (&b[i as usize], &b[j as usize]);
-            let d =
-                ((p.x[0] - q.x[0]).powi(2) + (p.x[1] - q.x[1]).powi(2) + (p.x[2] - q.x[2]).powi(2)).sqrt();
+            let d = norm2(sub(p.x, q.x)).sqrt();
             (p.r + q.r - d) / p.r.min(q.r)
         })
         .fold(0.0, f64::max);
-    let ke: f64 = b.iter().map(|p| 0.5 * p.m * (p.v[0] * p.v[0] + p.v[1] * p.v[1] + p.v[2] * p.v[2])).sum();
+    let ke: f64 = b.iter().map(|p| 0.5 * p.m * norm2(p.v)).sum();
     let mut h = Sha256::new();
     h.update(b"vspec/pour-state/v1\0");
     for p in b {

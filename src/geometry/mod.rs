@@ -8,6 +8,11 @@ pub fn sphere_volume(r: f64) -> f64 {
     4.0 / 3.0 * PI * r * r * r
 }
 
+/// Volume of a sphere of diameter `d`, π d³/6, mm³.
+pub fn ball_volume(d: f64) -> f64 {
+    PI / 6.0 * d * d * d
+}
+
 /// Volume of the cap of height `t` of a sphere of radius `r` (0 ≤ t ≤ 2r): π t² (3r − t)/3.
 pub fn cap_volume(r: f64, t: f64) -> f64 {
     let t = t.clamp(0.0, 2.0 * r);
