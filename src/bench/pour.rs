@@ -203,41 +203,50 @@ fn slab_volume(r: f64, zc: f64, a: f64, b: f64) -> f64 {
 
 /// The metrics of a final state.
 fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, String) {
-    let b = w.bodies();
+    // Views of the world's own arrays: measuring must not copy the particles.
+    let (b, ids) = w.bodies_internal();
     let n = b.len();
     let mut z: Vec<f64> = b.iter().map(|p| p.x[2]).collect();
     z.sort_by(f64::total_cmp);
     let pos = 0.95 * (n - 1) as f64;
     let (lo, frac) = (pos.floor() as usize, pos - pos.floor());
     let z95 = if lo + 1 < n { z[lo] + frac * (z[lo + 1] - z[lo]) } else { z[lo] };
+    drop(z);
     let (a, c) = (0.25 * z95, 0.75 * z95);
     let solid: f64 = b.iter().map(|p| slab_volume(p.r, p.x[2], a, c)).sum();
     let phi_core = solid / (area * (c - a));
-    let contacts = w.contacts();
-    let max_rel = contacts
-        .iter()
-        .map(|&(i, j)| {
-            let (p, q) = (&b[i as usize], &b[j as usize]);
-            let d = norm2(sub(p.x, q.x)).sqrt();
-            (p.r + q.r - d) / p.r.min(q.r)
-        })
-        .fold(0.0, f64::max);
+    let (mut contacts, mut max_rel) = (0usize, 0.0f64);
+    w.for_each_contact(|p, q| {
+        contacts += 1;
+        max_rel = max_rel.max((p.r + q.r - norm2(sub(p.x, q.x)).sqrt()) / p.r.min(q.r));
+    });
     let ke: f64 = b.iter().map(|p| 0.5 * p.m * norm2(p.v)).sum();
+    // The state hash is over id order.
+    let mut at = vec![0u32; n];
+    for (k, &id) in ids.iter().enumerate() {
+        at[id as usize] = k as u32;
+    }
     let mut h = Sha256::new();
     h.update(b"vspec/pour-state/v1\0");
-    for p in b {
+    for &k in &at {
+        let p = &b[k as usize];
         for v in p.x.iter().chain(&p.v).chain(&p.w) {
             h.update(v.to_bits().to_le_bytes());
         }
     }
-    (z95, phi_core, 2.0 * contacts.len() as f64 / n as f64, ke / n as f64, max_rel, hex(&h.finalize()))
+    (z95, phi_core, 2.0 * contacts as f64 / n as f64, ke / n as f64, max_rel, hex(&h.finalize()))
 }
 
-/// Runs the pour on `initial` (centre mm, radius mm), calling `progress(step)` every 1000 steps.
-pub fn run(initial: &[([f64; 3], f64)], p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourReport> {
+/// Runs the pour on `initial` (centre mm, radius mm; consumed, so that it is freed before the
+/// run), calling `progress(step)` every 1000 steps.
+pub fn run(
+    initial: Vec<([f64; 3], f64)>,
+    p: &PourParams,
+    progress: &mut dyn FnMut(u64),
+) -> Result<PourReport> {
     let bodies: Vec<Body> = initial
-        .iter()
-        .map(|&(x, r)| Body { x, r, m: p.density * sphere_volume(r), ..Default::default() })
+        .into_iter()
+        .map(|(x, r)| Body { x, r, m: p.density * sphere_volume(r), ..Default::default() })
         .collect();
     let s = p.box_mm;
     let walls = [

@@ -358,6 +358,27 @@ impl<L: NormalLaw> World<L> {
         DT_SAFETY * (m_min / k).sqrt()
     }
 
+    /// The particles in the engine's internal (space-filling-curve) order, and the id of each:
+    /// a view without a copy, for measurements that do not need id order.
+    pub fn bodies_internal(&self) -> (&[Body], &[u32]) {
+        (&self.bodies, &self.id)
+    }
+
+    /// Calls `f` for every pair of particles that overlaps now (internal order, no allocation).
+    pub fn for_each_contact(&self, mut f: impl FnMut(&Body, &Body)) {
+        let list = &self.list;
+        for i in 0..self.bodies.len() {
+            let a = &self.bodies[i];
+            for &j in &list.partner[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                let b = &self.bodies[j as usize];
+                let cut = a.r + b.r;
+                if norm2(sub(a.x, b.x)) < cut * cut {
+                    f(a, b);
+                }
+            }
+        }
+    }
+
     /// The particles, in id order.
     pub fn bodies(&self) -> Vec<Body> {
         let mut out = vec![Body::default(); self.bodies.len()];

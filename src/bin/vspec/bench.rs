@@ -171,7 +171,7 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
             let _ = std::io::stderr().flush();
         }
     };
-    let report = pool.install(|| pour::run(&initial, &p, &mut progress))?;
+    let report = pool.install(|| pour::run(initial, &p, &mut progress))?;
     if tty {
         eprintln!();
     }
