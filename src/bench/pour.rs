@@ -134,34 +134,40 @@ pub fn generate(n: usize, box_mm: f64, seed: u64) -> Vec<([f64; 3], f64)> {
     placed
 }
 
-/// Reads the workload's `data/init_N.txt` (`id diameter x y z`, SI units) into mm.
+/// Reads the workload's `data/init_N.txt` (`id diameter x y z`, SI units) into mm, line by line
+/// (the text is never held whole).
 pub fn read_init(path: &Path) -> Result<Vec<([f64; 3], f64)>> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    use std::io::BufRead;
+    let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let bad =
+        |line: usize, message: &str| Error::File { path: path.to_path_buf(), line, message: message.into() };
     let mut out = Vec::new();
-    for (k, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
+    let mut line = String::new();
+    let mut reader = std::io::BufReader::new(file);
+    let mut k = 0;
+    loop {
+        line.clear();
+        k += 1;
+        if reader.read_line(&mut line).map_err(|e| Error::io(path, e))? == 0 {
+            break;
+        }
+        let text = line.trim();
+        if text.is_empty() || text.starts_with('#') {
             continue;
         }
-        let v: Vec<f64> =
-            line.split_whitespace().map(str::parse).collect::<std::result::Result<_, _>>().map_err(|_| {
-                Error::File {
-                    path: path.to_path_buf(),
-                    line: k + 1,
-                    message: "expected numbers `id d x y z`".into(),
-                }
-            })?;
-        if v.len() < 5 || v[1].is_nan() || v[1] <= 0.0 {
-            return Err(Error::File {
-                path: path.to_path_buf(),
-                line: k + 1,
-                message: "expected `id diameter x y z` in metres with diameter > 0".into(),
-            });
+        let mut v = [0.0f64; 5];
+        let mut count = 0;
+        for (slot, word) in v.iter_mut().zip(text.split_whitespace()) {
+            *slot = word.parse().map_err(|_| bad(k, "expected numbers `id d x y z`"))?;
+            count += 1;
+        }
+        if count < 5 || v[1].is_nan() || v[1] <= 0.0 {
+            return Err(bad(k, "expected `id diameter x y z` in metres with diameter > 0"));
         }
         out.push(([v[2] * 1e3, v[3] * 1e3, v[4] * 1e3], 0.5 * v[1] * 1e3));
     }
     if out.is_empty() {
-        return Err(Error::File { path: path.to_path_buf(), line: 0, message: "no particles".into() });
+        return Err(bad(0, "no particles"));
     }
     Ok(out)
 }
@@ -277,7 +283,7 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         }
     }
     let loop_s = start.elapsed().as_secs_f64();
-    let n = w.bodies().len();
+    let n = w.bodies_internal().0.len();
     let (z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj, max_rel_overlap, state_sha256) =
         measure(&w, p.box_mm * p.box_mm);
     Ok(PourReport {
