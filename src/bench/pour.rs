@@ -333,6 +333,22 @@ mod tests {
     }
 
     #[test]
+    fn the_workload_file_is_read_in_metres_and_converted_to_mm() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("init.txt");
+        std::fs::write(&path, "# id diameter x y z [m]\n1 2.0e-3 0.01 0.02 0.03\n\n2 8e-3 0.05 0.05 0.1\n")
+            .unwrap();
+        let init = read_init(&path).unwrap();
+        assert_eq!(init.len(), 2);
+        assert!((init[0].1 - 1.0).abs() < 1e-12 && (init[1].1 - 4.0).abs() < 1e-12);
+        assert!((init[0].0[2] - 30.0).abs() < 1e-9);
+        std::fs::write(&path, "1 2.0e-3 0.01 0.02\n").unwrap();
+        assert!(matches!(read_init(&path), Err(Error::File { line: 1, .. })));
+        std::fs::write(&path, "1 -2 0 0 0\n").unwrap();
+        assert!(read_init(&path).is_err());
+    }
+
+    #[test]
     fn the_slab_volume_of_a_sphere_is_exact() {
         let r = 2.0;
         let whole = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
