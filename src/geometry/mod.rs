@@ -1,5 +1,7 @@
 //! Geometry: contact volumes of overlapping spheres and of a sphere cut by a plane (paper
-//! Fig. 5; reference.md §2).
+//! Fig. 5; reference.md §2), and formwork shapes.
+
+pub mod formwork;
 
 use std::f64::consts::PI;
 
