@@ -1,8 +1,10 @@
 //! The discrete element engine: particles, the paper's contact law (and Hooke for comparisons),
 //! walls, hierarchical linked cells with a Verlet list, and deterministic parallel stepping.
 
+mod contact;
 pub mod law;
 pub mod neighbours;
+mod slices;
 pub mod vec3;
 pub mod walls;
 pub mod world;

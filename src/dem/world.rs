@@ -11,8 +11,10 @@
 
 use rayon::prelude::*;
 
+use super::contact::{Slot, contact_force, end_contact, pair_kernel};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
+use super::slices::{permute_in_place, split_blocks};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 use super::walls::{Face, Wall};
 use crate::{Error, Result};
@@ -85,109 +87,6 @@ pub struct Diagnostics {
 /// A chunk of particles for the gather pass: its index, bodies and wall histories.
 type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>, &'a mut [u32]);
 
-/// The force on `bi` from `bj` and n × F, or `None` if they do not touch; updates the pair's
-/// tangential spring `xi`.
-#[inline(always)]
-fn pair_kernel<L: NormalLaw>(
-    law: &L,
-    tang: &Tangential,
-    bi: &Body,
-    bj: &Body,
-    xi: &mut Vec3,
-    kappa: f64,
-    dt: f64,
-) -> Option<(Vec3, Vec3)> {
-    let d = sub(bi.x, bj.x);
-    let dist2 = norm2(d);
-    let cut = bi.r + bj.r;
-    if dist2 >= cut * cut {
-        return None;
-    }
-    let dist = dist2.sqrt();
-    let n = scale(d, 1.0 / dist);
-    let vrel = sub(bi.v, bj.v);
-    let g = ContactGeom {
-        h: cut - dist,
-        dist,
-        ri: bi.r,
-        rj: bj.r,
-        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it.
-        m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
-            1.0 / (bi.inv_m + bj.inv_m)
-        } else {
-            0.0
-        },
-        vn: dot(vrel, n),
-        kappa,
-    };
-    let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
-    let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
-    if tang.gamma_rel_per_ms > 0.0 {
-        f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
-    }
-    Some((f, cross(n, f)))
-}
-
-/// A pair that does not touch (any more): a contact that ends leaves a zero slot (the gather adds
-/// every slot, without branches) and no history; pairs that never touch cost no write.
-#[inline(always)]
-fn end_contact(touch: &mut [u8], slots: Option<&mut [Slot]>, hist: &mut [Vec3], k: usize) {
-    if touch[k] != 0 {
-        touch[k] = 0;
-        if let Some(slots) = slots {
-            slots[k] = Slot::default();
-        }
-        if !hist.is_empty() {
-            hist[k] = [0.0; 3];
-        }
-    }
-}
-
-/// Splits `s` into consecutive parts of `lens` (an empty `s` gives empty parts: an array a law
-/// does not use).
-fn split_blocks<'a, T>(mut s: &'a mut [T], lens: &[usize]) -> Vec<&'a mut [T]> {
-    let mut out = Vec::with_capacity(lens.len());
-    for &len in lens {
-        let take = if s.is_empty() { 0 } else { len };
-        let (head, rest) = std::mem::take(&mut s).split_at_mut(take);
-        out.push(head);
-        s = rest;
-    }
-    out
-}
-
-/// Reorders `v`, seen as blocks of `width` elements, so that new block k is old block `src[k]`,
-/// in place (cycle by cycle), without a second copy of `v`.
-fn permute_in_place<T: Copy>(v: &mut [T], src: &[u32], width: usize) {
-    let mut done = vec![false; src.len()];
-    let mut tmp = Vec::with_capacity(width);
-    for start in 0..src.len() {
-        if done[start] {
-            continue;
-        }
-        tmp.clear();
-        tmp.extend_from_slice(&v[start * width..(start + 1) * width]);
-        let mut j = start;
-        loop {
-            done[j] = true;
-            let next = src[j] as usize;
-            if next == start {
-                v[j * width..(j + 1) * width].copy_from_slice(&tmp);
-                break;
-            }
-            v.copy_within(next * width..(next + 1) * width, j * width);
-            j = next;
-        }
-    }
-}
-
-/// Per-slot pair outputs: the force on the row owner and n × F.
-#[derive(Debug, Clone, Copy, Default)]
-struct Slot {
-    f: Vec3,
-    nxf: Vec3,
-}
-
 /// The world.
 pub struct World<L: NormalLaw> {
     /// Parameters.
@@ -220,51 +119,6 @@ pub struct World<L: NormalLaw> {
     track_history: bool,
     track_kappa: bool,
     r_min: f64,
-}
-
-/// Contact geometry and tangential update shared by pairs and walls: returns the force on
-/// particle i and updates the spring `xi`.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn contact_force<L: NormalLaw>(
-    law: &L,
-    tang: &Tangential,
-    g: &ContactGeom,
-    n: Vec3,
-    vrel: Vec3,
-    spin: Vec3,
-    xi: &mut Vec3,
-    dt: f64,
-) -> Vec3 {
-    let f_n = law.force(g);
-    let mut force = scale(n, f_n);
-    // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
-    let vc = sub(vrel, cross(spin, n));
-    let vt = sub(vc, scale(n, dot(vc, n)));
-    if tang.kt_n_per_mm > 0.0 {
-        let mut s = sub(*xi, scale(n, dot(*xi, n)));
-        s = add(s, scale(vt, dt));
-        let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
-        let mut ft = scale(add(scale(s, tang.kt_n_per_mm), damp), -1.0);
-        let limit = tang.mu * f_n.abs();
-        let ft2 = norm2(ft);
-        if ft2 > limit * limit {
-            let k = limit / ft2.sqrt();
-            ft = scale(ft, k);
-            // The spring is reset to what the limited force needs.
-            s = scale(add(ft, damp), -1.0 / tang.kt_n_per_mm);
-        }
-        *xi = s;
-        force = add(force, ft);
-    } else if tang.gamma_t_per_ms > 0.0 {
-        let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
-        let limit = tang.mu * f_n.abs();
-        if tang.mu > 0.0 && norm2(ft) > limit * limit {
-            ft = scale(ft, limit / norm2(ft).sqrt());
-        }
-        force = add(force, ft);
-    }
-    force
 }
 
 impl<L: NormalLaw> World<L> {
@@ -767,21 +621,5 @@ impl<L: NormalLaw> World<L> {
             )));
         }
         Ok(())
-    }
-}
-
-#[cfg(test)]
-mod permute_tests {
-    use super::permute_in_place;
-
-    #[test]
-    fn in_place_permutation_matches_a_copying_gather() {
-        let src: Vec<u32> = vec![3, 0, 4, 1, 2, 6, 5];
-        let old: Vec<u32> = (0..14).collect();
-        let mut v = old.clone();
-        permute_in_place(&mut v, &src, 2);
-        let want: Vec<u32> =
-            src.iter().flat_map(|&k| [old[2 * k as usize], old[2 * k as usize + 1]]).collect();
-        assert_eq!(v, want);
     }
 }

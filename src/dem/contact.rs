@@ -1,0 +1,116 @@
+//! The per-contact force kernel shared by particle pairs and walls: the normal law, the
+//! tangential spring with its Coulomb limit and the damping terms, and the pair's outputs.
+
+use super::law::{ContactGeom, NormalLaw, Tangential};
+use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
+use super::world::Body;
+
+/// Per-slot pair outputs: the force on the row owner and n × F.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Slot {
+    pub(crate) f: Vec3,
+    pub(crate) nxf: Vec3,
+}
+
+/// Contact geometry and tangential update shared by pairs and walls: returns the force on
+/// particle i and updates the spring `xi`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn contact_force<L: NormalLaw>(
+    law: &L,
+    tang: &Tangential,
+    g: &ContactGeom,
+    n: Vec3,
+    vrel: Vec3,
+    spin: Vec3,
+    xi: &mut Vec3,
+    dt: f64,
+) -> Vec3 {
+    let f_n = law.force(g);
+    let mut force = scale(n, f_n);
+    // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
+    let vc = sub(vrel, cross(spin, n));
+    let vt = sub(vc, scale(n, dot(vc, n)));
+    if tang.kt_n_per_mm > 0.0 {
+        let mut s = sub(*xi, scale(n, dot(*xi, n)));
+        s = add(s, scale(vt, dt));
+        let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
+        let mut ft = scale(add(scale(s, tang.kt_n_per_mm), damp), -1.0);
+        let limit = tang.mu * f_n.abs();
+        let ft2 = norm2(ft);
+        if ft2 > limit * limit {
+            let k = limit / ft2.sqrt();
+            ft = scale(ft, k);
+            // The spring is reset to what the limited force needs.
+            s = scale(add(ft, damp), -1.0 / tang.kt_n_per_mm);
+        }
+        *xi = s;
+        force = add(force, ft);
+    } else if tang.gamma_t_per_ms > 0.0 {
+        let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
+        let limit = tang.mu * f_n.abs();
+        if tang.mu > 0.0 && norm2(ft) > limit * limit {
+            ft = scale(ft, limit / norm2(ft).sqrt());
+        }
+        force = add(force, ft);
+    }
+    force
+}
+
+/// The force on `bi` from `bj` and n × F, or `None` if they do not touch; updates the pair's
+/// tangential spring `xi`.
+#[inline(always)]
+pub(crate) fn pair_kernel<L: NormalLaw>(
+    law: &L,
+    tang: &Tangential,
+    bi: &Body,
+    bj: &Body,
+    xi: &mut Vec3,
+    kappa: f64,
+    dt: f64,
+) -> Option<(Vec3, Vec3)> {
+    let d = sub(bi.x, bj.x);
+    let dist2 = norm2(d);
+    let cut = bi.r + bj.r;
+    if dist2 >= cut * cut {
+        return None;
+    }
+    let dist = dist2.sqrt();
+    let n = scale(d, 1.0 / dist);
+    let vrel = sub(bi.v, bj.v);
+    let g = ContactGeom {
+        h: cut - dist,
+        dist,
+        ri: bi.r,
+        rj: bj.r,
+        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it.
+        m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
+            1.0 / (bi.inv_m + bj.inv_m)
+        } else {
+            0.0
+        },
+        vn: dot(vrel, n),
+        kappa,
+    };
+    let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
+    let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
+    if tang.gamma_rel_per_ms > 0.0 {
+        f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
+    }
+    Some((f, cross(n, f)))
+}
+
+/// A pair that does not touch (any more): a contact that ends leaves a zero slot (the gather adds
+/// every slot, without branches) and no history; pairs that never touch cost no write.
+#[inline(always)]
+pub(crate) fn end_contact(touch: &mut [u8], slots: Option<&mut [Slot]>, hist: &mut [Vec3], k: usize) {
+    if touch[k] != 0 {
+        touch[k] = 0;
+        if let Some(slots) = slots {
+            slots[k] = Slot::default();
+        }
+        if !hist.is_empty() {
+            hist[k] = [0.0; 3];
+        }
+    }
+}
