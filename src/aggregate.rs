@@ -276,14 +276,21 @@ pub fn draw(params: &AggregateParams) -> Result<Aggregate> {
     Ok(Aggregate { particles: p, analysis })
 }
 
+/// Checks a perturbation size, %: 0 < PCT < 100.
+pub fn check_perturb(pct: f64) -> Result<()> {
+    if pct.is_finite() && pct > 0.0 && pct < 100.0 {
+        Ok(())
+    } else {
+        Err(Error::invalid("perturb", format!("{pct} %"), "a percentage with 0 < PCT < 100"))
+    }
+}
+
 /// A slightly modified size distribution of `parent` (paper §1): every diameter is scaled by
 /// (1 + pct/100·u), u uniform in [−1, 1) from the `"perturb"` stream of `seed`; the masses follow
 /// at the parent's density and the classes are re-assigned on `params.grading`'s sieves.
 /// `params` are the parent's parameters, used for the analysis.
 pub fn perturb(parent: &Particles, params: &AggregateParams, pct: f64, seed: u64) -> Result<Aggregate> {
-    if !(pct.is_finite() && pct > 0.0 && pct < 100.0) {
-        return Err(Error::invalid("perturb", format!("{pct} %"), "a percentage with 0 < PCT < 100"));
-    }
+    check_perturb(pct)?;
     let mut rng = Stream::new(seed, "perturb");
     let sieves = &params.grading.sieves_mm;
     let mut p = Particles::default();

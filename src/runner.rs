@@ -142,9 +142,7 @@ pub fn aggregate_particles(store: &Store, id: &str) -> Result<Particles> {
 pub fn store_perturbed(store: &mut Store, parent_id: &str, pct: f64, seed: u64) -> Result<Stored> {
     let parent = store.object(parent_id)?;
     let params = aggregate_params(&parent)?;
-    if !(pct.is_finite() && pct > 0.0 && pct < 100.0) {
-        return Err(Error::invalid("perturb", format!("{pct} %"), "a percentage with 0 < PCT < 100"));
-    }
+    aggregate::check_perturb(pct)?;
     let recipe = Recipe::new("perturb", 1)
         .with("source", RecipeValue::Str(parent_id.to_string()))
         .with("pct", RecipeValue::F64(pct))

@@ -182,9 +182,7 @@ pub fn print_analysis(meta: &Value) {
 pub fn run(root: &Path, args: AggregateArgs) -> Result<ExitCode> {
     let stored = match (&args.from, args.perturb) {
         (Some(from), Some(pct)) => {
-            if !(pct.is_finite() && pct > 0.0 && pct < 100.0) {
-                bail!("perturb = {pct} %: expected a percentage with 0 < PCT < 100");
-            }
+            vspec::aggregate::check_perturb(pct)?;
             let mut store = Store::open_existing(root)?;
             let id = store.resolve(from)?;
             runner::store_perturbed(&mut store, &id, pct, args.seed)?
