@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use sha2::{Digest, Sha256};
 
-use crate::dem::vec3::{norm2, sub};
+use crate::dem::vec3::norm2;
 use crate::dem::{Body, HookeLaw, NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams};
 use crate::geometry::sphere_volume;
 use crate::rng::Stream;
@@ -210,34 +210,35 @@ fn slab_volume(r: f64, zc: f64, a: f64, b: f64) -> f64 {
 /// The metrics of a final state.
 fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, String) {
     // Views of the world's own arrays: measuring must not copy the particles.
-    let (b, ids) = w.bodies_internal();
-    let n = b.len();
-    let mut z: Vec<f64> = b.iter().map(|p| p.x[2]).collect();
+    let view = w.internal();
+    let n = view.xr.len();
+    let mut z: Vec<f64> = view.xr.iter().map(|p| p[2]).collect();
     z.sort_by(f64::total_cmp);
     let pos = 0.95 * (n - 1) as f64;
     let (lo, frac) = (pos.floor() as usize, pos - pos.floor());
     let z95 = if lo + 1 < n { z[lo] + frac * (z[lo + 1] - z[lo]) } else { z[lo] };
     drop(z);
     let (a, c) = (0.25 * z95, 0.75 * z95);
-    let solid: f64 = b.iter().map(|p| slab_volume(p.r, p.x[2], a, c)).sum();
+    let solid: f64 = view.xr.iter().map(|p| slab_volume(p[3], p[2], a, c)).sum();
     let phi_core = solid / (area * (c - a));
     let (mut contacts, mut max_rel) = (0usize, 0.0f64);
     w.for_each_contact(|p, q| {
         contacts += 1;
-        max_rel = max_rel.max((p.r + q.r - norm2(sub(p.x, q.x)).sqrt()) / p.r.min(q.r));
+        let dist = norm2([p[0] - q[0], p[1] - q[1], p[2] - q[2]]).sqrt();
+        max_rel = max_rel.max((p[3] + q[3] - dist) / p[3].min(q[3]));
     });
-    let ke: f64 = b.iter().map(|p| 0.5 * p.m * norm2(p.v)).sum();
+    let ke: f64 = view.vw.iter().zip(view.mass).map(|([v, _], m)| 0.5 * m[0] * norm2(*v)).sum();
     // The state hash is over id order.
     let mut at = vec![0u32; n];
-    for (k, &id) in ids.iter().enumerate() {
+    for (k, &id) in view.id.iter().enumerate() {
         at[id as usize] = k as u32;
     }
     let mut h = Sha256::new();
     h.update(b"vspec/pour-state/v1\0");
     for &k in &at {
-        let p = &b[k as usize];
-        for v in p.x.iter().chain(&p.v).chain(&p.w) {
-            h.update(v.to_bits().to_le_bytes());
+        let (p, [v, om]) = (&view.xr[k as usize], &view.vw[k as usize]);
+        for x in p[..3].iter().chain(v).chain(om) {
+            h.update(x.to_bits().to_le_bytes());
         }
     }
     (z95, phi_core, 2.0 * contacts as f64 / n as f64, ke / n as f64, max_rel, hex(&h.finalize()))
@@ -283,7 +284,7 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         }
     }
     let loop_s = start.elapsed().as_secs_f64();
-    let n = w.bodies_internal().0.len();
+    let n = w.len();
     let (z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj, max_rel_overlap, state_sha256) =
         measure(&w, p.box_mm * p.box_mm);
     Ok(PourReport {

@@ -3,7 +3,6 @@
 
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
-use super::world::Body;
 
 /// Per-slot pair outputs: the force on the row owner and n × F.
 #[derive(Debug, Clone, Copy, Default)]
@@ -57,32 +56,43 @@ pub(crate) fn contact_force<L: NormalLaw>(
     force
 }
 
+/// One particle of a pair as the kernel reads it: centre and radius, velocity and angular
+/// velocity, 1/m. The velocities are only read for pairs that touch.
+#[derive(Clone, Copy)]
+pub(crate) struct Side<'a> {
+    pub(crate) xr: &'a [f64; 4],
+    pub(crate) vw: &'a [Vec3; 2],
+    pub(crate) inv_m: f64,
+}
+
 /// The force on `bi` from `bj` and n × F, or `None` if they do not touch; updates the pair's
 /// tangential spring `xi`.
 #[inline(always)]
 pub(crate) fn pair_kernel<L: NormalLaw>(
     law: &L,
     tang: &Tangential,
-    bi: &Body,
-    bj: &Body,
+    bi: Side<'_>,
+    bj: Side<'_>,
     xi: &mut Vec3,
     kappa: f64,
     dt: f64,
 ) -> Option<(Vec3, Vec3)> {
-    let d = sub(bi.x, bj.x);
+    let (pi, pj) = (bi.xr, bj.xr);
+    let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
     let dist2 = norm2(d);
-    let cut = bi.r + bj.r;
+    let cut = pi[3] + pj[3];
     if dist2 >= cut * cut {
         return None;
     }
     let dist = dist2.sqrt();
     let n = scale(d, 1.0 / dist);
-    let vrel = sub(bi.v, bj.v);
+    let ([vi, wi], [vj, wj]) = (*bi.vw, *bj.vw);
+    let vrel = sub(vi, vj);
     let g = ContactGeom {
         h: cut - dist,
         dist,
-        ri: bi.r,
-        rj: bj.r,
+        ri: pi[3],
+        rj: pj[3],
         // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it.
         m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
             1.0 / (bi.inv_m + bj.inv_m)
@@ -92,7 +102,7 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
         vn: dot(vrel, n),
         kappa,
     };
-    let spin = add(scale(bi.w, bi.r), scale(bj.w, bj.r));
+    let spin = add(scale(wi, pi[3]), scale(wj, pj[3]));
     let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
     if tang.gamma_rel_per_ms > 0.0 {
         f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));

@@ -27,7 +27,8 @@ pub struct NeighbourList {
     pub row_start: Vec<u32>,
     /// Partners j > i, sorted within each row.
     pub partner: Vec<u32>,
-    /// The slots where particle j is the partner: `lo_slot[lo_start[j]..lo_start[j+1]]`, ascending.
+    /// The slots where particle j is the partner: `lo_slot[lo_start[j]..lo_start[j+1]]`, ascending
+    /// (empty until [`NeighbourList::index_partners`] fills it).
     pub lo_start: Vec<u32>,
     /// Slot indices (into `partner`).
     pub lo_slot: Vec<u32>,
@@ -52,6 +53,30 @@ impl NeighbourList {
         }
         out
     }
+    /// Fills the transposed index (`lo_start`, `lo_slot`) if it is not there yet. Only the
+    /// parallel gather reads it, so the serial path never pays its 4 bytes per pair.
+    pub fn index_partners(&mut self) {
+        let n = self.row_start.len().saturating_sub(1);
+        if self.lo_start.len() == n + 1 {
+            return;
+        }
+        let mut lo_start = vec![0u32; n + 1];
+        for &j in &self.partner {
+            lo_start[j as usize + 1] += 1;
+        }
+        for i in 0..n {
+            lo_start[i + 1] += lo_start[i];
+        }
+        let mut fill = lo_start.clone();
+        let mut lo_slot = vec![0u32; self.partner.len()];
+        for (s, &j) in self.partner.iter().enumerate() {
+            lo_slot[fill[j as usize] as usize] = s as u32;
+            fill[j as usize] += 1;
+        }
+        self.lo_start = lo_start;
+        self.lo_slot = lo_slot;
+    }
+
     /// The slot of pair (i, j), i < j, if listed.
     pub fn slot(&self, i: usize, j: u32) -> Option<usize> {
         let (a, b) = (self.row_start[i] as usize, self.row_start[i + 1] as usize);
@@ -83,7 +108,7 @@ impl Grid {
 pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
     let n = x.len();
     if n == 0 {
-        return NeighbourList { row_start: vec![0], lo_start: vec![0], ..Default::default() };
+        return NeighbourList { row_start: vec![0], ..Default::default() };
     }
     let d_max = 2.0 * r.iter().copied().fold(0.0, f64::max);
     let level_of = |ri: f64| {
@@ -204,20 +229,7 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
     for i in 0..n {
         partner[row_start[i] as usize..row_start[i + 1] as usize].sort_unstable();
     }
-    let mut lo_start = vec![0u32; n + 1];
-    for &j in &partner {
-        lo_start[j as usize + 1] += 1;
-    }
-    for i in 0..n {
-        lo_start[i + 1] += lo_start[i];
-    }
-    let mut fill = lo_start.clone();
-    let mut lo_slot = vec![0u32; partner.len()];
-    for (s, &j) in partner.iter().enumerate() {
-        lo_slot[fill[j as usize] as usize] = s as u32;
-        fill[j as usize] += 1;
-    }
-    NeighbourList { row_start, partner, lo_start, lo_slot }
+    NeighbourList { row_start, partner, lo_start: Vec::new(), lo_slot: Vec::new() }
 }
 
 /// The order of the points `x` along the Morton (Z-order) curve of cells of width `cell`, ties
@@ -278,7 +290,8 @@ mod tests {
         for (k, ratio) in [1.0, 2.0, 4.0, 8.0, 16.0].into_iter().enumerate() {
             for skin in [0.0, 0.3] {
                 let (x, r) = cloud(1500, 40.0, 1.0, ratio, k as u64);
-                let list = build(&x, &r, skin);
+                let mut list = build(&x, &r, skin);
+                list.index_partners();
                 assert_eq!(list.pairs(), brute_force(&x, &r, skin), "ratio {ratio}, skin {skin}");
                 // The transposed index lists every slot once, under its partner.
                 let mut seen = vec![false; list.len()];

@@ -11,7 +11,7 @@
 
 use rayon::prelude::*;
 
-use super::contact::{Slot, contact_force, end_contact, pair_kernel};
+use super::contact::{Side, Slot, contact_force, end_contact, pair_kernel};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
 use super::slices::{permute_in_place, split_blocks};
@@ -84,8 +84,30 @@ pub struct Diagnostics {
     pub v_max: f64,
 }
 
-/// A chunk of particles for the gather pass: its index, bodies and wall histories.
-type Work<'a> = (usize, &'a mut [Body], Option<&'a mut [Vec3]>, &'a mut [u32]);
+/// A chunk of particles for the gather pass: its first index, velocities, forces and the wall
+/// histories of its wall-list entries.
+type Work<'a> = (usize, &'a mut [[Vec3; 2]], &'a mut [[Vec3; 2]], &'a mut [Vec3]);
+
+/// A view of the particles in the engine's internal (space-filling-curve) order, without a copy.
+#[derive(Debug, Clone, Copy)]
+pub struct Internal<'a> {
+    /// Centre and radius [x, y, z, r], mm.
+    pub xr: &'a [[f64; 4]],
+    /// Velocity (mm/ms) and angular velocity (rad/ms).
+    pub vw: &'a [[Vec3; 2]],
+    /// Mass, 1/m and 1/I (g, 1/g, 1/(g·mm²)).
+    pub mass: &'a [[f64; 3]],
+    /// The id (input index) of each particle.
+    pub id: &'a [u32],
+}
+
+/// A contact that touched at the last force pass, carried over a rebuild by the ids of its two
+/// particles (lower id first): its tangential spring (seen from the lower id) and κ.
+struct Carried {
+    ids: (u32, u32),
+    hist: Vec3,
+    kappa: f64,
+}
 
 /// The world.
 pub struct World<L: NormalLaw> {
@@ -93,28 +115,32 @@ pub struct World<L: NormalLaw> {
     pub params: WorldParams,
     law: L,
     tang: Tangential,
-    /// Particles in internal (space-filling-curve) order; `id[k]` is the id of internal k.
-    bodies: Vec<Body>,
+    /// Particles in internal (space-filling-curve) order, one array per quantity: centre and
+    /// radius, velocity and angular velocity, force and torque, and [m, 1/m, 1/I]. `id[k]` is
+    /// the id of internal k. The serial pass sums pair forces straight into `ft`.
+    xr: Vec<[f64; 4]>,
+    vw: Vec<[Vec3; 2]>,
+    ft: Vec<[Vec3; 2]>,
+    mass: Vec<[f64; 3]>,
     id: Vec<u32>,
     x_ref: Vec<Vec3>,
     faces: Vec<Face>,
     face_wall: Vec<usize>,
     walls: usize,
-    wall_hist: Vec<Vec3>,
     wall_force: Vec<Vec3>,
+    /// The wall list, built with the neighbour list: particle i may touch faces
+    /// `wall_face[wall_start[i]..wall_start[i+1]]` (ascending) before the next rebuild, those
+    /// within r + skin at the build and every moving face; `wall_hist` holds their tangential
+    /// springs (empty without a spring).
+    wall_start: Vec<u32>,
+    wall_face: Vec<u32>,
+    wall_hist: Vec<Vec3>,
     list: NeighbourList,
     hist: Vec<Vec3>,
     kappa: Vec<f64>,
     slots: Vec<Slot>,
-    /// Per-particle force and n × F sums of the serial pass.
-    acc: Vec<[Vec3; 2]>,
     /// 1 where the slot's pair touched at the last force computation.
     touch: Vec<u8>,
-    /// Per particle, bit k set while it touches face k < 32 (its wall history is live).
-    wall_touch: Vec<u32>,
-    /// Per particle, bit k set if face k < 32 was within r + skin at the last rebuild or moves:
-    /// only those can touch it before the next rebuild. All ones with more than 32 faces.
-    wall_near: Vec<u32>,
     diag: Diagnostics,
     track_history: bool,
     track_kappa: bool,
@@ -157,11 +183,6 @@ impl<L: NormalLaw> World<L> {
             }
         }
         let n = bodies.len();
-        let mut bodies = bodies;
-        for b in &mut bodies {
-            b.inv_m = 1.0 / b.m;
-            b.inv_i = 1.0 / b.inertia();
-        }
         let track_history = tang.kt_n_per_mm > 0.0;
         let r_min = bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
         // +0.0 for −0.0, so that sums start from the same zeros on every path.
@@ -172,25 +193,28 @@ impl<L: NormalLaw> World<L> {
             law,
             tang,
             x_ref: bodies.iter().map(|b| b.x).collect(),
+            xr: bodies.iter().map(|b| [b.x[0], b.x[1], b.x[2], b.r]).collect(),
+            vw: bodies.iter().map(|b| [b.v, b.w]).collect(),
+            ft: vec![[[0.0; 3]; 2]; n],
+            mass: bodies.iter().map(|b| [b.m, 1.0 / b.m, 1.0 / b.inertia()]).collect(),
             id: (0..n as u32).collect(),
-            bodies,
-            wall_hist: if track_history { vec![[0.0; 3]; n * faces.len()] } else { Vec::new() },
             wall_force: vec![[0.0; 3]; walls.len()],
             walls: walls.len(),
             faces,
             face_wall,
+            wall_start: Vec::new(),
+            wall_face: Vec::new(),
+            wall_hist: Vec::new(),
             list: NeighbourList::default(),
             hist: Vec::new(),
             kappa: Vec::new(),
             slots: Vec::new(),
             touch: Vec::new(),
-            acc: Vec::new(),
-            wall_touch: vec![0; n],
-            wall_near: vec![u32::MAX; n],
             diag: Diagnostics::default(),
             r_min,
             track_history,
         };
+        drop(bodies);
         let dt_max = world.dt_max();
         if !(params.dt_ms.is_finite() && params.dt_ms > 0.0 && params.dt_ms <= dt_max) {
             return Err(Error::invalid(
@@ -206,27 +230,36 @@ impl<L: NormalLaw> World<L> {
 
     /// The largest stable step: [`DT_SAFETY`]·√(m_min/k_max), ms.
     pub fn dt_max(&self) -> f64 {
-        let m_min = self.bodies.iter().map(|b| b.m).fold(f64::INFINITY, f64::min);
-        let r_max = self.bodies.iter().map(|b| b.r).fold(0.0, f64::max);
+        let m_min = self.mass.iter().map(|m| m[0]).fold(f64::INFINITY, f64::min);
+        let r_max = self.xr.iter().map(|p| p[3]).fold(0.0, f64::max);
         let k = self.law.max_stiffness(r_max).max(self.tang.kt_n_per_mm);
         DT_SAFETY * (m_min / k).sqrt()
     }
 
-    /// The particles in the engine's internal (space-filling-curve) order, and the id of each:
-    /// a view without a copy, for measurements that do not need id order.
-    pub fn bodies_internal(&self) -> (&[Body], &[u32]) {
-        (&self.bodies, &self.id)
+    /// The number of particles.
+    pub fn len(&self) -> usize {
+        self.xr.len()
     }
 
-    /// Calls `f` for every pair of particles that overlaps now (internal order, no allocation).
-    pub fn for_each_contact(&self, mut f: impl FnMut(&Body, &Body)) {
+    /// Always false: a world has at least one particle.
+    pub fn is_empty(&self) -> bool {
+        self.xr.is_empty()
+    }
+
+    /// The particles in the engine's internal (space-filling-curve) order, and the id of each:
+    /// a view without a copy, for measurements that do not need id order.
+    pub fn internal(&self) -> Internal<'_> {
+        Internal { xr: &self.xr, vw: &self.vw, mass: &self.mass, id: &self.id }
+    }
+
+    /// Calls `f` with the centre and radius of both particles of every pair that overlaps now
+    /// (internal order, no allocation).
+    pub fn for_each_contact(&self, mut f: impl FnMut(&[f64; 4], &[f64; 4])) {
         let list = &self.list;
-        for i in 0..self.bodies.len() {
-            let a = &self.bodies[i];
+        for (i, a) in self.xr.iter().enumerate() {
             for &j in &list.partner[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
-                let b = &self.bodies[j as usize];
-                let cut = a.r + b.r;
-                if norm2(sub(a.x, b.x)) < cut * cut {
+                let b = &self.xr[j as usize];
+                if touches(a, b) {
                     f(a, b);
                 }
             }
@@ -235,9 +268,10 @@ impl<L: NormalLaw> World<L> {
 
     /// The particles, in id order.
     pub fn bodies(&self) -> Vec<Body> {
-        let mut out = vec![Body::default(); self.bodies.len()];
-        for (k, b) in self.bodies.iter().enumerate() {
-            out[self.id[k] as usize] = *b;
+        let mut out = vec![Body::default(); self.len()];
+        for k in 0..self.len() {
+            let (p, [v, w], [f, t], [m, inv_m, inv_i]) = (self.xr[k], self.vw[k], self.ft[k], self.mass[k]);
+            out[self.id[k] as usize] = Body { x: [p[0], p[1], p[2]], r: p[3], v, w, inv_m, m, inv_i, f, t };
         }
         out
     }
@@ -261,11 +295,17 @@ impl<L: NormalLaw> World<L> {
 
     /// Kinetic energy (translation + rotation), mJ, summed in a fixed order.
     pub fn kinetic_energy(&self) -> f64 {
-        let parts: Vec<f64> = self
-            .bodies
-            .par_chunks(CHUNK)
-            .map(|c| c.iter().map(|b| 0.5 * b.m * norm2(b.v) + 0.5 * b.inertia() * norm2(b.w)).sum())
-            .collect();
+        let parts: Vec<f64> =
+            (self.xr.par_chunks(CHUNK), self.vw.par_chunks(CHUNK), self.mass.par_chunks(CHUNK))
+                .into_par_iter()
+                .map(|(xr, vw, mass)| {
+                    let mut e = 0.0;
+                    for ((p, [v, w]), m) in xr.iter().zip(vw).zip(mass) {
+                        e += 0.5 * m[0] * norm2(*v) + 0.5 * (0.4 * m[0] * p[3] * p[3]) * norm2(*w);
+                    }
+                    e
+                })
+                .collect();
         parts.iter().sum()
     }
 
@@ -275,11 +315,7 @@ impl<L: NormalLaw> World<L> {
             .list
             .pairs()
             .into_iter()
-            .filter(|&(i, j)| {
-                let (a, b) = (&self.bodies[i as usize], &self.bodies[j as usize]);
-                let cut = a.r + b.r;
-                norm2(sub(a.x, b.x)) < cut * cut
-            })
+            .filter(|&(i, j)| touches(&self.xr[i as usize], &self.xr[j as usize]))
             .map(|(i, j)| {
                 let (a, b) = (self.id[i as usize], self.id[j as usize]);
                 (a.min(b), a.max(b))
@@ -302,77 +338,113 @@ impl<L: NormalLaw> World<L> {
         out
     }
 
+    /// The contacts that touched at the last force pass, by particle ids, sorted: what a
+    /// rebuild carries over (a listed pair that does not touch has no history to keep).
+    fn carried(&self) -> Vec<Carried> {
+        let list = &self.list;
+        let mut out = Vec::new();
+        for i in 0..self.len() {
+            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                if self.touch[s] == 0 {
+                    continue;
+                }
+                let (a, b) = (self.id[i], self.id[list.partner[s] as usize]);
+                let hist = if self.track_history { self.hist[s] } else { [0.0; 3] };
+                // The history is kept from the lower id's side: it flips with the order.
+                let (ids, hist) = if a < b { ((a, b), hist) } else { ((b, a), scale(hist, -1.0)) };
+                let kappa = if self.track_kappa { self.kappa[s] } else { 0.0 };
+                out.push(Carried { ids, hist, kappa });
+            }
+        }
+        out.sort_unstable_by_key(|c| c.ids);
+        out
+    }
+
     /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
     /// so that neighbours sit close in memory. Returns, for each new index, the old one.
     fn reorder(&mut self) -> Vec<u32> {
-        let cell = 2.0 * self.bodies.iter().map(|b| b.r).fold(0.0, f64::max) + self.params.skin_mm;
+        let cell = 2.0 * self.xr.iter().map(|p| p[3]).fold(0.0, f64::max) + self.params.skin_mm;
         // x_ref is rewritten at the rebuild anyway: use it as scratch for the positions.
-        for (x, b) in self.x_ref.iter_mut().zip(&self.bodies) {
-            *x = b.x;
+        for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
+            *x = [p[0], p[1], p[2]];
         }
         let old = neighbours::morton_order(&self.x_ref, cell, &self.id);
-        let nf = self.faces.len();
-        permute_in_place(&mut self.bodies, &old, 1);
+        permute_in_place(&mut self.xr, &old, 1);
+        permute_in_place(&mut self.vw, &old, 1);
+        permute_in_place(&mut self.mass, &old, 1);
         permute_in_place(&mut self.id, &old, 1);
-        permute_in_place(&mut self.wall_touch, &old, 1);
-        if !self.wall_hist.is_empty() && nf > 0 {
-            permute_in_place(&mut self.wall_hist, &old, nf);
-        }
+        // Forces are recomputed after every rebuild: ft needs no permutation.
         old
     }
 
-    /// Marks, per particle, the faces it can reach before the next rebuild: within r + skin now
-    /// (a particle moves less than skin/2 between rebuilds), or moving.
-    fn update_wall_near(&mut self) {
+    /// Rebuilds the wall list in the new order: per particle, the faces within r + skin now (a
+    /// particle moves less than skin/2 between rebuilds) and every moving face, carrying the
+    /// springs of faces that stay listed.
+    fn rebuild_wall_list(&mut self, came_from: &[u32]) {
         let (faces, skin) = (&self.faces, self.params.skin_mm);
-        if faces.len() > 32 {
-            self.wall_near.iter_mut().for_each(|m| *m = u32::MAX);
-            return;
+        let moving = |f: &Face| matches!(f, Face::Plane(p) if p.velocity != [0.0; 3]);
+        let n = self.len();
+        let mut start = Vec::with_capacity(n + 1);
+        let mut face_of = Vec::new();
+        let mut hist = Vec::new();
+        start.push(0u32);
+        for (i, p) in self.xr.iter().enumerate() {
+            let (x, r) = ([p[0], p[1], p[2]], p[3]);
+            let old = came_from[i] as usize;
+            let old_faces = match self.wall_start.get(old + 1) {
+                Some(&end) => self.wall_start[old] as usize..end as usize,
+                None => 0..0,
+            };
+            for (k, f) in faces.iter().enumerate() {
+                if !(moving(f) || f.contact(x, r + skin).is_some()) {
+                    continue;
+                }
+                face_of.push(k as u32);
+                if self.track_history {
+                    let was = old_faces.clone().find(|&e| self.wall_face[e] == k as u32);
+                    hist.push(was.map_or([0.0; 3], |e| self.wall_hist[e]));
+                }
+            }
+            start.push(face_of.len() as u32);
         }
-        let moving: u32 = faces
-            .iter()
-            .enumerate()
-            .filter(|(_, f)| matches!(f, Face::Plane(p) if p.velocity != [0.0; 3]))
-            .fold(0, |m, (k, _)| m | 1 << k);
-        for (near, b) in self.wall_near.iter_mut().zip(&self.bodies) {
-            *near = faces
-                .iter()
-                .enumerate()
-                .filter(|(_, f)| f.contact(b.x, b.r + skin).is_some())
-                .fold(moving, |m, (k, _)| m | 1 << k);
-        }
+        self.wall_start = start;
+        self.wall_face = face_of;
+        self.wall_hist = hist;
     }
 
     fn rebuild(&mut self) {
-        // The old slots are recomputed anyway: free them before the new list is made.
+        // Keep only what touches, then free the old list before the new one is made.
+        let carried = if self.list.row_start.len() == self.len() + 1 { self.carried() } else { Vec::new() };
         self.slots = Vec::new();
+        self.list = NeighbourList::default();
+        self.hist = Vec::new();
+        self.kappa = Vec::new();
+        self.touch = Vec::new();
         let came_from = self.reorder();
-        self.update_wall_near();
-        for (x, b) in self.x_ref.iter_mut().zip(&self.bodies) {
-            *x = b.x;
+        self.rebuild_wall_list(&came_from);
+        drop(came_from);
+        for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
+            *x = [p[0], p[1], p[2]];
         }
-        let r: Vec<f64> = self.bodies.iter().map(|b| b.r).collect();
+        let r: Vec<f64> = self.xr.iter().map(|p| p[3]).collect();
         let new = neighbours::build(&self.x_ref, &r, self.params.skin_mm);
         drop(r);
-        let n = self.bodies.len();
-        let old = std::mem::take(&mut self.list);
         let m = new.len();
         let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
         let mut touch = vec![0u8; m];
-        if old.row_start.len() == n + 1 {
-            for i in 0..n {
+        if !carried.is_empty() {
+            for i in 0..self.len() {
                 for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
-                    let (a, b) = (came_from[i], came_from[new.partner[s] as usize]);
-                    // The history is kept from the row owner's side: it flips with the order.
-                    let (row, other, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
-                    if let Some(o) = old.slot(row as usize, other) {
-                        touch[s] = self.touch[o];
+                    let (a, b) = (self.id[i], self.id[new.partner[s] as usize]);
+                    let (ids, sign) = if a < b { ((a, b), 1.0) } else { ((b, a), -1.0) };
+                    if let Ok(k) = carried.binary_search_by_key(&ids, |c| c.ids) {
+                        touch[s] = 1;
                         if self.track_history {
-                            hist[s] = scale(self.hist[o], sign);
+                            hist[s] = scale(carried[k].hist, sign);
                         }
                         if self.track_kappa {
-                            kappa[s] = self.kappa[o];
+                            kappa[s] = carried[k].kappa;
                         }
                     }
                 }
@@ -399,21 +471,24 @@ impl<L: NormalLaw> World<L> {
     fn pair_forces_serial(&mut self) {
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
-        let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
+        let (law, tang, list) = (&self.law, &self.tang, &self.list);
+        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
         let kappa_new = self.params.kappa_new;
-        self.acc.clear();
-        self.acc.extend(bodies.iter().map(|b| [scale(g, b.m), [0.0; 3]]));
-        let (acc, touch, hist, kappa) = (&mut self.acc, &mut self.touch, &mut self.hist, &self.kappa);
+        for (a, m) in self.ft.iter_mut().zip(mass) {
+            *a = [scale(g, m[0]), [0.0; 3]];
+        }
+        let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &self.kappa);
         let mut dummy = [0.0; 3];
-        for i in 0..bodies.len() {
-            let bi = &bodies[i];
+        for i in 0..xr.len() {
+            let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
             // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
             let [mut fi, mut ti] = acc[i];
             for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                 let j = list.partner[s] as usize;
                 let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
-                match pair_kernel(law, tang, bi, &bodies[j], xi, kap, dt) {
+                let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
+                match pair_kernel(law, tang, bi, bj, xi, kap, dt) {
                     Some((f, nxf)) => {
                         touch[s] = 1;
                         acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
@@ -429,11 +504,13 @@ impl<L: NormalLaw> World<L> {
 
     fn pair_forces_parallel(&mut self) {
         let dt = self.params.dt_ms;
-        let (law, tang, bodies, list) = (&self.law, &self.tang, &self.bodies, &self.list);
+        self.list.index_partners();
+        let (law, tang, list) = (&self.law, &self.tang, &self.list);
+        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
         if self.slots.len() != list.len() {
             self.slots = vec![Slot::default(); list.len()];
         }
-        let n = bodies.len();
+        let n = xr.len();
         let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
         let lens: Vec<usize> =
             blocks.iter().map(|&(a, b)| (list.row_start[b] - list.row_start[a]) as usize).collect();
@@ -447,12 +524,14 @@ impl<L: NormalLaw> World<L> {
                 let base = list.row_start[a] as usize;
                 let mut dummy = [0.0; 3];
                 for i in a..b {
-                    let bi = &bodies[i];
+                    let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                         let k = s - base;
+                        let j = list.partner[s] as usize;
                         let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
-                        match pair_kernel(law, tang, bi, &bodies[list.partner[s] as usize], xi, kap, dt) {
+                        let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
+                        match pair_kernel(law, tang, bi, bj, xi, kap, dt) {
                             Some((f, nxf)) => {
                                 slots[k] = Slot { f, nxf };
                                 touch[k] = 1;
@@ -471,35 +550,41 @@ impl<L: NormalLaw> World<L> {
         self.pair_forces(serial);
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
-        let (law, tang, list, slots, faces, face_wall, acc) =
-            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall, &self.acc);
-        let nf = faces.len();
+        let (law, tang, list, slots, faces, face_wall) =
+            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall);
+        let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
         let walls = self.walls;
-        let track = self.track_history;
-        let mut hist_chunks: Vec<&mut [Vec3]> =
-            if track && nf > 0 { self.wall_hist.chunks_mut(CHUNK * nf).collect() } else { Vec::new() };
-        let work: Vec<Work<'_>> = self
-            .bodies
-            .chunks_mut(CHUNK)
-            .zip(self.wall_touch.chunks_mut(CHUNK))
-            .enumerate()
-            .map(|(c, (b, wt))| (c, b, hist_chunks.get_mut(c).map(std::mem::take), wt))
+        let n = xr.len();
+        let wall_lens: Vec<usize> = (0..n)
+            .step_by(CHUNK)
+            .map(|a| (wall_start[(a + CHUNK).min(n)] - wall_start[a]) as usize)
             .collect();
-        let wall_near = &self.wall_near;
+        let hist_parts = split_blocks(&mut self.wall_hist, &wall_lens);
+        let work: Vec<Work<'_>> = self
+            .vw
+            .chunks_mut(CHUNK)
+            .zip(self.ft.chunks_mut(CHUNK))
+            .zip(hist_parts)
+            .enumerate()
+            .map(|(c, ((vw, ft), wh))| (c * CHUNK, vw, ft, wh))
+            .collect();
         let partials: Vec<(Vec<Vec3>, f64)> = work
             .into_par_iter()
-            .map(|(c, bodies, mut wh, wt)| {
+            .map(|(a, vw, ft, wh)| {
                 let mut wall_sum = vec![[0.0; 3]; walls];
                 let mut v_max2: f64 = 0.0;
                 let mut dummy = [0.0; 3];
-                for (k, b) in bodies.iter_mut().enumerate() {
-                    let i = c * CHUNK + k;
+                let wall_base = wall_start[a] as usize;
+                for (k, (vwk, ftk)) in vw.iter_mut().zip(ft.iter_mut()).enumerate() {
+                    let i = a + k;
+                    let (p, [m, inv_m, inv_i]) = (xr[i], mass[i]);
+                    let (x, r) = ([p[0], p[1], p[2]], p[3]);
                     // Gravity, then the pairs where i is the partner, then its own row: the
                     // order of the serial pass.
-                    let (mut f, mut tq) = if serial {
-                        (acc[i][0], acc[i][1])
+                    let [mut f, mut tq] = if serial {
+                        *ftk
                     } else {
-                        let (mut f, mut tq) = (scale(g, b.m), [0.0; 3]);
+                        let (mut f, mut tq) = (scale(g, m), [0.0; 3]);
                         for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
                             f = sub(f, slots[s as usize].f);
                             tq = add(tq, slots[s as usize].nxf);
@@ -508,54 +593,40 @@ impl<L: NormalLaw> World<L> {
                             f = add(f, slot.f);
                             tq = add(tq, slot.nxf);
                         }
-                        (f, tq)
+                        [f, tq]
                     };
                     // Torque −r (n × F) for both partners of a pair.
-                    tq = scale(tq, -b.r);
-                    let near = wall_near[i];
-                    for (fi, face) in faces.iter().enumerate() {
-                        let bit = if fi < 32 { 1u32 << fi } else { 0 };
-                        if bit & near == 0 && bit != 0 {
-                            continue; // out of reach until the next rebuild
-                        }
-                        let Some((h, n, u)) = face.contact(b.x, b.r) else {
-                            // End the contact's history, if it had one.
-                            if wt[k] & bit != 0 || bit == 0 {
-                                wt[k] &= !bit;
-                                if let Some(hh) = wh.as_deref_mut() {
-                                    hh[k * nf + fi] = [0.0; 3];
-                                }
-                            }
+                    tq = scale(tq, -r);
+                    let [v, w] = *vwk;
+                    for e in wall_start[i] as usize..wall_start[i + 1] as usize {
+                        let fi = wall_face[e] as usize;
+                        let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
+                        let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
+                            // The contact ended (or never began): no history.
+                            *xi = [0.0; 3];
                             continue;
                         };
-                        wt[k] |= bit;
-                        let xi = match wh.as_deref_mut() {
-                            Some(h) => &mut h[k * nf + fi],
-                            None => &mut dummy,
-                        };
-                        let vrel = sub(b.v, u);
+                        let vrel = sub(v, u);
                         let geom = ContactGeom {
                             h,
-                            dist: b.r - h,
-                            ri: b.r,
+                            dist: r - h,
+                            ri: r,
                             rj: f64::INFINITY,
-                            m_eff: b.m,
-                            vn: dot(vrel, n),
+                            m_eff: m,
+                            vn: dot(vrel, nrm),
                             kappa: 0.0,
                         };
-                        let fw = contact_force(law, tang, &geom, n, vrel, scale(b.w, b.r), xi, dt);
+                        let fw = contact_force(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
                         f = add(f, fw);
-                        tq = add(tq, scale(cross(n, fw), -b.r));
-                        let w = face_wall[fi];
-                        wall_sum[w] = sub(wall_sum[w], fw);
+                        tq = add(tq, scale(cross(nrm, fw), -r));
+                        let wi = face_wall[fi];
+                        wall_sum[wi] = sub(wall_sum[wi], fw);
                     }
-                    b.f = f;
-                    b.t = tq;
+                    *ftk = [f, tq];
                     if kick != 0.0 {
-                        b.v = add(b.v, scale(f, kick * dt * b.inv_m));
-                        b.w = add(b.w, scale(tq, kick * dt * b.inv_i));
+                        *vwk = [add(v, scale(f, kick * dt * inv_m)), add(w, scale(tq, kick * dt * inv_i))];
                     }
-                    let v2 = norm2(b.v);
+                    let v2 = norm2(vwk[0]);
                     v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
                 }
                 (wall_sum, v_max2)
@@ -576,19 +647,23 @@ impl<L: NormalLaw> World<L> {
     /// half the smallest radius in one step (an exploding run).
     pub fn step(&mut self) -> Result<()> {
         let dt = self.params.dt_ms;
-        let x_ref = &self.x_ref;
         let half = 0.5 * dt;
-        let moved: f64 = self
-            .bodies
-            .par_chunks_mut(CHUNK)
-            .enumerate()
-            .map(|(c, chunk)| {
+        let moved: f64 = (
+            self.xr.par_chunks_mut(CHUNK),
+            self.vw.par_chunks_mut(CHUNK),
+            self.ft.par_chunks(CHUNK),
+            self.mass.par_chunks(CHUNK),
+            self.x_ref.par_chunks(CHUNK),
+        )
+            .into_par_iter()
+            .map(|(xr, vw, ft, mass, x_ref)| {
                 let mut worst: f64 = 0.0;
-                for (k, b) in chunk.iter_mut().enumerate() {
-                    b.v = add(b.v, scale(b.f, half * b.inv_m));
-                    b.w = add(b.w, scale(b.t, half * b.inv_i));
-                    b.x = add(b.x, scale(b.v, dt));
-                    let d2 = norm2(sub(b.x, x_ref[c * CHUNK + k]));
+                for ((((p, vwk), [f, t]), m), x0) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref) {
+                    let v = add(vwk[0], scale(*f, half * m[1]));
+                    *vwk = [v, add(vwk[1], scale(*t, half * m[2]))];
+                    let x = add([p[0], p[1], p[2]], scale(v, dt));
+                    *p = [x[0], x[1], x[2], p[3]];
+                    let d2 = norm2(sub(x, *x0));
                     // NaN propagates as "moved infinitely far".
                     worst = if d2.is_nan() { f64::INFINITY } else { worst.max(d2) };
                 }
@@ -622,4 +697,12 @@ impl<L: NormalLaw> World<L> {
         }
         Ok(())
     }
+}
+
+/// Whether two particles (centre and radius) overlap.
+#[inline(always)]
+fn touches(a: &[f64; 4], b: &[f64; 4]) -> bool {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    let cut = a[3] + b[3];
+    norm2(d) < cut * cut
 }
