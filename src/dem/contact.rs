@@ -65,8 +65,8 @@ pub(crate) struct Side<'a> {
     pub(crate) inv_m: f64,
 }
 
-/// The force on `bi` from `bj` and n × F, or `None` if they do not touch; updates the pair's
-/// tangential spring `xi`.
+/// The force on `bi` from `bj` and n × F, for a pair that touches (see [`touching_in_row`]);
+/// updates the pair's tangential spring `xi`.
 #[inline(always)]
 pub(crate) fn pair_kernel<L: NormalLaw>(
     law: &L,
@@ -76,15 +76,11 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
     xi: &mut Vec3,
     kappa: f64,
     dt: f64,
-) -> Option<(Vec3, Vec3)> {
+) -> (Vec3, Vec3) {
     let (pi, pj) = (bi.xr, bj.xr);
     let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
-    let dist2 = norm2(d);
     let cut = pi[3] + pj[3];
-    if dist2 >= cut * cut {
-        return None;
-    }
-    let dist = dist2.sqrt();
+    let dist = norm2(d).sqrt();
     let n = scale(d, 1.0 / dist);
     let ([vi, wi], [vj, wj]) = (*bi.vw, *bj.vw);
     let vrel = sub(vi, vj);
@@ -107,20 +103,56 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
     if tang.gamma_rel_per_ms > 0.0 {
         f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
     }
-    Some((f, cross(n, f)))
+    (f, cross(n, f))
 }
 
-/// A pair that does not touch (any more): a contact that ends leaves a zero slot (the gather adds
-/// every slot, without branches) and no history; pairs that never touch cost no write.
+/// Sorts the pairs of one row (`row` holds the partners, `touch` their flags from the last
+/// force pass, slots numbered from `first`) into those that overlap now (`hits`) and those that
+/// touched before but no longer do (`ended`), and updates `touch`. The pass is branch-free, so
+/// the force pass that follows has no unpredictable branch.
 #[inline(always)]
-pub(crate) fn end_contact(touch: &mut [u8], slots: Option<&mut [Slot]>, hist: &mut [Vec3], k: usize) {
-    if touch[k] != 0 {
-        touch[k] = 0;
-        if let Some(slots) = slots {
-            slots[k] = Slot::default();
+pub(crate) fn sort_row(
+    x: &[f64; 4],
+    xr: &[[f64; 4]],
+    first: usize,
+    row: &[u32],
+    touch: &mut [u8],
+    hits: &mut Vec<u32>,
+    ended: &mut Vec<u32>,
+) {
+    hits.clear();
+    hits.resize(row.len(), 0);
+    ended.clear();
+    ended.resize(row.len(), 0);
+    let (mut n, mut m) = (0, 0);
+    for (k, (&j, t)) in row.iter().zip(touch.iter_mut()).enumerate() {
+        let p = &xr[j as usize];
+        let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+        let cut = x[3] + p[3];
+        let now = u8::from(norm2(d) < cut * cut);
+        let s = (first + k) as u32;
+        hits[n] = s;
+        ended[m] = s;
+        n += usize::from(now);
+        m += usize::from(*t & !now);
+        *t = now;
+    }
+    hits.truncate(n);
+    ended.truncate(m);
+}
+
+/// Clears the outputs of contacts that ended: a zero slot (the gather adds every slot, without
+/// branches) and no history.
+#[inline(always)]
+pub(crate) fn end_contacts(ended: &[u32], slots: Option<&mut [Slot]>, hist: &mut [Vec3]) {
+    if let Some(slots) = slots {
+        for &s in ended {
+            slots[s as usize] = Slot::default();
         }
-        if !hist.is_empty() {
-            hist[k] = [0.0; 3];
+    }
+    if !hist.is_empty() {
+        for &s in ended {
+            hist[s as usize] = [0.0; 3];
         }
     }
 }

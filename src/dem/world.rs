@@ -11,7 +11,7 @@
 
 use rayon::prelude::*;
 
-use super::contact::{Side, Slot, contact_force, end_contact, pair_kernel};
+use super::contact::{Side, Slot, contact_force, end_contacts, pair_kernel, sort_row};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
 use super::slices::{permute_in_place, split_blocks};
@@ -479,24 +479,32 @@ impl<L: NormalLaw> World<L> {
         }
         let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &self.kappa);
         let mut dummy = [0.0; 3];
+        let (mut hits, mut ended) = (Vec::new(), Vec::new());
         for i in 0..xr.len() {
             let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
+            let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
+            sort_row(
+                &xr[i],
+                xr,
+                row.start,
+                &list.partner[row.clone()],
+                &mut touch[row],
+                &mut hits,
+                &mut ended,
+            );
+            end_contacts(&ended, None, hist);
             // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
             let [mut fi, mut ti] = acc[i];
-            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+            for &s in &hits {
+                let s = s as usize;
                 let j = list.partner[s] as usize;
                 let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
                 let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                match pair_kernel(law, tang, bi, bj, xi, kap, dt) {
-                    Some((f, nxf)) => {
-                        touch[s] = 1;
-                        acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
-                        fi = add(fi, f);
-                        ti = add(ti, nxf);
-                    }
-                    None => end_contact(touch, None, hist, s),
-                }
+                let (f, nxf) = pair_kernel(law, tang, bi, bj, xi, kap, dt);
+                acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
+                fi = add(fi, f);
+                ti = add(ti, nxf);
             }
             acc[i] = [fi, ti];
         }
@@ -523,21 +531,29 @@ impl<L: NormalLaw> World<L> {
             |(((((a, b), slots), touch), hist), kappa)| {
                 let base = list.row_start[a] as usize;
                 let mut dummy = [0.0; 3];
+                let (mut hits, mut ended) = (Vec::new(), Vec::new());
                 for i in a..b {
                     let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
-                    for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
-                        let k = s - base;
-                        let j = list.partner[s] as usize;
+                    let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
+                    let local = row.start - base..row.end - base;
+                    sort_row(
+                        &xr[i],
+                        xr,
+                        local.start,
+                        &list.partner[row],
+                        &mut touch[local],
+                        &mut hits,
+                        &mut ended,
+                    );
+                    end_contacts(&ended, Some(slots), hist);
+                    for &k in &hits {
+                        let k = k as usize;
+                        let j = list.partner[k + base] as usize;
                         let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
                         let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        match pair_kernel(law, tang, bi, bj, xi, kap, dt) {
-                            Some((f, nxf)) => {
-                                slots[k] = Slot { f, nxf };
-                                touch[k] = 1;
-                            }
-                            None => end_contact(touch, Some(slots), hist, k),
-                        }
+                        let (f, nxf) = pair_kernel(law, tang, bi, bj, xi, kap, dt);
+                        slots[k] = Slot { f, nxf };
                     }
                 }
             },
