@@ -106,39 +106,47 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
     (f, cross(n, f))
 }
 
-/// Sorts the pairs of one row (`row` holds the partners, `touch` their flags from the last
-/// force pass, slots numbered from `first`) into those that overlap now (`hits`) and those that
-/// touched before but no longer do (`ended`), and updates `touch`. The pass is branch-free, so
-/// the force pass that follows has no unpredictable branch.
-#[inline(always)]
-pub(crate) fn sort_row(
-    x: &[f64; 4],
-    xr: &[[f64; 4]],
-    first: usize,
-    row: &[u32],
-    touch: &mut [u8],
-    hits: &mut Vec<u32>,
-    ended: &mut Vec<u32>,
-) {
-    hits.clear();
-    hits.resize(row.len(), 0);
-    ended.clear();
-    ended.resize(row.len(), 0);
-    let (mut n, mut m) = (0, 0);
-    for (k, (&j, t)) in row.iter().zip(touch.iter_mut()).enumerate() {
-        let p = &xr[j as usize];
-        let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
-        let cut = x[3] + p[3];
-        let now = u8::from(norm2(d) < cut * cut);
-        let s = (first + k) as u32;
-        hits[n] = s;
-        ended[m] = s;
-        n += usize::from(now);
-        m += usize::from(*t & !now);
-        *t = now;
+/// Sorts the pairs of one row into those that overlap now and those that touched before but no
+/// longer do. Its buffers only grow, so that short rows cost no clearing.
+#[derive(Default)]
+pub(crate) struct RowSorter {
+    hits: Vec<u32>,
+    ended: Vec<u32>,
+}
+
+impl RowSorter {
+    /// For the row of particle `x` (`row` holds the partners, `touch` their flags from the last
+    /// force pass, slots numbered from `first`): the slots that overlap now and those that
+    /// ended; updates `touch`. The pass is branch-free, so the force pass that follows has no
+    /// unpredictable branch.
+    #[inline(always)]
+    pub(crate) fn sort(
+        &mut self,
+        x: &[f64; 4],
+        xr: &[[f64; 4]],
+        first: usize,
+        row: &[u32],
+        touch: &mut [u8],
+    ) -> (&[u32], &[u32]) {
+        if self.hits.len() < row.len() {
+            self.hits.resize(row.len(), 0);
+            self.ended.resize(row.len(), 0);
+        }
+        let (mut n, mut m) = (0, 0);
+        for (k, (&j, t)) in row.iter().zip(touch.iter_mut()).enumerate() {
+            let p = &xr[j as usize];
+            let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+            let cut = x[3] + p[3];
+            let now = u8::from(norm2(d) < cut * cut);
+            let s = (first + k) as u32;
+            self.hits[n] = s;
+            self.ended[m] = s;
+            n += usize::from(now);
+            m += usize::from(*t & !now);
+            *t = now;
+        }
+        (&self.hits[..n], &self.ended[..m])
     }
-    hits.truncate(n);
-    ended.truncate(m);
 }
 
 /// Clears the outputs of contacts that ended: a zero slot (the gather adds every slot, without

@@ -11,7 +11,7 @@
 
 use rayon::prelude::*;
 
-use super::contact::{Side, Slot, contact_force, end_contacts, pair_kernel, sort_row};
+use super::contact::{RowSorter, Side, Slot, contact_force, end_contacts, pair_kernel};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
 use super::slices::{permute_in_place, split_blocks};
@@ -142,6 +142,8 @@ pub struct World<L: NormalLaw> {
     /// 1 where the slot's pair touched at the last force computation.
     touch: Vec<u8>,
     diag: Diagnostics,
+    /// True when `ft` holds just gravity (set by the drift, which has used the forces).
+    ft_is_gravity: bool,
     track_history: bool,
     track_kappa: bool,
     r_min: f64,
@@ -211,6 +213,7 @@ impl<L: NormalLaw> World<L> {
             slots: Vec::new(),
             touch: Vec::new(),
             diag: Diagnostics::default(),
+            ft_is_gravity: false,
             r_min,
             track_history,
         };
@@ -421,6 +424,7 @@ impl<L: NormalLaw> World<L> {
         self.kappa = Vec::new();
         self.touch = Vec::new();
         let came_from = self.reorder();
+        self.ft_is_gravity = false;
         self.rebuild_wall_list(&came_from);
         drop(came_from);
         for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
@@ -474,28 +478,24 @@ impl<L: NormalLaw> World<L> {
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
         let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
         let kappa_new = self.params.kappa_new;
-        for (a, m) in self.ft.iter_mut().zip(mass) {
-            *a = [scale(g, m[0]), [0.0; 3]];
+        // The drift leaves gravity in `ft` (saving a pass), unless a rebuild reordered since.
+        if !self.ft_is_gravity {
+            for (a, m) in self.ft.iter_mut().zip(mass) {
+                *a = [scale(g, m[0]), [0.0; 3]];
+            }
         }
+        self.ft_is_gravity = false;
         let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &self.kappa);
         let mut dummy = [0.0; 3];
-        let (mut hits, mut ended) = (Vec::new(), Vec::new());
+        let mut rows = RowSorter::default();
         for i in 0..xr.len() {
             let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
             let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
-            sort_row(
-                &xr[i],
-                xr,
-                row.start,
-                &list.partner[row.clone()],
-                &mut touch[row],
-                &mut hits,
-                &mut ended,
-            );
-            end_contacts(&ended, None, hist);
+            let (hits, ended) = rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
+            end_contacts(ended, None, hist);
             // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
             let [mut fi, mut ti] = acc[i];
-            for &s in &hits {
+            for &s in hits {
                 let s = s as usize;
                 let j = list.partner[s] as usize;
                 let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
@@ -531,22 +531,15 @@ impl<L: NormalLaw> World<L> {
             |(((((a, b), slots), touch), hist), kappa)| {
                 let base = list.row_start[a] as usize;
                 let mut dummy = [0.0; 3];
-                let (mut hits, mut ended) = (Vec::new(), Vec::new());
+                let mut rows = RowSorter::default();
                 for i in a..b {
                     let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
                     let local = row.start - base..row.end - base;
-                    sort_row(
-                        &xr[i],
-                        xr,
-                        local.start,
-                        &list.partner[row],
-                        &mut touch[local],
-                        &mut hits,
-                        &mut ended,
-                    );
-                    end_contacts(&ended, Some(slots), hist);
-                    for &k in &hits {
+                    let (hits, ended) =
+                        rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
+                    end_contacts(ended, Some(slots), hist);
+                    for &k in hits {
                         let k = k as usize;
                         let j = list.partner[k + base] as usize;
                         let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
@@ -664,19 +657,22 @@ impl<L: NormalLaw> World<L> {
     pub fn step(&mut self) -> Result<()> {
         let dt = self.params.dt_ms;
         let half = 0.5 * dt;
+        let g = self.params.gravity;
         let moved: f64 = (
             self.xr.par_chunks_mut(CHUNK),
             self.vw.par_chunks_mut(CHUNK),
-            self.ft.par_chunks(CHUNK),
+            self.ft.par_chunks_mut(CHUNK),
             self.mass.par_chunks(CHUNK),
             self.x_ref.par_chunks(CHUNK),
         )
             .into_par_iter()
             .map(|(xr, vw, ft, mass, x_ref)| {
                 let mut worst: f64 = 0.0;
-                for ((((p, vwk), [f, t]), m), x0) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref) {
-                    let v = add(vwk[0], scale(*f, half * m[1]));
-                    *vwk = [v, add(vwk[1], scale(*t, half * m[2]))];
+                for ((((p, vwk), ftk), m), x0) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref) {
+                    let [f, t] = *ftk;
+                    let v = add(vwk[0], scale(f, half * m[1]));
+                    *vwk = [v, add(vwk[1], scale(t, half * m[2]))];
+                    *ftk = [scale(g, m[0]), [0.0; 3]];
                     let x = add([p[0], p[1], p[2]], scale(v, dt));
                     *p = [x[0], x[1], x[2], p[3]];
                     let d2 = norm2(sub(x, *x0));
@@ -686,6 +682,7 @@ impl<L: NormalLaw> World<L> {
                 worst
             })
             .reduce(|| 0.0, f64::max);
+        self.ft_is_gravity = true;
         for f in &mut self.faces {
             f.advance(dt);
         }
