@@ -16,10 +16,12 @@
 
 pub mod aggregate;
 pub mod bench;
+pub mod cavalieri;
 pub mod dem;
 pub mod error;
 pub mod geometry;
 pub mod grading;
+pub mod pack;
 pub mod report;
 pub mod rng;
 pub mod runner;

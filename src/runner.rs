@@ -4,7 +4,9 @@
 use serde_json::{Value, json};
 
 use crate::aggregate::{self, Aggregate, AggregateParams, Particles};
+use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
+use crate::pack::{self, PackParams};
 use crate::store::canonical::{Recipe, RecipeValue};
 use crate::store::parquet::ColumnBuf;
 use crate::store::{NewObject, ObjectRecord, Store};
@@ -153,4 +155,139 @@ pub fn store_perturbed(store: &mut Store, parent_id: &str, pct: f64, seed: u64) 
         let a = aggregate::perturb(&particles, &params, pct, seed)?;
         Ok(aggregate_object(&params, &a, &fill, Some(json!({"pct": pct, "seed": seed, "source": parent_id}))))
     })
+}
+
+/// The layout tag of a specimen's canonical bytes.
+pub const SPECIMEN_LAYOUT: &str = "vspec/specimen/v1";
+
+/// The recipe of a pack: the aggregate, the formwork spec and every protocol parameter.
+pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> Recipe {
+    let f = RecipeValue::F64;
+    Recipe::new("pack", 1)
+        .with("aggregate", RecipeValue::Str(aggregate_id.to_string()))
+        .with("formwork", RecipeValue::Str(formwork.spec.clone()))
+        .with("k_mpa", f(p.k_mpa))
+        .with("gamma_n_per_ms", f(p.gamma_n_per_ms))
+        .with("gamma_t_per_ms", f(p.gamma_t_per_ms))
+        .with("mu", f(p.mu))
+        .with("kt_n_per_mm", f(p.kt_n_per_mm))
+        .with("s_max", f(p.s_max))
+        .with("dt_ms", f(p.dt_ms))
+        .with("skin_dmin", f(p.skin_dmin))
+        .with("gravity_mm_per_ms2", f(p.gravity_mm_per_ms2))
+        .with("layer_height_dmax", f(p.layer_height_dmax))
+        .with("insert_speed_mm_per_ms", f(p.insert_speed_mm_per_ms))
+        .with("placement_tries", RecipeValue::U64(p.placement_tries.into()))
+        .with("phi_estimate", f(p.phi_estimate))
+        .with("settle_ke_per_particle_mj", f(p.settle_ke_per_particle_mj))
+        .with("settle_v_max_mm_per_ms", f(p.settle_v_max_mm_per_ms))
+        .with("settle_drag_per_ms", f(p.settle_drag_per_ms))
+        .with("max_ms", f(p.max_ms))
+        .with("seed", RecipeValue::U64(p.seed))
+}
+
+/// The shape name of a formwork (`cube`, `box`, `cylinder`, `prism`).
+pub fn shape_name(formwork: &Formwork) -> &'static str {
+    let head = formwork.spec.split(':').next().unwrap_or("");
+    match head {
+        "cube" => "cube",
+        "box" => "box",
+        "cylinder" => "cylinder",
+        _ => "prism",
+    }
+}
+
+/// Packs the stored aggregate `aggregate_id` into `formwork` and stores the `packed`
+/// specimen (table `particles`: `id` u32 = the aggregate's particle id, `x_mm`, `y_mm`, `z_mm`,
+/// `d_mm`, `m_g`), or returns the stored one. `progress` sees the pour as it runs.
+pub fn store_packed(
+    store: &mut Store,
+    aggregate_id: &str,
+    formwork: &Formwork,
+    p: &PackParams,
+    progress: &mut dyn FnMut(&pack::Progress),
+) -> Result<Stored> {
+    let parent = store.object(aggregate_id)?;
+    if parent.kind != "aggregate" {
+        return Err(Error::invalid(
+            "aggregate",
+            aggregate_id,
+            format!("an aggregate id, not a {}", parent.kind),
+        ));
+    }
+    p.validate()?;
+    let recipe = pack_recipe(&parent.id, formwork, p);
+    let agg_id = parent.id.clone();
+    memo(store, &recipe, &[("aggregate", &agg_id)], |store| {
+        let particles = aggregate_particles(store, &agg_id)?;
+        let packed = pack::pack(&particles.d_mm, &particles.m_g, formwork, p, progress)?;
+        let n = packed.x_mm.len();
+        let r = &packed.report;
+        let summary = format!(
+            "packed {} ({}) of {}: {n} spheres, fill height {:.2} mm, φ_bulk {:.4}, seed {}",
+            formwork.spec,
+            shape_name(formwork),
+            &agg_id[..12],
+            r.fill_height_mm,
+            r.phi_bulk,
+            p.seed
+        );
+        let meta = json!({
+            "state": "packed",
+            "aggregate": agg_id,
+            "formwork": {
+                "spec": formwork.spec,
+                "shape": shape_name(formwork),
+                "area_mm2": formwork.area_mm2(),
+                "perimeter_mm": formwork.perimeter_mm(),
+                "height_mm": formwork.height_mm,
+            },
+            "params": p,
+            "report": r,
+        });
+        let col = |a: usize| ColumnBuf::F64(packed.x_mm.iter().map(|x| x[a]).collect());
+        Ok(NewObject {
+            kind: "specimen",
+            layout: SPECIMEN_LAYOUT,
+            tables: vec![(
+                "particles",
+                vec![
+                    ("id", ColumnBuf::U32((0..n as u32).collect())),
+                    ("x_mm", col(0)),
+                    ("y_mm", col(1)),
+                    ("z_mm", col(2)),
+                    ("d_mm", ColumnBuf::F64(packed.d_mm.clone())),
+                    ("m_g", ColumnBuf::F64(packed.m_g.clone())),
+                ],
+            )],
+            summary,
+            meta,
+        })
+    })
+}
+
+/// Centres (mm) and diameters (mm) of a stored specimen, in particle id order.
+pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f64>)> {
+    let t = store.read(id, "particles")?;
+    match (t.column("x_mm"), t.column("y_mm"), t.column("z_mm"), t.column("d_mm")) {
+        (
+            Some(ColumnBuf::F64(x)),
+            Some(ColumnBuf::F64(y)),
+            Some(ColumnBuf::F64(z)),
+            Some(ColumnBuf::F64(d)),
+        ) => Ok((x.iter().zip(y).zip(z).map(|((a, b), c)| [*a, *b, *c]).collect(), d.clone())),
+        _ => Err(Error::Store(format!("{id}: particles table lacks x_mm, y_mm, z_mm or d_mm"))),
+    }
+}
+
+/// The number of touching neighbours of each sphere (centres `x`, diameters `d`, mm).
+pub fn contact_counts(x: &[[f64; 3]], d: &[f64]) -> Vec<u32> {
+    let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
+    let list = crate::dem::neighbours::build(x, &r, 0.0);
+    let mut count = vec![0u32; x.len()];
+    for (i, j) in list.pairs() {
+        count[i as usize] += 1;
+        count[j as usize] += 1;
+    }
+    count
 }

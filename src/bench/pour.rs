@@ -10,7 +10,7 @@ use sha2::{Digest, Sha256};
 
 use crate::dem::vec3::norm2;
 use crate::dem::{Body, HookeLaw, NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams};
-use crate::geometry::sphere_volume;
+use crate::geometry::{sphere_slab_volume, sphere_volume};
 use crate::rng::Stream;
 use crate::store::canonical::hex;
 use crate::{Error, Result};
@@ -200,13 +200,6 @@ pub struct PourReport {
     pub state_sha256: String,
 }
 
-/// Volume of the part of a sphere (radius r, centre height zc) between z = a and z = b.
-fn slab_volume(r: f64, zc: f64, a: f64, b: f64) -> f64 {
-    let f = |t: f64| std::f64::consts::PI * (r * r * t - t * t * t / 3.0);
-    let (t1, t2) = ((a - zc).clamp(-r, r), (b - zc).clamp(-r, r));
-    (f(t2) - f(t1)).max(0.0)
-}
-
 /// The metrics of a final state.
 fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, String) {
     // Views of the world's own arrays: measuring must not copy the particles.
@@ -219,7 +212,7 @@ fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, S
     let z95 = if lo + 1 < n { z[lo] + frac * (z[lo + 1] - z[lo]) } else { z[lo] };
     drop(z);
     let (a, c) = (0.25 * z95, 0.75 * z95);
-    let solid: f64 = view.xr.iter().map(|p| slab_volume(p[3], p[2], a, c)).sum();
+    let solid: f64 = view.xr.iter().map(|p| sphere_slab_volume(p[3], p[2], a, c)).sum();
     let phi_core = solid / (area * (c - a));
     let (mut contacts, mut max_rel) = (0usize, 0.0f64);
     w.for_each_contact(|p, q| {
@@ -347,14 +340,5 @@ mod tests {
         assert!(matches!(read_init(&path), Err(Error::File { line: 1, .. })));
         std::fs::write(&path, "1 -2 0 0 0\n").unwrap();
         assert!(read_init(&path).is_err());
-    }
-
-    #[test]
-    fn the_slab_volume_of_a_sphere_is_exact() {
-        let r = 2.0;
-        let whole = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-        assert!((slab_volume(r, 0.0, -5.0, 5.0) - whole).abs() < 1e-12);
-        assert!((slab_volume(r, 0.0, 0.0, 5.0) - whole / 2.0).abs() < 1e-12);
-        assert_eq!(slab_volume(r, 10.0, 0.0, 5.0), 0.0);
     }
 }

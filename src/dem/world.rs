@@ -142,6 +142,8 @@ pub struct World<L: NormalLaw> {
     /// 1 where the slot's pair touched at the last force computation.
     touch: Vec<u8>,
     diag: Diagnostics,
+    /// Background drag on absolute velocities, 1/ms (0: none).
+    drag: f64,
     /// True when `ft` holds just gravity (set by the drift, which has used the forces).
     ft_is_gravity: bool,
     track_history: bool,
@@ -163,16 +165,7 @@ impl<L: NormalLaw> World<L> {
         if bodies.is_empty() {
             return Err(Error::invalid("particles", 0, "at least one particle"));
         }
-        for (i, b) in bodies.iter().enumerate() {
-            if !(b.r > 0.0 && b.m > 0.0 && b.r.is_finite() && b.m.is_finite()) {
-                return Err(Error::invalid_at(
-                    "particles",
-                    i,
-                    format!("r = {} mm, m = {} g", b.r, b.m),
-                    "r > 0, m > 0",
-                ));
-            }
-        }
+        check_bodies(&bodies)?;
         if !(params.skin_mm.is_finite() && params.skin_mm >= 0.0) {
             return Err(Error::invalid("skin-mm", format!("{} mm", params.skin_mm), "a skin ≥ 0"));
         }
@@ -214,6 +207,7 @@ impl<L: NormalLaw> World<L> {
             touch: Vec::new(),
             diag: Diagnostics::default(),
             ft_is_gravity: false,
+            drag: 0.0,
             r_min,
             track_history,
         };
@@ -231,12 +225,47 @@ impl<L: NormalLaw> World<L> {
         Ok(world)
     }
 
-    /// The largest stable step: [`DT_SAFETY`]·√(m_min/k_max), ms.
+    /// The largest stable step: [`DT_SAFETY`]·min over particles of √(m_i/k_i), ms, with k_i
+    /// the stiffest contact particle i can have ([`NormalLaw::max_stiffness`] at its radius, or
+    /// the tangential spring if stiffer). For Hooke k_i is one constant and this is
+    /// C·√(m_min/k); for the volume law k_i grows with r_i, so small particles set the step.
     pub fn dt_max(&self) -> f64 {
-        let m_min = self.mass.iter().map(|m| m[0]).fold(f64::INFINITY, f64::min);
-        let r_max = self.xr.iter().map(|p| p[3]).fold(0.0, f64::max);
-        let k = self.law.max_stiffness(r_max).max(self.tang.kt_n_per_mm);
-        DT_SAFETY * (m_min / k).sqrt()
+        stable_dt(&self.law, &self.tang, self.xr.iter().zip(&self.mass).map(|(p, m)| (p[3], m[0])))
+    }
+
+    /// Adds particles (new ids follow the existing ones, in order) and rebuilds the neighbour
+    /// list at once. Refuses invalid particles and any that would make Δt unstable.
+    pub fn add_bodies(&mut self, bodies: &[Body]) -> Result<()> {
+        check_bodies(bodies)?;
+        let dt_max = stable_dt(
+            &self.law,
+            &self.tang,
+            self.xr
+                .iter()
+                .zip(&self.mass)
+                .map(|(p, m)| (p[3], m[0]))
+                .chain(bodies.iter().map(|b| (b.r, b.m))),
+        );
+        if self.params.dt_ms > dt_max {
+            return Err(Error::invalid(
+                "dt-ms",
+                format!("{} ms", self.params.dt_ms),
+                format!("at most Δt_max = {dt_max:.6e} ms with the added particles"),
+            ));
+        }
+        let first = self.len() as u32;
+        for (k, b) in bodies.iter().enumerate() {
+            self.xr.push([b.x[0], b.x[1], b.x[2], b.r]);
+            self.vw.push([b.v, b.w]);
+            self.ft.push([[0.0; 3]; 2]);
+            self.mass.push([b.m, 1.0 / b.m, 1.0 / b.inertia()]);
+            self.x_ref.push(b.x);
+            self.id.push(first + k as u32);
+            self.r_min = self.r_min.min(b.r);
+        }
+        self.rebuild();
+        self.forces_and_kick(0.0);
+        Ok(())
     }
 
     /// The number of particles.
@@ -290,6 +319,16 @@ impl<L: NormalLaw> World<L> {
     pub fn neighbours(&self) -> &NeighbourList {
         &self.list
     }
+    /// Sets a background drag −γ m v (and torque −γ I ω) on every particle (γ in 1/ms; 0 switches it off): a
+    /// quasi-static damping for settling, not a physical force. Refuses γ < 0 and γΔt ≥ 1.
+    pub fn set_drag(&mut self, per_ms: f64) -> Result<()> {
+        if !(per_ms.is_finite() && per_ms >= 0.0 && per_ms * self.params.dt_ms < 1.0) {
+            return Err(Error::invalid("drag", format!("{per_ms} 1/ms"), "γ ≥ 0 with γ·Δt < 1"));
+        }
+        self.drag = per_ms;
+        Ok(())
+    }
+
     /// Sets the κ of every listed contact (for curing). No effect for laws without κ.
     pub fn set_kappa_all(&mut self, kappa: f64) {
         self.kappa.iter_mut().for_each(|k| *k = kappa);
@@ -341,12 +380,27 @@ impl<L: NormalLaw> World<L> {
         out
     }
 
+    /// The largest particle–wall overlap now over the particle's diameter (0 without wall
+    /// contacts).
+    pub fn max_wall_overlap_rel(&self) -> f64 {
+        let mut worst: f64 = 0.0;
+        for p in &self.xr {
+            for f in &self.faces {
+                if let Some((h, _, _)) = f.contact([p[0], p[1], p[2]], p[3]) {
+                    worst = worst.max(h / (2.0 * p[3]));
+                }
+            }
+        }
+        worst
+    }
+
     /// The contacts that touched at the last force pass, by particle ids, sorted: what a
     /// rebuild carries over (a listed pair that does not touch has no history to keep).
     fn carried(&self) -> Vec<Carried> {
         let list = &self.list;
         let mut out = Vec::new();
-        for i in 0..self.len() {
+        // Rows of the particles the list was built for (particles added since have none).
+        for i in 0..list.row_start.len().saturating_sub(1) {
             for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                 if self.touch[s] == 0 {
                     continue;
@@ -417,7 +471,7 @@ impl<L: NormalLaw> World<L> {
 
     fn rebuild(&mut self) {
         // Keep only what touches, then free the old list before the new one is made.
-        let carried = if self.list.row_start.len() == self.len() + 1 { self.carried() } else { Vec::new() };
+        let carried = self.carried();
         self.slots = Vec::new();
         self.list = NeighbourList::default();
         self.hist = Vec::new();
@@ -563,6 +617,7 @@ impl<L: NormalLaw> World<L> {
             (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall);
         let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
         let walls = self.walls;
+        let drag = self.drag;
         let n = xr.len();
         let wall_lens: Vec<usize> = (0..n)
             .step_by(CHUNK)
@@ -630,6 +685,10 @@ impl<L: NormalLaw> World<L> {
                         tq = add(tq, scale(cross(nrm, fw), -r));
                         let wi = face_wall[fi];
                         wall_sum[wi] = sub(wall_sum[wi], fw);
+                    }
+                    if drag != 0.0 {
+                        f = sub(f, scale(v, drag * m));
+                        tq = sub(tq, scale(w, drag / inv_i));
                     }
                     *ftk = [f, tq];
                     if kick != 0.0 {
@@ -710,6 +769,33 @@ impl<L: NormalLaw> World<L> {
         }
         Ok(())
     }
+}
+
+/// Refuses particles without a positive finite radius and mass or with a non-finite state.
+fn check_bodies(bodies: &[Body]) -> Result<()> {
+    for (i, b) in bodies.iter().enumerate() {
+        let finite = b.x.iter().chain(&b.v).chain(&b.w).all(|v| v.is_finite());
+        if !(b.r > 0.0 && b.m > 0.0 && b.r.is_finite() && b.m.is_finite() && finite) {
+            return Err(Error::invalid_at(
+                "particles",
+                i,
+                format!("r = {} mm, m = {} g, x = {:?} mm", b.r, b.m, b.x),
+                "r > 0, m > 0 and a finite position and velocity",
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// [`DT_SAFETY`]·min √(m_i/k_i) over (radius, mass) pairs, ms (see [`World::dt_max`]).
+pub fn stable_dt<L: NormalLaw>(
+    law: &L,
+    tang: &Tangential,
+    particles: impl Iterator<Item = (f64, f64)>,
+) -> f64 {
+    let worst =
+        particles.map(|(r, m)| m / law.max_stiffness(r).max(tang.kt_n_per_mm)).fold(f64::INFINITY, f64::min);
+    DT_SAFETY * worst.sqrt()
 }
 
 /// Whether two particles (centre and radius) overlap.

@@ -201,6 +201,71 @@ impl Formwork {
 }
 
 impl Section {
+    /// Signed distance from (x, y) to the boundary, mm: positive inside.
+    pub fn inside_distance(&self, x: f64, y: f64) -> f64 {
+        match self {
+            Section::Rect { w, d } => (w / 2.0 - x.abs()).min(d / 2.0 - y.abs()),
+            Section::Circle { d } => d / 2.0 - (x * x + y * y).sqrt(),
+            Section::Polygon(v) => {
+                let n = v.len();
+                (0..n)
+                    .map(|k| {
+                        let (a, b) = (v[k], v[(k + 1) % n]);
+                        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                        turn(a, b, [x, y]) / len
+                    })
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
+    }
+
+    /// The bounding box [x_min, y_min, x_max, y_max], mm.
+    pub fn bounds(&self) -> [f64; 4] {
+        match self {
+            Section::Rect { w, d } => [-w / 2.0, -d / 2.0, w / 2.0, d / 2.0],
+            Section::Circle { d } => [-d / 2.0, -d / 2.0, d / 2.0, d / 2.0],
+            Section::Polygon(v) => {
+                v.iter().fold([f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY], |b, p| {
+                    [b[0].min(p[0]), b[1].min(p[1]), b[2].max(p[0]), b[3].max(p[1])]
+                })
+            }
+        }
+    }
+
+    /// The area of the points at least `delta` inside the boundary, mm² (0 if none).
+    pub fn inset_area_mm2(&self, delta: f64) -> f64 {
+        match self {
+            Section::Rect { w, d } => (w - 2.0 * delta).max(0.0) * (d - 2.0 * delta).max(0.0),
+            Section::Circle { d } => PI * (d / 2.0 - delta).max(0.0).powi(2),
+            Section::Polygon(v) => {
+                // Intersect consecutive edges moved inwards by delta; a convex polygon whose
+                // edges all survive stays convex with the same orientation.
+                let n = v.len();
+                let shifted: Vec<([f64; 2], [f64; 2])> = (0..n)
+                    .map(|k| {
+                        let (a, b) = (v[k], v[(k + 1) % n]);
+                        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                        let nrm = [-(b[1] - a[1]) / len * delta, (b[0] - a[0]) / len * delta];
+                        ([a[0] + nrm[0], a[1] + nrm[1]], [b[0] - a[0], b[1] - a[1]])
+                    })
+                    .collect();
+                let inset: Vec<[f64; 2]> = (0..n)
+                    .map(|k| {
+                        let ((p, r), (q, s)) = (shifted[(k + n - 1) % n], shifted[k]);
+                        let den = r[0] * s[1] - r[1] * s[0];
+                        let t = ((q[0] - p[0]) * s[1] - (q[1] - p[1]) * s[0]) / den;
+                        [p[0] + t * r[0], p[1] + t * r[1]]
+                    })
+                    .collect();
+                let ok = (0..n).all(|k| {
+                    let (a, b) = (inset[k], inset[(k + 1) % n]);
+                    (b[0] - a[0]) * shifted[k].1[0] + (b[1] - a[1]) * shifted[k].1[1] > 0.0
+                });
+                if ok { Section::Polygon(inset).area_mm2() } else { 0.0 }
+            }
+        }
+    }
+
     /// Area, mm².
     pub fn area_mm2(&self) -> f64 {
         match self {
@@ -234,6 +299,29 @@ impl Section {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn inset_areas_and_inside_distances_follow_closed_forms() {
+        let d = 10.0;
+        let cube = Formwork::parse("cube:100").unwrap().section;
+        assert!((cube.inset_area_mm2(d) - 80.0 * 80.0).abs() < 1e-9);
+        assert!((cube.inside_distance(45.0, 0.0) - 5.0).abs() < 1e-12);
+        let circle = Formwork::parse("cylinder:100").unwrap().section;
+        assert!((circle.inset_area_mm2(d) - PI * 40.0 * 40.0).abs() < 1e-9);
+        assert!((circle.inside_distance(0.0, -30.0) - 20.0).abs() < 1e-12);
+        // A regular N-gon inset by δ is similar, with the inradius reduced by δ.
+        for n in [3, 4, 6] {
+            let f = Formwork::parse(&format!("prism:regular:{n}:80")).unwrap();
+            let r_in = 80.0 / (2.0 * (PI / n as f64).tan());
+            let want = f.area_mm2() * ((r_in - d) / r_in).powi(2);
+            assert!((f.section.inset_area_mm2(d) - want).abs() < 1e-9 * want, "n = {n}");
+            assert!((f.section.inside_distance(0.0, 0.0) - r_in).abs() < 1e-9);
+            assert!(f.section.inside_distance(0.0, -r_in - 1.0) < 0.0);
+            assert_eq!(f.section.inset_area_mm2(r_in + 1.0), 0.0);
+        }
+        let b = Formwork::parse("box:100x40").unwrap().section.bounds();
+        assert_eq!(b, [-50.0, -20.0, 50.0, 20.0]);
+    }
 
     #[test]
     fn perimeter_over_root_area_matches_reference_for_each_shape() {

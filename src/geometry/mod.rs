@@ -42,6 +42,14 @@ pub fn wall_cap_volume(r: f64, h: f64) -> f64 {
     cap_volume(r, h)
 }
 
+/// Volume of the part of a sphere (radius `r`, centre height `zc`) between the planes z = `a`
+/// and z = `b`, mm³.
+pub fn sphere_slab_volume(r: f64, zc: f64, a: f64, b: f64) -> f64 {
+    let f = |t: f64| PI * (r * r * t - t * t * t / 3.0);
+    let (t1, t2) = ((a - zc).clamp(-r, r), (b - zc).clamp(-r, r));
+    (f(t2) - f(t1)).max(0.0)
+}
+
 /// Radius² of the contact circle of two spheres at distance `dist` (0 when apart or engulfed).
 pub fn contact_circle_radius2(r1: f64, r2: f64, dist: f64) -> f64 {
     if dist >= r1 + r2 || dist <= (r1 - r2).abs() {
@@ -54,6 +62,23 @@ pub fn contact_circle_radius2(r1: f64, r2: f64, dist: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_slab_volume_of_a_sphere_is_exact() {
+        let r = 2.0;
+        let whole = 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
+        assert!((sphere_slab_volume(r, 0.0, -5.0, 5.0) - whole).abs() < 1e-12);
+        assert!((sphere_slab_volume(r, 0.0, 0.0, 5.0) - whole / 2.0).abs() < 1e-12);
+        assert_eq!(sphere_slab_volume(r, 10.0, 0.0, 5.0), 0.0);
+    }
+
+    #[test]
+    fn slabs_of_a_sphere_add_up_to_cap_volumes() {
+        // The slab [zc + r − t, ∞) is the cap of height t.
+        for t in [0.1, 0.7, 1.5] {
+            assert!((sphere_slab_volume(1.0, 0.0, 1.0 - t, 9.0) - cap_volume(1.0, t)).abs() < 1e-12);
+        }
+    }
 
     /// V_rel at relative depth s = h/(2r) for a small sphere of radius 1 against radius `big`
     /// (infinite: a plane).

@@ -3,6 +3,7 @@
 mod aggregate;
 mod bench;
 mod grading;
+mod pack;
 mod spall1d;
 mod store;
 
@@ -35,12 +36,22 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Aggregate(aggregate::AggregateArgs),
     /// List the stored objects.
+    /// Pour a stored aggregate into a formwork in layers under gravity and store the packed
+    /// specimen (paper §5.1).
+    #[command(allow_negative_numbers = true)]
+    Pack(pack::PackArgs),
+    /// Pack one aggregate into a cube, a cylinder and a prism of equal cross-section (clones).
+    Clones(pack::ClonesArgs),
+    /// The Cavalieri check: do clones of one aggregate reach the same fill height?
+    Compare(pack::CompareArgs),
+    /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
+    Render(pack::RenderArgs),
     Catalog(store::CatalogArgs),
     /// Show one stored object: recipe, parents, summary, files and report.
     Show(store::ShowArgs),
     /// Recompute every object's id from its files; report mismatches, missing and orphan files.
     Verify(store::VerifyArgs),
-    /// Export an object's table as CSV.
+    /// Export an object's table as CSV, or a specimen as VTK points for ParaView.
     Export(store::ExportArgs),
     /// Benchmarks of whole workloads.
     #[command(subcommand)]
@@ -67,6 +78,10 @@ fn main() -> ExitCode {
         Command::Spall1d(args) => spall1d::run(args),
         Command::Grading(cmd) => grading::run(cmd),
         Command::Aggregate(args) => aggregate::run(&root, args),
+        Command::Pack(args) => pack::pack(&root, args),
+        Command::Clones(args) => pack::clones(&root, args),
+        Command::Compare(args) => pack::compare(&root, args),
+        Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),
         Command::Verify(args) => store::verify(&root, args),

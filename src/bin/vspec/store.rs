@@ -65,8 +65,12 @@ pub struct ExportArgs {
     /// The object's id or a unique prefix of it.
     id: String,
     /// Write the object's table as CSV to this file (a header line, then one row per particle).
+    #[arg(long, value_name = "FILE", required_unless_present = "vtk")]
+    csv: Option<PathBuf>,
+    /// Write a specimen's particles as legacy VTK points with `diameter_mm` and `id`, for
+    /// ParaView's glyph filter (sphere glyphs, scale by diameter_mm, factor 1).
     #[arg(long, value_name = "FILE")]
-    csv: PathBuf,
+    vtk: Option<PathBuf>,
     /// Which table, for objects with several [default: the first]
     #[arg(long, value_name = "NAME")]
     table: Option<String>,
@@ -167,10 +171,21 @@ pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
     if !rec.tables.iter().any(|t| t.name == name) {
         bail!("table = {name}: expected one of {:?}", rec.tables.iter().map(|t| &t.name).collect::<Vec<_>>());
     }
+    if let Some(vtk) = &args.vtk {
+        if rec.kind != "specimen" {
+            bail!("id = {}: expected a specimen for --vtk, not a {}", args.id, rec.kind);
+        }
+        let (x, d) = vspec::runner::specimen_spheres(&store, &id)?;
+        vspec::report::vtk::write_spheres(vtk, &format!("vspec specimen {id}: {}", rec.summary), &x, &d)?;
+        println!("wrote {} particles of specimen {} to {}", x.len(), short(&id), vtk.display());
+    }
+    let Some(csv) = &args.csv else {
+        return Ok(ExitCode::SUCCESS);
+    };
     let t = store.read(&id, &name)?;
-    let mut tmp_name = args.csv.file_name().context("csv: expected a file name")?.to_os_string();
+    let mut tmp_name = csv.file_name().context("csv: expected a file name")?.to_os_string();
     tmp_name.push(".tmp");
-    let tmp = args.csv.with_file_name(tmp_name);
+    let tmp = csv.with_file_name(tmp_name);
     let write = || -> Result<usize> {
         let mut out = std::io::BufWriter::new(
             std::fs::File::create(&tmp).with_context(|| format!("csv {}", tmp.display()))?,
@@ -184,12 +199,12 @@ pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
             writeln!(out, "{}", line.join(","))?;
         }
         out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, &args.csv)?;
+        std::fs::rename(&tmp, csv)?;
         Ok(rows)
     };
     match write() {
         Ok(rows) => {
-            println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), args.csv.display());
+            println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), csv.display());
             Ok(ExitCode::SUCCESS)
         }
         Err(e) => {

@@ -1,0 +1,410 @@
+//! `vspec pack`, `vspec clones` and `vspec compare`: pour a stored aggregate into formworks and
+//! check the clones by Cavalieri's principle.
+
+use std::io::Write;
+use std::path::Path;
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::Args;
+use serde_json::{Value, json};
+use vspec::cavalieri::{self, Specimen};
+use vspec::geometry::formwork::Formwork;
+use vspec::pack::{PackParams, Progress};
+use vspec::runner::{self, Stored};
+use vspec::store::Store;
+
+/// The packing protocol's flags (defaults: [`PackParams::default`]).
+#[derive(Args, Clone)]
+pub struct ProtocolArgs {
+    /// Seed of the insertion order and placements
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Packing force scale k of the volume law, MPa [default: 50]
+    #[arg(long, value_name = "MPA")]
+    k_mpa: Option<f64>,
+    /// Normal damping γ⊥, 1/ms [default: 5]
+    #[arg(long, value_name = "PER_MS")]
+    gamma_n: Option<f64>,
+    /// Tangential damping γ∥ (eq 21), 1/ms [default: 2]
+    #[arg(long, value_name = "PER_MS")]
+    gamma_t: Option<f64>,
+    /// Coulomb friction μ while packing (0: frictionless, the paper's law) [default: 0.3]
+    #[arg(long, value_name = "MU")]
+    mu: Option<f64>,
+    /// Time step, ms [default: the stable step]
+    #[arg(long, value_name = "MS")]
+    dt_ms: Option<f64>,
+    /// Height of an insertion layer, in D_max [default: 2]
+    #[arg(long, value_name = "N")]
+    layer_height_dmax: Option<f64>,
+    /// Downward speed of inserted particles, mm/ms [default: 1]
+    #[arg(long, value_name = "MM_PER_MS")]
+    insert_speed: Option<f64>,
+    /// Settled at this translational kinetic energy per particle, mJ [default: 1e-6]
+    #[arg(long, value_name = "MJ")]
+    settle_ke: Option<f64>,
+    /// … and this largest speed, mm/ms [default: 0.02]
+    #[arg(long, value_name = "MM_PER_MS")]
+    settle_v_max: Option<f64>,
+    /// Give up after this much simulated time, ms [default: 5000]
+    #[arg(long, value_name = "MS")]
+    max_ms: Option<f64>,
+    /// Print JSON
+    #[arg(long)]
+    json: bool,
+}
+
+impl ProtocolArgs {
+    fn params(&self) -> PackParams {
+        let d = PackParams::default();
+        PackParams {
+            seed: self.seed,
+            k_mpa: self.k_mpa.unwrap_or(d.k_mpa),
+            gamma_n_per_ms: self.gamma_n.unwrap_or(d.gamma_n_per_ms),
+            gamma_t_per_ms: self.gamma_t.unwrap_or(d.gamma_t_per_ms),
+            dt_ms: self.dt_ms.unwrap_or(d.dt_ms),
+            mu: self.mu.unwrap_or(d.mu),
+            layer_height_dmax: self.layer_height_dmax.unwrap_or(d.layer_height_dmax),
+            insert_speed_mm_per_ms: self.insert_speed.unwrap_or(d.insert_speed_mm_per_ms),
+            settle_ke_per_particle_mj: self.settle_ke.unwrap_or(d.settle_ke_per_particle_mj),
+            settle_v_max_mm_per_ms: self.settle_v_max.unwrap_or(d.settle_v_max_mm_per_ms),
+            max_ms: self.max_ms.unwrap_or(d.max_ms),
+            ..d
+        }
+    }
+}
+
+/// Arguments of `vspec pack`.
+#[derive(Args)]
+pub struct PackArgs {
+    /// The stored aggregate (id or unique prefix)
+    #[arg(long, value_name = "ID")]
+    aggregate: String,
+    /// cube:A, box:WxD, cylinder:D, prism:regular:N:SIDE or prism:poly:x1,y1;x2,y2;… (mm),
+    /// optionally :H for a fixed height
+    #[arg(long, value_name = "SPEC")]
+    formwork: String,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+}
+
+/// Arguments of `vspec clones`.
+#[derive(Args)]
+pub struct ClonesArgs {
+    /// The stored aggregate (id or unique prefix)
+    #[arg(long, value_name = "ID")]
+    aggregate: String,
+    /// Cross-section area of every clone, mm²
+    #[arg(long, value_name = "MM2")]
+    area_mm2: f64,
+    /// Shapes, comma-separated: cube, cylinder, prism
+    #[arg(long, value_delimiter = ',', default_value = "cube,cylinder,prism")]
+    shapes: Vec<String>,
+    /// The prism's section: regular:N
+    #[arg(long, value_name = "SECTION", default_value = "regular:3")]
+    prism: String,
+    #[command(flatten)]
+    protocol: ProtocolArgs,
+}
+
+/// Arguments of `vspec render`.
+#[derive(Args)]
+pub struct RenderArgs {
+    /// The specimen (id or unique prefix)
+    id: String,
+    /// The PNG to write
+    #[arg(long, value_name = "FILE")]
+    png: std::path::PathBuf,
+    /// Where it is seen from
+    #[arg(long, value_enum, default_value_t = ViewArg::Iso)]
+    view: ViewArg,
+    /// What the colour shows
+    #[arg(long, value_enum, default_value_t = ColorArg::Size)]
+    color: ColorArg,
+    /// Picture width, pixels
+    #[arg(long, default_value_t = 900)]
+    width: usize,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ViewArg {
+    Side,
+    Top,
+    Iso,
+}
+
+#[derive(Clone, Copy, clap::ValueEnum)]
+enum ColorArg {
+    Size,
+    Height,
+    Contacts,
+}
+
+/// Runs `vspec render`.
+pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
+    use vspec::report::render::{self, Coloring, View};
+    if !(200..=8000).contains(&args.width) {
+        bail!("width = {}: expected 200 to 8000 pixels", args.width);
+    }
+    let store = Store::open_existing(root)?;
+    let id = store.resolve(&args.id)?;
+    let rec = store.object(&id)?;
+    if rec.kind != "specimen" {
+        bail!("id = {}: expected a specimen, not a {}", args.id, rec.kind);
+    }
+    let (x, d) = runner::specimen_spheres(&store, &id)?;
+    let contacts = runner::contact_counts(&x, &d);
+    let view = match args.view {
+        ViewArg::Side => View::Side,
+        ViewArg::Top => View::Top,
+        ViewArg::Iso => View::Iso,
+    };
+    let coloring = match args.color {
+        ColorArg::Size => Coloring::Size,
+        ColorArg::Height => Coloring::Height,
+        ColorArg::Contacts => Coloring::Contacts,
+    };
+    let legend = format!(
+        "{} {} ({}), {} particles",
+        &id[..12],
+        rec.meta["formwork"]["spec"].as_str().unwrap_or(""),
+        rec.meta["formwork"]["shape"].as_str().unwrap_or(""),
+        x.len()
+    );
+    render::render(&args.png, &x, &d, &contacts, view, coloring, &legend, args.width)?;
+    println!("wrote {}", args.png.display());
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Arguments of `vspec compare`.
+#[derive(Args)]
+pub struct CompareArgs {
+    /// Packed specimens (ids or unique prefixes); the first is the reference
+    #[arg(required = true, num_args = 2..)]
+    ids: Vec<String>,
+    /// Print JSON: {same_aggregate, specimens: [{id, shape, area_mm2, fill_height_mm, phi_bulk, …}], max_rel_height_diff, pass, …}
+    #[arg(long)]
+    json: bool,
+}
+
+/// A progress line on stderr: particles in, layers, simulated time and the settling measure.
+fn progress_bar(label: &str) -> impl FnMut(&Progress) + '_ {
+    move |p: &Progress| {
+        let done = 30 * p.inserted / p.total.max(1);
+        eprint!(
+            "\r{label} [{}{}] {}/{} in, {} layers, t = {:.0} ms, KE {:.2e} mJ/particle, v_max {:.3} mm/ms   ",
+            "#".repeat(done),
+            " ".repeat(30 - done),
+            p.inserted,
+            p.total,
+            p.layers,
+            p.t_ms,
+            p.ke_per_particle_mj,
+            p.v_max_mm_per_ms
+        );
+        let _ = std::io::stderr().flush();
+    }
+}
+
+/// The report of a stored pack as JSON: the contract keys first.
+fn pack_json(s: &Stored) -> Value {
+    let r = &s.record.meta["report"];
+    let mut out = json!({"id": s.id, "already_stored": s.already_stored});
+    if let (Value::Object(o), Value::Object(rep)) = (&mut out, r) {
+        for (k, v) in rep {
+            o.insert(k.clone(), v.clone());
+        }
+        o.insert("formwork".into(), s.record.meta["formwork"].clone());
+        o.insert("aggregate".into(), s.record.meta["aggregate"].clone());
+    }
+    out
+}
+
+fn print_pack(s: &Stored) {
+    let r = &s.record.meta["report"];
+    let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+    println!("{} {}", if s.already_stored { "already stored:" } else { "stored" }, s.id);
+    println!("  {}", s.record.summary);
+    println!(
+        "  {} particles, {} lost, {} layers; fill height {:.2} mm (surface {:.2} mm)",
+        r["count"],
+        r["lost"],
+        r["layers"],
+        f("fill_height_mm"),
+        f("surface_height_mm")
+    );
+    println!(
+        "  φ_bulk {:.4}, φ_slab {:.4} (±{:.2} %), φ_global {:.4}; {:.2} contacts/particle; max overlap {:.2} % of d",
+        f("phi_bulk"),
+        f("phi_slab"),
+        100.0 * f("phi_slab_stat_rel"),
+        f("phi_global"),
+        f("coordination"),
+        100.0 * f("max_overlap_rel")
+    );
+    println!(
+        "  settled after {:.1} ms simulated ({} steps of {:.4} ms) in {:.1} s wall, {:.3e} particle-steps/s",
+        f("settle_ms"),
+        r["steps"],
+        f("dt_ms"),
+        f("wall_s"),
+        f("particle_steps_per_s")
+    );
+}
+
+fn pack_one(
+    store: &mut Store,
+    aggregate: &str,
+    formwork: &Formwork,
+    p: &PackParams,
+    quiet: bool,
+) -> Result<Stored> {
+    let agg = store.resolve(aggregate)?;
+    let mut bar = progress_bar(&formwork.spec);
+    let mut silent = |_: &Progress| {};
+    let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
+    let stored = runner::store_packed(store, &agg, formwork, p, progress);
+    if !quiet {
+        eprintln!();
+    }
+    Ok(stored?)
+}
+
+/// Runs `vspec pack`.
+pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
+    let formwork = Formwork::parse(&args.formwork)?;
+    let p = args.protocol.params();
+    p.validate()?;
+    let mut store = Store::open_existing(root)?;
+    let s = pack_one(&mut store, &args.aggregate, &formwork, &p, args.protocol.json)?;
+    if args.protocol.json {
+        println!("{}", serde_json::to_string_pretty(&pack_json(&s))?);
+    } else {
+        print_pack(&s);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// The formwork spec of `shape` with cross-section `area` mm².
+fn clone_spec(shape: &str, prism: &str, area: f64) -> Result<String> {
+    Ok(match shape {
+        "cube" => format!("cube:{:?}", area.sqrt()),
+        "cylinder" => format!("cylinder:{:?}", (4.0 * area / std::f64::consts::PI).sqrt()),
+        "prism" => {
+            let n: usize = match prism.split(':').collect::<Vec<_>>().as_slice() {
+                ["regular", n] => n.parse().ok().filter(|&n| n >= 3),
+                _ => None,
+            }
+            .with_context(|| format!("prism = {prism}: expected regular:N with N ≥ 3"))?;
+            // A regular N-gon of side s has area N s² / (4 tan(π/N)).
+            let side = (4.0 * area * (std::f64::consts::PI / n as f64).tan() / n as f64).sqrt();
+            format!("prism:regular:{n}:{side:?}")
+        }
+        other => bail!("shapes = {other}: expected cube, cylinder or prism"),
+    })
+}
+
+/// Runs `vspec clones`.
+pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
+    if !(args.area_mm2.is_finite() && args.area_mm2 > 0.0) {
+        bail!("area-mm2 = {}: expected an area > 0 mm²", args.area_mm2);
+    }
+    let p = args.protocol.params();
+    p.validate()?;
+    let mut specs = Vec::new();
+    for shape in &args.shapes {
+        let spec = clone_spec(shape.trim(), &args.prism, args.area_mm2)?;
+        specs.push((shape.trim().to_string(), Formwork::parse(&spec)?));
+    }
+    let mut store = Store::open_existing(root)?;
+    let agg = store.resolve(&args.aggregate)?;
+    // Check every formwork before packing any, so that a bad one stores nothing.
+    let d_max = runner::aggregate_particles(&store, &agg)?.d_mm.iter().copied().fold(0.0, f64::max);
+    for (_, f) in &specs {
+        vspec::pack::check_formwork(f, d_max)?;
+    }
+    let mut ids = serde_json::Map::new();
+    let mut reports = Vec::new();
+    for (shape, f) in &specs {
+        let s = pack_one(&mut store, &agg, f, &p, args.protocol.json)?;
+        ids.insert(shape.clone(), Value::String(s.id.clone()));
+        reports.push(pack_json(&s));
+        if !args.protocol.json {
+            print_pack(&s);
+        }
+    }
+    if args.protocol.json {
+        println!("{}", serde_json::to_string_pretty(&json!({"ids": ids, "specimens": reports}))?);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `vspec compare`.
+pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
+    let store = Store::open_existing(root)?;
+    let mut specimens = Vec::new();
+    let mut d_wall: f64 = 0.0;
+    for given in &args.ids {
+        let id = store.resolve(given)?;
+        let rec = store.object(&id)?;
+        if rec.kind != "specimen" || rec.meta["state"] != "packed" {
+            bail!("id = {given}: expected a packed specimen, not a {}", rec.kind);
+        }
+        let (m, r, f) = (&rec.meta, &rec.meta["report"], &rec.meta["formwork"]);
+        let num = |v: &Value, k: &str| v[k].as_f64().with_context(|| format!("{id}: meta lacks {k}"));
+        if d_wall == 0.0 {
+            // The wall layer's effective diameter: the volume-weighted mean diameter.
+            let (_, d) = runner::specimen_spheres(&store, &id)?;
+            let (sv, svd) = d.iter().fold((0.0, 0.0), |(a, b), &x| (a + x * x * x, b + x * x * x * x));
+            d_wall = svd / sv;
+        }
+        specimens.push(Specimen {
+            id: id.clone(),
+            aggregate: m["aggregate"].as_str().unwrap_or("").to_string(),
+            shape: f["shape"].as_str().unwrap_or("").to_string(),
+            area_mm2: num(f, "area_mm2")?,
+            perimeter_mm: num(f, "perimeter_mm")?,
+            fill_height_mm: num(r, "fill_height_mm")?,
+            phi_bulk: num(r, "phi_bulk")?,
+            phi_slab_stat_rel: num(r, "phi_slab_stat_rel")?,
+            rel_height_diff: 0.0,
+            rel_area_diff: 0.0,
+            rel_phi_bulk_diff: 0.0,
+            wall_effect_rel: 0.0,
+        });
+    }
+    let c = cavalieri::compare(specimens, d_wall);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+    } else {
+        println!("same aggregate: {}", if c.same_aggregate { "yes" } else { "NO" });
+        println!(
+            "{:<12} {:<9} {:>10} {:>9} {:>10} {:>8} {:>9} {:>9}",
+            "id", "shape", "area mm²", "ΔA %", "H mm", "ΔH %", "φ_bulk", "wall %"
+        );
+        for s in &c.specimens {
+            println!(
+                "{:<12} {:<9} {:>10.1} {:>9.4} {:>10.2} {:>8.3} {:>9.4} {:>9.3}",
+                &s.id[..12],
+                s.shape,
+                s.area_mm2,
+                100.0 * s.rel_area_diff,
+                s.fill_height_mm,
+                100.0 * s.rel_height_diff,
+                s.phi_bulk,
+                100.0 * s.wall_effect_rel
+            );
+        }
+        println!(
+            "largest height difference {:.3} % (tolerance {:.1} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} %",
+            100.0 * c.max_rel_height_diff,
+            100.0 * c.tolerance,
+            100.0 * c.wall_effect_rel,
+            c.d_wall_mm,
+            100.0 * c.statistical_rel
+        );
+        println!("{}", if c.pass { "PASS" } else { "FAIL" });
+    }
+    Ok(if c.pass { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}

@@ -1,0 +1,724 @@
+//! Packing (paper §5.1): an aggregate set is poured into a formwork in successive layers and
+//! settles under gravity with repulsive and dissipative contacts, giving a `packed` specimen.
+//!
+//! The protocol:
+//! 1. The particles enter in a seeded random order (stream `insertion`), so sizes do not
+//!    segregate by insertion.
+//! 2. A layer is a horizontal slab of height `layer_height_dmax`·D_max just above the
+//!    formwork (above its fixed height, or above an estimate of the fill height
+//!    V_s/(A·`phi_estimate`)). Particles are placed in the slab, in insertion order, at random
+//!    non-overlapping positions inside the section (stream `placement`); the first particle
+//!    that finds no free place in `placement_tries` tries closes the layer and opens the next.
+//!    A new layer starts with the downward speed `insert_speed_mm_per_ms`.
+//! 3. The next layer is inserted once the previous one has fallen clear of the slab (or has
+//!    come to rest on the pack, which then raises the slab).
+//! 4. When every particle is in, the pour runs until it has settled: kinetic energy per
+//!    particle ≤ `settle_ke_per_particle_mj` (translation: the spin of frictionless spheres
+//!    does not move them) and every speed ≤ `settle_v_max_mm_per_ms`. Once the last layer has
+//!    landed (its speeds ≤ 10 × that threshold) a background drag `settle_drag_per_ms` damps
+//!    the creep and spin that frictionless spheres otherwise keep up.
+//!
+//! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping and the
+//! viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
+//! it the pack keeps creeping and compacting for as long as one waits, so that φ would depend
+//! on when settling is declared (`mu = 0` gives the paper's frictionless law). The packing
+//! stiffness is chosen for speed: overlaps under self-weight scale as h/d ≈ √(2F/(π k))/d with
+//! F the contact force, and the largest ones sit where a small particle carries a large one
+//! deep in the pack (F ≈ p·D_max², p = ρ φ g depth). The default k = 50 MPa keeps them near
+//! 1–2 % of d for specimens about 100 mm tall; the achieved largest overlap is reported.
+
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use crate::dem::{Body, Internal, Tangential, VolumeLaw, World, WorldParams, stable_dt};
+use crate::geometry::formwork::{Formwork, Section};
+use crate::geometry::{ball_volume, sphere_slab_volume};
+use crate::rng::Stream;
+use crate::{Error, Result};
+
+/// The packing protocol. Every field enters the recipe.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PackParams {
+    /// Force scale k of the volume law while packing, MPa. Default 50.
+    pub k_mpa: f64,
+    /// Normal damping γ⊥ (force γ⊥ m_eff v⊥), 1/ms. Default 5 (damping ratio about 0.25 for the
+    /// smallest particles of a 2 mm cut at 1 % overlap, more for larger ones).
+    pub gamma_n_per_ms: f64,
+    /// Tangential damping γ∥ of eq 21, 1/ms. Default 2.
+    pub gamma_t_per_ms: f64,
+    /// Static friction while packing: Coulomb coefficient μ of the tangential spring (0: the
+    /// paper's frictionless law). Default 0.3: friction arrests the pack once it has landed, so
+    /// that its structure does not keep creeping and the settling time does not change φ.
+    pub mu: f64,
+    /// Tangential spring k_t, N/mm (with μ > 0). Default 1.
+    pub kt_n_per_mm: f64,
+    /// Relative overlap h/d assumed for the stiffness in the time-step bound. Default 0.02.
+    pub s_max: f64,
+    /// Time step, ms; 0 means the stable step: the smaller of [`stable_dt`] for the set and
+    /// 0.25/(γ⊥ + γ∥), which keeps the explicit damping stable for a particle with a floor and
+    /// six neighbours (summed damping rate ≈ 4 γ, Verlet needs rate·Δt < 2). Default 0.
+    pub dt_ms: f64,
+    /// Verlet skin over the smallest diameter. Default 0.25.
+    pub skin_dmin: f64,
+    /// Gravity, mm/ms². Default 9.81e-3.
+    pub gravity_mm_per_ms2: f64,
+    /// Height of an insertion layer over D_max. Default 2.
+    pub layer_height_dmax: f64,
+    /// Downward speed of newly inserted particles, mm/ms. Default 1.
+    pub insert_speed_mm_per_ms: f64,
+    /// Random tries to place one particle before its layer is closed. Default 50.
+    pub placement_tries: u32,
+    /// Solid fraction assumed for the insertion height when the formwork height is free (low,
+    /// so that the slab starts above the final surface). Default 0.5.
+    pub phi_estimate: f64,
+    /// Settled when the translational kinetic energy per particle is at most this, mJ.
+    /// Default 1e-6.
+    pub settle_ke_per_particle_mj: f64,
+    /// … and every speed at most this, mm/ms. Default 0.02.
+    pub settle_v_max_mm_per_ms: f64,
+    /// Background drag γ (force −γ m v, torque −γ I ω) in the settling phase, which begins once
+    /// the last layer has landed, 1/ms: quasi-static damping (like PFC's), which stops the slow
+    /// creep of frictionless spheres. Default 1 (free speeds decay e-fold in 1 ms).
+    pub settle_drag_per_ms: f64,
+    /// Give up (an error) after this much simulated time, ms. Default 5000.
+    pub max_ms: f64,
+    /// Seed of the insertion order and the placements.
+    pub seed: u64,
+}
+
+impl Default for PackParams {
+    fn default() -> Self {
+        Self {
+            k_mpa: 50.0,
+            gamma_n_per_ms: 5.0,
+            gamma_t_per_ms: 2.0,
+            mu: 0.3,
+            kt_n_per_mm: 1.0,
+            s_max: 0.02,
+            dt_ms: 0.0,
+            skin_dmin: 0.25,
+            gravity_mm_per_ms2: 9.81e-3,
+            layer_height_dmax: 2.0,
+            insert_speed_mm_per_ms: 1.0,
+            placement_tries: 50,
+            phi_estimate: 0.5,
+            settle_ke_per_particle_mj: 1e-6,
+            settle_v_max_mm_per_ms: 0.02,
+            settle_drag_per_ms: 0.0,
+            max_ms: 5000.0,
+            seed: 1,
+        }
+    }
+}
+
+impl PackParams {
+    /// Checks every field, naming the first bad one.
+    pub fn validate(&self) -> Result<()> {
+        let positive = [
+            ("k-mpa", self.k_mpa),
+            ("s-max", self.s_max),
+            ("skin-dmin", self.skin_dmin),
+            ("layer-height-dmax", self.layer_height_dmax),
+            ("phi-estimate", self.phi_estimate),
+            ("settle-ke-per-particle-mj", self.settle_ke_per_particle_mj),
+            ("settle-v-max-mm-per-ms", self.settle_v_max_mm_per_ms),
+            ("max-ms", self.max_ms),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(Error::invalid(name, v, "a finite number > 0"));
+            }
+        }
+        let non_negative = [
+            ("gamma-n-per-ms", self.gamma_n_per_ms),
+            ("gamma-t-per-ms", self.gamma_t_per_ms),
+            ("dt-ms", self.dt_ms),
+            ("mu", self.mu),
+            ("kt-n-per-mm", self.kt_n_per_mm),
+            ("gravity-mm-per-ms2", self.gravity_mm_per_ms2),
+            ("insert-speed-mm-per-ms", self.insert_speed_mm_per_ms),
+            ("settle-drag-per-ms", self.settle_drag_per_ms),
+        ];
+        for (name, v) in non_negative {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(Error::invalid(name, v, "a finite number ≥ 0"));
+            }
+        }
+        if self.layer_height_dmax < 1.0 {
+            return Err(Error::invalid(
+                "layer-height-dmax",
+                self.layer_height_dmax,
+                "at least 1 (a layer holds D_max)",
+            ));
+        }
+        if self.phi_estimate >= 1.0 {
+            return Err(Error::invalid("phi-estimate", self.phi_estimate, "a solid fraction < 1"));
+        }
+        if self.placement_tries == 0 {
+            return Err(Error::invalid("placement-tries", 0, "at least 1"));
+        }
+        Ok(())
+    }
+}
+
+/// What a pour measured. Heights in mm, fractions of volume.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackReport {
+    /// Particles packed.
+    pub count: usize,
+    /// Particles outside the formwork at the end (a run with any fails).
+    pub lost: usize,
+    /// Fill height H, mm (reference.md §5's H_eq, made robust): H = z_c + V_above/(A·φ_slab)
+    /// with z_c = H − 2 D_max, V_above the solid volume above z_c (exact sphere–slab volumes)
+    /// and φ_slab the solid fraction of the whole section between 2 D_max above the floor and
+    /// z_c (iterated with H). The pack below z_c counts as it is; only the rough top 2 D_max is
+    /// converted with the bulk fraction. A uniform pack of fraction φ gives V_s/(A·φ).
+    pub fill_height_mm: f64,
+    /// The height where the section-averaged solid fraction falls to φ_slab/2, mm.
+    pub surface_height_mm: f64,
+    /// Solid fraction of the core: at least 2 D_max from the side walls, floor and surface
+    /// (sampled on a lattice of spacing `d_min`/8, coarser for very large specimens).
+    pub phi_bulk: f64,
+    /// Solid fraction of the bulk slab over the whole section (wall layers included).
+    pub phi_slab: f64,
+    /// Standard error of φ_slab over φ_slab, from its spread between four sub-slabs.
+    pub phi_slab_stat_rel: f64,
+    /// Solid volume over A × `surface_height_mm`.
+    pub phi_global: f64,
+    /// Particle–particle contacts per particle (2 × contacts / count).
+    pub coordination: f64,
+    /// Largest overlap over the smaller diameter (pairs) or the diameter (walls).
+    pub max_overlap_rel: f64,
+    /// Simulated time, ms.
+    pub settle_ms: f64,
+    /// Steps taken.
+    pub steps: u64,
+    /// Layers inserted.
+    pub layers: usize,
+    /// Time step, ms.
+    pub dt_ms: f64,
+    /// Wall-clock time of the simulation, s (not part of the specimen).
+    pub wall_s: f64,
+    /// Particle-steps per second of wall time.
+    pub particle_steps_per_s: f64,
+}
+
+/// A packed specimen: positions in the aggregate's particle order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Packed {
+    /// Centres, mm, in aggregate id order.
+    pub x_mm: Vec<[f64; 3]>,
+    /// Diameters, mm.
+    pub d_mm: Vec<f64>,
+    /// Masses, g.
+    pub m_g: Vec<f64>,
+    /// The measurements.
+    pub report: PackReport,
+}
+
+/// Progress of a pour, for a progress bar.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Progress {
+    /// Particles inserted so far, and in all.
+    pub inserted: usize,
+    /// All particles.
+    pub total: usize,
+    /// Layers inserted.
+    pub layers: usize,
+    /// Simulated time, ms.
+    pub t_ms: f64,
+    /// Kinetic energy per particle, mJ.
+    pub ke_per_particle_mj: f64,
+    /// Largest speed, mm/ms.
+    pub v_max_mm_per_ms: f64,
+}
+
+/// Steps between checks of the layer and the settling criteria.
+const CHECK_EVERY: u64 = 25;
+
+/// Checks that `formwork` can take particles up to `d_max`: at least 3 D_max wide.
+pub fn check_formwork(formwork: &Formwork, d_max: f64) -> Result<()> {
+    let w = formwork.min_width_mm();
+    if w < 3.0 * d_max {
+        return Err(Error::invalid(
+            "formwork",
+            &formwork.spec,
+            format!("a section at least 3 D_max = {:.2} mm wide (it is {w:.2} mm)", 3.0 * d_max),
+        ));
+    }
+    if let Some(h) = formwork.height_mm
+        && h < 3.0 * d_max
+    {
+        return Err(Error::invalid(
+            "formwork",
+            &formwork.spec,
+            format!("a height of at least 3 D_max = {:.2} mm", 3.0 * d_max),
+        ));
+    }
+    Ok(())
+}
+
+/// Places the next particles of `order` (from `*next`) in the slab [z0, z0 + height] at random
+/// non-overlapping positions inside `section`: returns their aggregate indices and centres.
+fn place_layer(
+    section: &Section,
+    d: &[f64],
+    order: &[u32],
+    next: &mut usize,
+    z0: f64,
+    height: f64,
+    tries: u32,
+    rng: &mut Stream,
+) -> Vec<(u32, [f64; 3])> {
+    let [x0, y0, x1, y1] = section.bounds();
+    let cell = d.iter().copied().fold(0.0, f64::max);
+    let dims =
+        [((x1 - x0) / cell) as usize + 1, ((y1 - y0) / cell) as usize + 1, (height / cell) as usize + 1];
+    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let cell_of = |p: [f64; 3]| {
+        let c = [(p[0] - x0) / cell, (p[1] - y0) / cell, (p[2] - z0) / cell];
+        [0, 1, 2].map(|a| (c[a].max(0.0) as usize).min(dims[a] - 1))
+    };
+    let mut placed: Vec<(u32, [f64; 3])> = Vec::new();
+    'particles: while *next < order.len() {
+        let k = order[*next];
+        let r = d[k as usize] / 2.0;
+        for _ in 0..tries {
+            // A lateral position inside the section (rejection from the bounding box: the
+            // section fills at least half of it for any formwork that passed the width check).
+            let (mut x, mut y) = (0.0, 0.0);
+            let mut inside = false;
+            for _ in 0..64 {
+                x = x0 + (x1 - x0) * rng.uniform_open();
+                y = y0 + (y1 - y0) * rng.uniform_open();
+                if section.inside_distance(x, y) >= r {
+                    inside = true;
+                    break;
+                }
+            }
+            if !inside {
+                continue;
+            }
+            let z = z0 + r + (height - 2.0 * r).max(0.0) * rng.uniform_open();
+            let p = [x, y, z];
+            let c = cell_of(p);
+            let free = (c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1)).all(|cz| {
+                (c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1)).all(|cy| {
+                    (c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1)).all(|cx| {
+                        grid[(cz * dims[1] + cy) * dims[0] + cx].iter().all(|&e| {
+                            let (j, q) = placed[e];
+                            let cut = r + d[j as usize] / 2.0;
+                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2) >= cut * cut
+                        })
+                    })
+                })
+            });
+            if free {
+                grid[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(placed.len());
+                placed.push((k, p));
+                *next += 1;
+                continue 'particles;
+            }
+        }
+        break; // no room left for this particle: it opens the next layer
+    }
+    placed
+}
+
+/// Translational kinetic energy, mJ (the spin of frictionless spheres does not move them).
+fn translational_ke(view: &Internal<'_>) -> f64 {
+    view.vw
+        .iter()
+        .zip(view.mass)
+        .map(|([v, _], m)| 0.5 * m[0] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+        .sum()
+}
+
+/// The largest top (z + r) and speed of the particles with world ids ≥ `first`.
+fn layer_state(view: &Internal<'_>, first: u32) -> (f64, f64) {
+    let (mut top, mut v2): (f64, f64) = (f64::NEG_INFINITY, 0.0);
+    for ((p, [v, _]), &id) in view.xr.iter().zip(view.vw).zip(view.id) {
+        if id >= first {
+            top = top.max(p[2] + p[3]);
+            v2 = v2.max(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+        }
+    }
+    (top, v2.sqrt())
+}
+
+/// Packs the aggregate (diameters `d_mm`, masses `m_g`) into `formwork`, calling `progress`
+/// every few hundred steps.
+pub fn pack(
+    d_mm: &[f64],
+    m_g: &[f64],
+    formwork: &Formwork,
+    p: &PackParams,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Packed> {
+    p.validate()?;
+    let n = d_mm.len();
+    if n == 0 {
+        return Err(Error::invalid("aggregate", 0, "at least one particle"));
+    }
+    let d_max = d_mm.iter().copied().fold(0.0, f64::max);
+    let d_min = d_mm.iter().copied().fold(f64::INFINITY, f64::min);
+    check_formwork(formwork, d_max)?;
+    let section = &formwork.section;
+    let area = formwork.area_mm2();
+    let v_solid: f64 = d_mm.iter().map(|&d| ball_volume(d)).sum();
+
+    // Seeded insertion order (Fisher–Yates).
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    let mut rng = Stream::new(p.seed, "insertion");
+    for i in (1..n).rev() {
+        let j = (rng.next_u64() % (i as u64 + 1)) as usize;
+        order.swap(i, j);
+    }
+    let mut place_rng = Stream::new(p.seed, "placement");
+
+    let law = VolumeLaw { k_mpa: p.k_mpa, gamma_n_per_ms: p.gamma_n_per_ms, s_max: p.s_max };
+    let tang = Tangential {
+        gamma_t_per_ms: p.gamma_t_per_ms,
+        mu: p.mu,
+        kt_n_per_mm: if p.mu > 0.0 { p.kt_n_per_mm } else { 0.0 },
+        ..Default::default()
+    };
+    let dt_stable = stable_dt(&law, &tang, d_mm.iter().zip(m_g).map(|(&d, &m)| (d / 2.0, m)));
+    let dt_damping = 0.25 / (p.gamma_n_per_ms + p.gamma_t_per_ms).max(1e-300);
+    let dt = if p.dt_ms > 0.0 { p.dt_ms } else { dt_stable.min(dt_damping) };
+    let params = WorldParams {
+        dt_ms: dt,
+        gravity: [0.0, 0.0, -p.gravity_mm_per_ms2],
+        skin_mm: p.skin_dmin * d_min,
+        kappa_new: 0.0,
+    };
+    let layer_h = p.layer_height_dmax * d_max;
+    let mut z_ins = formwork.height_mm.unwrap_or(v_solid / (area * p.phi_estimate));
+    let free_height = formwork.height_mm.is_none();
+    let bodies_of = |placed: &[(u32, [f64; 3])]| -> Vec<Body> {
+        placed
+            .iter()
+            .map(|&(k, x)| Body {
+                x,
+                r: d_mm[k as usize] / 2.0,
+                m: m_g[k as usize],
+                v: [0.0, 0.0, -p.insert_speed_mm_per_ms],
+                ..Default::default()
+            })
+            .collect()
+    };
+
+    let start = Instant::now();
+    let mut next = 0;
+    let mut world_order: Vec<u32> = Vec::with_capacity(n); // world id → aggregate index
+    let first =
+        place_layer(section, d_mm, &order, &mut next, z_ins, layer_h, p.placement_tries, &mut place_rng);
+    if first.is_empty() {
+        return Err(Error::invalid("formwork", &formwork.spec, "room for at least one particle in a layer"));
+    }
+    world_order.extend(first.iter().map(|e| e.0));
+    let mut world = World::new(bodies_of(&first), &formwork.walls(), law, tang, params)?;
+    let (mut layers, mut layer_first, mut particle_steps) = (1usize, 0u32, 0u64);
+    let mut settling = false;
+    let max_steps = (p.max_ms / dt).ceil() as u64;
+    let report_every = (500 / CHECK_EVERY).max(1) * CHECK_EVERY;
+    loop {
+        world.step()?;
+        particle_steps += world.len() as u64;
+        let steps = world.diagnostics().steps;
+        if steps % CHECK_EVERY != 0 {
+            continue;
+        }
+        let t_ms = steps as f64 * dt;
+        let ke = translational_ke(&world.internal()) / world.len() as f64;
+        let v_max = world.diagnostics().v_max;
+        if steps % report_every == 0 {
+            progress(&Progress {
+                inserted: next,
+                total: n,
+                layers,
+                t_ms,
+                ke_per_particle_mj: ke,
+                v_max_mm_per_ms: v_max,
+            });
+        }
+        if next < n {
+            let (top, v_layer) = layer_state(&world.internal(), layer_first);
+            let resting = v_layer <= p.settle_v_max_mm_per_ms * 10.0;
+            if top < z_ins || resting {
+                if resting && top >= z_ins {
+                    if !free_height {
+                        return Err(Error::invalid(
+                            "formwork",
+                            &formwork.spec,
+                            format!(
+                                "a height that holds the pour (it reached {top:.1} mm with particles left)"
+                            ),
+                        ));
+                    }
+                    z_ins = top + 0.5 * d_max;
+                }
+                let placed = place_layer(
+                    section,
+                    d_mm,
+                    &order,
+                    &mut next,
+                    z_ins,
+                    layer_h,
+                    p.placement_tries,
+                    &mut place_rng,
+                );
+                if placed.is_empty() {
+                    return Err(Error::invalid(
+                        "formwork",
+                        &formwork.spec,
+                        "room for at least one particle in a layer",
+                    ));
+                }
+                layer_first = world.len() as u32;
+                world_order.extend(placed.iter().map(|e| e.0));
+                world.add_bodies(&bodies_of(&placed))?;
+                layers += 1;
+            }
+        } else if ke <= p.settle_ke_per_particle_mj && v_max <= p.settle_v_max_mm_per_ms {
+            break;
+        } else if !settling
+            && layer_state(&world.internal(), layer_first).1 <= 10.0 * p.settle_v_max_mm_per_ms
+        {
+            // The last layer has landed: damp the creep from here on.
+            settling = true;
+            world.set_drag(p.settle_drag_per_ms)?;
+        }
+        if steps >= max_steps {
+            return Err(Error::Unstable(format!(
+                "the pour did not settle within max-ms = {} ms ({next} of {n} particles in, kinetic energy {ke:.3e} mJ per \
+                 particle, largest speed {v_max:.3e} mm/ms); raise max-ms or the damping",
+                p.max_ms
+            )));
+        }
+    }
+    let wall_s = start.elapsed().as_secs_f64();
+    let steps = world.diagnostics().steps;
+
+    // Back to aggregate order.
+    let bodies = world.bodies();
+    let mut x_mm = vec![[0.0; 3]; n];
+    for (b, &k) in bodies.iter().zip(&world_order) {
+        x_mm[k as usize] = b.x;
+    }
+    let (mut contacts, mut max_pair) = (0usize, 0.0f64);
+    world.for_each_contact(|a, b| {
+        contacts += 1;
+        let dist = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt();
+        max_pair = max_pair.max((a[3] + b[3] - dist) / (2.0 * a[3].min(b[3])));
+    });
+    let max_overlap_rel = max_pair.max(world.max_wall_overlap_rel());
+    drop(world);
+    let m = measure(&x_mm, d_mm, formwork)?;
+    let lost = m.lost;
+    if lost > 0 {
+        return Err(Error::Unstable(format!(
+            "{lost} particle(s) ended outside the formwork {}: the walls leaked (reduce dt-ms or raise k-mpa)",
+            formwork.spec
+        )));
+    }
+    let report = PackReport {
+        count: n,
+        lost,
+        fill_height_mm: m.fill_height_mm,
+        surface_height_mm: m.surface_height_mm,
+        phi_bulk: m.phi_bulk,
+        phi_slab: m.phi_slab,
+        phi_slab_stat_rel: m.phi_slab_stat_rel,
+        phi_global: v_solid / (area * m.surface_height_mm),
+        coordination: 2.0 * contacts as f64 / n as f64,
+        max_overlap_rel,
+        settle_ms: steps as f64 * dt,
+        steps,
+        layers,
+        dt_ms: dt,
+        wall_s,
+        particle_steps_per_s: particle_steps as f64 / wall_s.max(1e-9),
+    };
+    Ok(Packed { x_mm, d_mm: d_mm.to_vec(), m_g: m_g.to_vec(), report })
+}
+
+/// Heights and solid fractions of a packing (see [`PackReport`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Measures {
+    /// Particles outside the formwork.
+    pub lost: usize,
+    /// Fill height (see [`PackReport::fill_height_mm`]), mm.
+    pub fill_height_mm: f64,
+    /// Where the section-averaged solid fraction falls to φ_slab/2, mm.
+    pub surface_height_mm: f64,
+    /// Core solid fraction.
+    pub phi_bulk: f64,
+    /// Bulk-slab solid fraction.
+    pub phi_slab: f64,
+    /// Relative standard error of φ_slab.
+    pub phi_slab_stat_rel: f64,
+}
+
+/// Solid fraction of the whole section between heights a and b (exact sphere–slab volumes).
+fn slab_fraction(x: &[[f64; 3]], d: &[f64], area: f64, a: f64, b: f64) -> f64 {
+    let solid: f64 = x.iter().zip(d).map(|(p, &d)| sphere_slab_volume(d / 2.0, p[2], a, b)).sum();
+    solid / (area * (b - a))
+}
+
+/// Measures a packing of spheres (centres `x`, diameters `d`) in `formwork`.
+pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measures> {
+    let section = &formwork.section;
+    let area = formwork.area_mm2();
+    let d_max = d.iter().copied().fold(0.0, f64::max);
+    let d_min = d.iter().copied().fold(f64::INFINITY, f64::min);
+    let v_solid: f64 = d.iter().map(|&d| ball_volume(d)).sum();
+    let lost = x
+        .iter()
+        .filter(|p| {
+            section.inside_distance(p[0], p[1]) < 0.0
+                || p[2] < 0.0
+                || formwork.height_mm.is_some_and(|h| p[2] > h)
+        })
+        .count();
+    // H = z_c + V_above(z_c)/(A φ_slab) with z_c = H − 2 D_max and φ_slab over
+    // [2 D_max, z_c]: the pack below z_c is measured as it is, only the rough top 2 D_max is
+    // converted with the bulk fraction. A fixed point, reached in a few rounds.
+    let margin = 2.0 * d_max;
+    let mut h = v_solid / (area * 0.6);
+    let mut phi_slab = 0.6;
+    for _ in 0..12 {
+        if h - 2.0 * margin < d_max {
+            return Err(Error::invalid(
+                "formwork",
+                &formwork.spec,
+                format!(
+                    "a fill height of at least 5 D_max = {:.1} mm for a bulk region (this set fills {h:.1} mm)",
+                    5.0 * d_max
+                ),
+            ));
+        }
+        let zc = h - margin;
+        phi_slab = slab_fraction(x, d, area, margin, zc);
+        let above: f64 =
+            x.iter().zip(d).map(|(p, &d)| sphere_slab_volume(d / 2.0, p[2], zc, f64::INFINITY)).sum();
+        h = zc + above / (area * phi_slab);
+    }
+    let (lo, hi) = (margin, h - margin);
+    let parts: Vec<f64> = (0..4)
+        .map(|k| {
+            slab_fraction(x, d, area, lo + (hi - lo) * k as f64 / 4.0, lo + (hi - lo) * (k + 1) as f64 / 4.0)
+        })
+        .collect();
+    let mean = parts.iter().sum::<f64>() / 4.0;
+    let var = parts.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / 3.0;
+    let phi_slab_stat_rel = (var / 4.0).sqrt() / phi_slab;
+
+    // The surface: scanning down from the top, the first bin at φ_slab/2 or more.
+    let top = x.iter().zip(d).map(|(p, &d)| p[2] + d / 2.0).fold(0.0, f64::max);
+    let dz = d_max / 8.0;
+    let mut surface = top;
+    let mut z = top;
+    let mut above = 0.0;
+    while z > 0.0 {
+        let phi = slab_fraction(x, d, area, (z - dz).max(0.0), z);
+        if phi >= phi_slab / 2.0 {
+            // Linear between the bin centres above (φ = above) and here.
+            let t = if phi > above { (phi_slab / 2.0 - above) / (phi - above) } else { 0.0 };
+            surface = z + 0.5 * dz - t * dz;
+            break;
+        }
+        above = phi;
+        z -= dz;
+    }
+
+    let phi_bulk = core_fraction(x, d, section, margin, lo, hi, d_min)?;
+    Ok(Measures {
+        lost,
+        fill_height_mm: h,
+        surface_height_mm: surface,
+        phi_bulk,
+        phi_slab,
+        phi_slab_stat_rel,
+    })
+}
+
+/// The solid fraction of the core (at least `margin` inside the section, between heights `lo`
+/// and `hi`), sampled on a cubic lattice of spacing d_min/8 (coarser if that exceeds 2·10⁷
+/// points): each sphere marks the lattice points inside it.
+fn core_fraction(
+    x: &[[f64; 3]],
+    d: &[f64],
+    section: &Section,
+    margin: f64,
+    lo: f64,
+    hi: f64,
+    d_min: f64,
+) -> Result<f64> {
+    let [x0, y0, x1, y1] = section.bounds();
+    let (bx0, by0, bx1, by1) = (x0 + margin, y0 + margin, x1 - margin, y1 - margin);
+    if bx1 <= bx0 || by1 <= by0 || section.inset_area_mm2(margin) <= 0.0 {
+        return Err(Error::invalid(
+            "formwork",
+            "core",
+            format!("a section wider than 4 D_max (core margin {margin:.1} mm)"),
+        ));
+    }
+    let volume = (bx1 - bx0) * (by1 - by0) * (hi - lo);
+    let mut h = d_min / 8.0;
+    if volume / (h * h * h) > 2e7 {
+        h = (volume / 2e7).cbrt();
+    }
+    let dims = [((bx1 - bx0) / h) as usize + 1, ((by1 - by0) / h) as usize + 1, ((hi - lo) / h) as usize + 1];
+    let at = |i: usize, a: usize| [bx0, by0, lo][a] + (i as f64 + 0.5) * h;
+    // Which lattice points are in the core (inside the inset section and below hi).
+    let mut inside = vec![false; dims[0] * dims[1] * dims[2]];
+    let mut count = 0usize;
+    for k in 0..dims[2] {
+        if at(k, 2) > hi {
+            continue;
+        }
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                if at(i, 0) <= bx1 && at(j, 1) <= by1 && section.inside_distance(at(i, 0), at(j, 1)) >= margin
+                {
+                    inside[(k * dims[1] + j) * dims[0] + i] = true;
+                    count += 1;
+                }
+            }
+        }
+    }
+    let mut covered = vec![false; inside.len()];
+    for (p, &di) in x.iter().zip(d) {
+        let r = di / 2.0;
+        let range = |a: usize| {
+            let o = [bx0, by0, lo][a];
+            let c0 = ((p[a] - r - o) / h - 0.5).ceil().max(0.0) as usize;
+            let c1 = (((p[a] + r - o) / h - 0.5).floor()).min(dims[a] as f64 - 1.0);
+            (c0, c1)
+        };
+        let ([i0, j0, k0], [i1, j1, k1]) = {
+            let (a, b, c) = (range(0), range(1), range(2));
+            ([a.0, b.0, c.0], [a.1, b.1, c.1])
+        };
+        if i1 < 0.0 || j1 < 0.0 || k1 < 0.0 {
+            continue;
+        }
+        for k in k0..=k1 as usize {
+            for j in j0..=j1 as usize {
+                for i in i0..=i1 as usize {
+                    let q = [at(i, 0) - p[0], at(j, 1) - p[1], at(k, 2) - p[2]];
+                    if q[0] * q[0] + q[1] * q[1] + q[2] * q[2] <= r * r {
+                        covered[(k * dims[1] + j) * dims[0] + i] = true;
+                    }
+                }
+            }
+        }
+    }
+    let hits = covered.iter().zip(&inside).filter(|(c, i)| **c && **i).count();
+    Ok(hits as f64 / count.max(1) as f64)
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,133 @@
+//! Packing tests: the measures against a simple cubic lattice (φ = π/6 exactly), the formwork
+//! checks, the placement of a layer, and a small real pour.
+
+use std::f64::consts::PI;
+
+use super::*;
+use crate::geometry::formwork::Formwork;
+
+/// A simple cubic lattice of spheres of diameter `a` touching, `nx` × `nx` columns from −nx·a/2,
+/// `layers` high from the floor.
+fn lattice(a: f64, nx: usize, layers: usize) -> (Vec<[f64; 3]>, Vec<f64>) {
+    let mut x = Vec::new();
+    for k in 0..layers {
+        for j in 0..nx {
+            for i in 0..nx {
+                let h = nx as f64 * a / 2.0;
+                x.push([(i as f64 + 0.5) * a - h, (j as f64 + 0.5) * a - h, (k as f64 + 0.5) * a]);
+            }
+        }
+    }
+    let d = vec![a; x.len()];
+    (x, d)
+}
+
+#[test]
+fn a_simple_cubic_lattice_measures_pi_over_6_and_its_own_height() {
+    let (mut x, d) = lattice(4.0, 25, 30);
+    let f = Formwork::parse("cube:100").unwrap();
+    let m = measure(&x, &d, &f).unwrap();
+    // H = 120 mm makes the slab [8, 112] mm 26 whole lattice periods, whose average is π/6:
+    // the fixed point sits there up to where the slab ends within a period.
+    assert!((m.phi_slab - PI / 6.0).abs() < 0.005 * PI / 6.0, "φ_slab {}", m.phi_slab);
+    assert!((m.fill_height_mm - 120.0).abs() < 0.6, "H {}", m.fill_height_mm);
+    assert!((m.surface_height_mm - 118.0).abs() < 2.0, "surface {}", m.surface_height_mm);
+    // Quarter slabs of 6.5 lattice periods differ only by their half period.
+    assert!(m.phi_slab_stat_rel < 0.01, "spread {}", m.phi_slab_stat_rel);
+    assert_eq!(m.lost, 0);
+    // One particle through the side wall, one through the floor.
+    x[0][0] = -51.0;
+    x[1][2] = -0.5;
+    assert_eq!(measure(&x, &d, &f).unwrap().lost, 2);
+}
+
+#[test]
+fn the_core_fraction_of_a_jittered_lattice_is_its_sphere_volume_over_the_cell() {
+    // Cells of a = 4.36 mm whose faces fall on the core's faces (margin 6.4 mm in a 100 mm
+    // square, heights 10 to 53.6 mm), each holding one 3.2 mm sphere moved at random by up to
+    // ±0.35 mm (it stays in its cell): the core fraction is (π/6)·3.2³/a³ whatever the offsets.
+    let (a, margin, lo) = (4.36, 6.4, 10.0);
+    let mut rng = Stream::new(1, "jitter");
+    let mut x = Vec::new();
+    for k in -2..14 {
+        for j in -2..22 {
+            for i in -2..22 {
+                let c =
+                    [-43.6 + (i as f64 + 0.5) * a, -43.6 + (j as f64 + 0.5) * a, lo + (k as f64 + 0.5) * a];
+                if c[0].abs() < 48.0 && c[1].abs() < 48.0 && c[2] > 2.0 {
+                    x.push(c.map(|v| v + 0.35 * rng.symmetric()));
+                }
+            }
+        }
+    }
+    let d = vec![3.2; x.len()];
+    let section = Formwork::parse("cube:100").unwrap().section;
+    let phi = core_fraction(&x, &d, &section, margin, lo, lo + 10.0 * a, 3.2).unwrap();
+    let want = PI / 6.0 * 3.2f64.powi(3) / a.powi(3);
+    assert!((phi - want).abs() < 0.005 * want, "φ_core {phi} vs {want}");
+}
+
+#[test]
+fn formworks_narrower_or_lower_than_3_dmax_are_refused_by_name() {
+    let err = check_formwork(&Formwork::parse("cylinder:40").unwrap(), 16.0).unwrap_err().to_string();
+    assert!(err.contains("formwork") && err.contains("cylinder:40") && err.contains("48.00"), "{err}");
+    assert!(check_formwork(&Formwork::parse("cube:100:40").unwrap(), 16.0).is_err());
+    assert!(check_formwork(&Formwork::parse("cube:48").unwrap(), 16.0).is_ok());
+    // Too short for a bulk region: 2 D_max from the floor and from the top.
+    let (x, d) = lattice(4.0, 25, 5);
+    assert!(
+        measure(&x, &d, &Formwork::parse("cube:100").unwrap()).unwrap_err().to_string().contains("5 D_max")
+    );
+}
+
+#[test]
+fn a_layer_is_placed_inside_the_section_without_overlaps_in_insertion_order() {
+    let f = Formwork::parse("prism:regular:3:120").unwrap();
+    let d: Vec<f64> = (0..2000).map(|k| 4.0 + (k % 5) as f64).collect();
+    let order: Vec<u32> = (0..2000).rev().collect();
+    let mut next = 0;
+    let mut rng = Stream::new(3, "placement");
+    let placed = place_layer(&f.section, &d, &order, &mut next, 50.0, 16.0, 50, &mut rng);
+    assert!(placed.len() > 20 && next == placed.len() && next < 2000);
+    for (k, &(i, p)) in placed.iter().enumerate() {
+        assert_eq!(i, order[k], "insertion order kept");
+        let r = d[i as usize] / 2.0;
+        assert!(
+            f.section.inside_distance(p[0], p[1]) >= r
+                && p[2] >= 50.0 + r - 1e-12
+                && p[2] <= 66.0 - r + 1e-12
+        );
+        for &(j, q) in &placed[..k] {
+            let dist = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+            assert!(dist >= r + d[j as usize] / 2.0);
+        }
+    }
+}
+
+#[test]
+fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
+    // 700 spheres of 4–8 mm in a Ø50 mm cylinder.
+    let d: Vec<f64> = (0..700).map(|k| 4.0 + 4.0 * ((k * 37) % 100) as f64 / 100.0).collect();
+    let m: Vec<f64> = d.iter().map(|&d| 2.65e-3 * ball_volume(d)).collect();
+    let f = Formwork::parse("cylinder:50").unwrap();
+    let p = PackParams { seed: 5, ..Default::default() };
+    let a = pack(&d, &m, &f, &p, &mut |g| eprintln!("{g:?}")).unwrap();
+    let r = &a.report;
+    eprintln!("{r:?}");
+    assert_eq!((r.count, r.lost), (700, 0));
+    for (x, &di) in a.x_mm.iter().zip(&d) {
+        assert!(f.section.inside_distance(x[0], x[1]) > 0.0 && x[2] > 0.0);
+        assert!(
+            f.section.inside_distance(x[0], x[1]) >= di / 2.0 * 0.97,
+            "inside the wall up to the overlap"
+        );
+    }
+    assert!(r.max_overlap_rel < 0.02, "overlap {}", r.max_overlap_rel);
+    assert!((0.5..0.7).contains(&r.phi_slab), "φ_slab {}", r.phi_slab);
+    assert!(r.coordination > 3.0, "a settled pack is connected: {}", r.coordination);
+    assert!(r.layers >= 2);
+    let b = pack(&d, &m, &f, &p, &mut |_| {}).unwrap();
+    assert_eq!(a.x_mm, b.x_mm);
+    let c = pack(&d, &m, &f, &PackParams { seed: 6, ..p }, &mut |_| {}).unwrap();
+    assert_ne!(a.x_mm, c.x_mm);
+}

@@ -1,0 +1,145 @@
+//! Packing through the CLI: the three B16 clones of issue 5 (inside, Cavalieri within 1 %,
+//! φ_bulk, the same ids on 1 and 2 threads), bad input that stores nothing, and export.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::{tempdir, vspec, vspec_fails, vspec_json};
+
+/// B16, cut 4 mm, enough for a 100 × 100 × 200 mm box at φ 0.70: about 4,000 spheres.
+fn b16_cut4(dir: &Path) -> String {
+    let a = vspec_json(
+        dir,
+        &["aggregate", "--grading", "B16", "--cut-mm", "4", "--fill", "box:100x100x200", "--seed", "42"],
+    );
+    a["id"].as_str().unwrap().to_string()
+}
+
+fn clones_on(threads: &str) -> (tempfile::TempDir, String, Value) {
+    let dir = tempdir();
+    let agg = b16_cut4(dir.path());
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(["clones", "--aggregate", &agg, "--area-mm2", "10000", "--seed", "1", "--json"])
+        .current_dir(dir.path())
+        .env_remove("VSPEC_STORE")
+        .env("RAYON_NUM_THREADS", threads)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    (dir, agg, v)
+}
+
+#[test]
+fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_count() {
+    let (dir, agg, one) = clones_on("1");
+    let ids: Vec<String> =
+        ["cube", "cylinder", "prism"].iter().map(|s| one["ids"][s].as_str().unwrap().to_string()).collect();
+    for s in one["specimens"].as_array().unwrap() {
+        assert_eq!(s["lost"], 0);
+        assert_eq!(s["aggregate"], agg.as_str());
+        let phi = s["phi_bulk"].as_f64().unwrap();
+        assert!((0.62..=0.72).contains(&phi), "{}: φ_bulk {phi}", s["formwork"]["spec"]);
+        assert!((s["formwork"]["area_mm2"].as_f64().unwrap() - 1e4).abs() < 1e-6);
+        for key in [
+            "fill_height_mm",
+            "phi_global",
+            "coordination",
+            "max_overlap_rel",
+            "settle_ms",
+            "steps",
+            "wall_s",
+        ] {
+            assert!(s[key].is_number(), "{key}");
+        }
+    }
+    // Every particle inside its formwork, read back from the stored positions.
+    for (id, shape) in ids.iter().zip(["cube", "cylinder", "prism"]) {
+        let csv = dir.path().join(format!("{shape}.csv"));
+        let out = vspec(dir.path(), &["export", id, "--csv", csv.to_str().unwrap()]);
+        assert!(out.status.success());
+        let text = std::fs::read_to_string(&csv).unwrap();
+        let mut lines = text.lines();
+        assert_eq!(lines.next().unwrap(), "id,x_mm,y_mm,z_mm,d_mm,m_g");
+        let f = vspec::geometry::formwork::Formwork::parse(
+            one["specimens"].as_array().unwrap().iter().find(|s| s["id"] == id.as_str()).unwrap()["formwork"]
+                ["spec"]
+                .as_str()
+                .unwrap(),
+        )
+        .unwrap();
+        let mut n = 0;
+        for l in lines {
+            let v: Vec<f64> = l.split(',').map(|c| c.parse().unwrap()).collect();
+            assert!(f.section.inside_distance(v[1], v[2]) > 0.0 && v[3] > 0.0, "{shape}: {l}");
+            n += 1;
+        }
+        assert_eq!(n, one["specimens"][0]["count"].as_u64().unwrap());
+    }
+    let cmp = vspec_json(dir.path(), &["compare", &ids[0], &ids[1], &ids[2]]);
+    assert_eq!(cmp["same_aggregate"], true);
+    assert!(cmp["max_rel_height_diff"].as_f64().unwrap() <= 0.01, "{cmp}");
+    assert_eq!(cmp["pass"], true);
+    assert_eq!(cmp["specimens"].as_array().unwrap().len(), 3);
+    // The same ids on two threads, in another store.
+    let (_dir2, _, two) = clones_on("2");
+    assert_eq!(one["ids"], two["ids"]);
+}
+
+#[test]
+fn bad_formworks_areas_shapes_and_ids_fail_in_one_line_and_store_nothing() {
+    let dir = tempdir();
+    let a = vspec_json(
+        dir.path(),
+        &["aggregate", "--grading", "B16", "--cut-mm", "4", "--fill", "cube:60", "--seed", "1"],
+    );
+    let agg = a["id"].as_str().unwrap();
+    let count = || vspec_json(dir.path(), &["catalog"]).as_array().unwrap().len();
+    for (args, needle) in [
+        (vec!["pack", "--aggregate", agg, "--formwork", "cube:40"], "3 D_max"),
+        (vec!["pack", "--aggregate", agg, "--formwork", "sphere:50"], "formwork"),
+        (
+            vec!["pack", "--aggregate", agg, "--formwork", "prism:poly:0,0;100,0;50,20;100,100;0,100"],
+            "convex",
+        ),
+        (vec!["pack", "--aggregate", "0123456789abcdef", "--formwork", "cube:100"], "0123456789abcdef"),
+        (vec!["pack", "--aggregate", agg, "--formwork", "cube:100", "--k-mpa", "-1"], "k-mpa"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "0"], "area-mm2"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "-100"], "area-mm2"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--shapes", "cube,blob"], "blob"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--prism", "star:5"], "regular:N"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "1000"], "3 D_max"),
+        (vec!["compare", agg, agg], "packed specimen"),
+    ] {
+        let err = vspec_fails(dir.path(), &args);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert_eq!(count(), 1, "{args:?} stored something");
+    }
+}
+
+#[test]
+fn a_packed_specimen_exports_to_vtk_for_paraview() {
+    let dir = tempdir();
+    let a = vspec_json(
+        dir.path(),
+        &["aggregate", "--grading", "A8", "--cut-mm", "2", "--fill", "cylinder:40x60", "--seed", "3"],
+    );
+    let p = vspec_json(
+        dir.path(),
+        &["pack", "--aggregate", a["id"].as_str().unwrap(), "--formwork", "cylinder:40"],
+    );
+    let id = p["id"].as_str().unwrap();
+    let n = p["count"].as_u64().unwrap() as usize;
+    let vtk = dir.path().join("s.vtk");
+    let out = vspec(dir.path(), &["export", &id[..10], "--vtk", vtk.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = std::fs::read_to_string(&vtk).unwrap();
+    assert!(text.contains(&format!("POINTS {n} double")) && text.contains("SCALARS diameter_mm double 1"));
+    // Packing it again finds the stored specimen.
+    let again = vspec_json(
+        dir.path(),
+        &["pack", "--aggregate", a["id"].as_str().unwrap(), "--formwork", "cylinder:40"],
+    );
+    assert_eq!((again["id"].as_str(), again["already_stored"].as_bool()), (Some(id), Some(true)));
+}
