@@ -283,7 +283,7 @@ pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f
 /// The number of touching neighbours of each sphere (centres `x`, diameters `d`, mm).
 pub fn contact_counts(x: &[[f64; 3]], d: &[f64]) -> Vec<u32> {
     let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
-    let list = crate::dem::neighbours::build(x, &r, 0.0);
+    let list = crate::dem::neighbours::build(&crate::dem::neighbours::spheres(x, &r), 0.0);
     let mut count = vec![0u32; x.len()];
     for (i, j) in list.pairs() {
         count[i as usize] += 1;

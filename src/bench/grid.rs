@@ -40,14 +40,15 @@ pub fn run(n: usize, ratio: f64, skin_mm: f64, repeats: usize, seed: u64) -> Gri
     let x: Vec<[f64; 3]> = (0..n).map(|_| [0, 1, 2].map(|_| side * rng.uniform_open())).collect();
     // Sorted along a space-filling curve, as the world keeps its particles.
     let ids: Vec<u32> = (0..n as u32).collect();
-    let order = neighbours::morton_order(&x, d_max + skin_mm, &ids);
-    let x: Vec<[f64; 3]> = order.iter().map(|&k| x[k as usize]).collect();
-    let r: Vec<f64> = order.iter().map(|&k| r[k as usize]).collect();
+    let xr = neighbours::spheres(&x, &r);
+    let order = neighbours::morton_order(&xr, d_max + skin_mm, &ids);
+    let xr: Vec<[f64; 4]> = order.iter().map(|&k| xr[k as usize]).collect();
+    let r: Vec<f64> = xr.iter().map(|s| s[3]).collect();
     let mut best = f64::INFINITY;
     let mut pairs = 0;
     for _ in 0..repeats.max(1) {
         let t = Instant::now();
-        let list = neighbours::build(&x, &r, skin_mm);
+        let list = neighbours::build(&xr, skin_mm);
         best = best.min(t.elapsed().as_secs_f64());
         pairs = list.len();
     }

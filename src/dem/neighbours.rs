@@ -104,13 +104,25 @@ impl Grid {
     }
 }
 
-/// Builds the half list of all pairs closer than r_i + r_j + `skin`.
-pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
-    let n = x.len();
+/// Centre-and-radius records [x, y, z, r] from separate centres and radii.
+pub fn spheres(x: &[Vec3], r: &[f64]) -> Vec<[f64; 4]> {
+    x.iter().zip(r).map(|(p, &r)| [p[0], p[1], p[2], r]).collect()
+}
+
+/// The centre of a centre-and-radius record.
+#[inline(always)]
+fn centre(s: &[f64; 4]) -> Vec3 {
+    [s[0], s[1], s[2]]
+}
+
+/// Builds the half list of all pairs of spheres `xr` ([x, y, z, r], mm) closer than
+/// r_i + r_j + `skin`.
+pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
+    let n = xr.len();
     if n == 0 {
         return NeighbourList { row_start: vec![0], ..Default::default() };
     }
-    let d_max = 2.0 * r.iter().copied().fold(0.0, f64::max);
+    let d_max = 2.0 * xr.iter().map(|s| s[3]).fold(0.0, f64::max);
     let level_of = |ri: f64| {
         let mut l = 0;
         let mut bound = d_max / 2.0;
@@ -120,10 +132,10 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
         }
         l
     };
-    let level: Vec<usize> = r.par_iter().map(|&ri| level_of(ri)).collect();
-    let levels = level.iter().copied().max().unwrap_or(0) + 1;
+    let level: Vec<u8> = xr.par_iter().map(|s| level_of(s[3]) as u8).collect();
+    let levels = level.iter().copied().max().unwrap_or(0) as usize + 1;
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in x {
+    for p in xr {
         for a in 0..3 {
             lo[a] = lo[a].min(p[a]);
             hi[a] = hi[a].max(p[a]);
@@ -131,7 +143,7 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
     }
     let grids: Vec<Grid> = (0..levels)
         .map(|l| {
-            let r_max = (0..n).filter(|&i| level[i] == l).map(|i| r[i]).fold(0.0, f64::max);
+            let r_max = (0..n).filter(|&i| level[i] as usize == l).map(|i| xr[i][3]).fold(0.0, f64::max);
             let mut cell = (2.0 * r_max + skin).max(1e-9);
             // Keep the number of cells near the number of particles in sparse domains.
             let cells =
@@ -143,11 +155,11 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
             let mut g = Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), r_max };
             let ncell = dims[0] * dims[1] * dims[2];
             let cell_of = |i: usize| {
-                let c = [0, 1, 2].map(|a| (g.coord(x[i][a], a).max(0) as usize).min(dims[a] - 1));
+                let c = [0, 1, 2].map(|a| (g.coord(xr[i][a], a).max(0) as usize).min(dims[a] - 1));
                 g.index(c)
             };
             let mut count = vec![0u32; ncell + 1];
-            let members: Vec<usize> = (0..n).filter(|&i| level[i] == l).collect();
+            let members: Vec<usize> = (0..n).filter(|&i| level[i] as usize == l).collect();
             let cells_of: Vec<usize> = members.iter().map(|&i| cell_of(i)).collect();
             for &c in &cells_of {
                 count[c + 1] += 1;
@@ -170,12 +182,12 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
     // Each particle's partners: same level with a larger index, and all coarser levels. Found in
     // parallel over fixed blocks of particles into one flat buffer per block: (i, j) pairs.
     let search = |i: usize, out: &mut Vec<(u32, u32)>| {
-        let a = level[i];
+        let a = level[i] as usize;
         for (b, g) in grids.iter().enumerate().take(a + 1) {
-            let reach = r[i] + g.r_max + skin;
+            let reach = xr[i][3] + g.r_max + skin;
             let range = [0, 1, 2].map(|ax| {
-                let c0 = g.coord(x[i][ax] - reach, ax).max(0) as usize;
-                let c1 = (g.coord(x[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
+                let c0 = g.coord(xr[i][ax] - reach, ax).max(0) as usize;
+                let c1 = (g.coord(xr[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
                 (c0.min(g.dims[ax] - 1), c1)
             });
             for cz in range[2].0..=range[2].1 {
@@ -187,8 +199,8 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
                             if (b == a && ju <= i) || ju == i {
                                 continue;
                             }
-                            let cut = r[i] + r[ju] + skin;
-                            if norm2(sub(x[i], x[ju])) < cut * cut {
+                            let cut = xr[i][3] + xr[ju][3] + skin;
+                            if norm2(sub(centre(&xr[i]), centre(&xr[ju]))) < cut * cut {
                                 out.push((i as u32, j));
                             }
                         }
@@ -234,7 +246,7 @@ pub fn build(x: &[Vec3], r: &[f64], skin: f64) -> NeighbourList {
 
 /// The order of the points `x` along the Morton (Z-order) curve of cells of width `cell`, ties
 /// broken by `tie` (e.g. particle ids): `order[k]` is the index of the k-th point.
-pub fn morton_order(x: &[Vec3], cell: f64, tie: &[u32]) -> Vec<u32> {
+pub fn morton_order(x: &[[f64; 4]], cell: f64, tie: &[u32]) -> Vec<u32> {
     let lo = x.iter().fold([f64::INFINITY; 3], |lo, p| [0, 1, 2].map(|a| lo[a].min(p[a])));
     // 21 bits per axis, spread two zeros apart.
     let spread = |v: u64| {
@@ -259,12 +271,12 @@ pub fn morton_order(x: &[Vec3], cell: f64, tie: &[u32]) -> Vec<u32> {
 
 /// All pairs (i < j) closer than r_i + r_j + `skin`, by checking every pair: the reference for
 /// tests.
-pub fn brute_force(x: &[Vec3], r: &[f64], skin: f64) -> Vec<(u32, u32)> {
+pub fn brute_force(xr: &[[f64; 4]], skin: f64) -> Vec<(u32, u32)> {
     let mut out = Vec::new();
-    for i in 0..x.len() {
-        for j in i + 1..x.len() {
-            let cut = r[i] + r[j] + skin;
-            if norm2(sub(x[i], x[j])) < cut * cut {
+    for i in 0..xr.len() {
+        for j in i + 1..xr.len() {
+            let cut = xr[i][3] + xr[j][3] + skin;
+            if norm2(sub(centre(&xr[i]), centre(&xr[j]))) < cut * cut {
                 out.push((i as u32, j as u32));
             }
         }
@@ -290,9 +302,10 @@ mod tests {
         for (k, ratio) in [1.0, 2.0, 4.0, 8.0, 16.0].into_iter().enumerate() {
             for skin in [0.0, 0.3] {
                 let (x, r) = cloud(1500, 40.0, 1.0, ratio, k as u64);
-                let mut list = build(&x, &r, skin);
+                let xr = spheres(&x, &r);
+                let mut list = build(&xr, skin);
                 list.index_partners();
-                assert_eq!(list.pairs(), brute_force(&x, &r, skin), "ratio {ratio}, skin {skin}");
+                assert_eq!(list.pairs(), brute_force(&xr, skin), "ratio {ratio}, skin {skin}");
                 // The transposed index lists every slot once, under its partner.
                 let mut seen = vec![false; list.len()];
                 for j in 0..x.len() {
@@ -309,9 +322,9 @@ mod tests {
 
     #[test]
     fn morton_order_is_a_permutation_that_keeps_neighbours_close() {
-        let (x, _) = cloud(4000, 50.0, 1.0, 1.0, 11);
+        let (x, r) = cloud(4000, 50.0, 1.0, 1.0, 11);
         let ids: Vec<u32> = (0..x.len() as u32).collect();
-        let order = morton_order(&x, 2.0, &ids);
+        let order = morton_order(&spheres(&x, &r), 2.0, &ids);
         let mut seen = order.clone();
         seen.sort_unstable();
         assert_eq!(seen, ids);
@@ -328,7 +341,8 @@ mod tests {
         for (k, p) in x.iter_mut().enumerate() {
             p[2] *= 50.0 + k as f64; // very tall and sparse
         }
-        assert_eq!(build(&x, &r, 0.2).pairs(), brute_force(&x, &r, 0.2));
-        assert!(build(&x[..1], &r[..1], 0.2).is_empty());
+        let xr = spheres(&x, &r);
+        assert_eq!(build(&xr, 0.2).pairs(), brute_force(&xr, 0.2));
+        assert!(build(&xr[..1], 0.2).is_empty());
     }
 }

@@ -102,11 +102,11 @@ pub struct Internal<'a> {
 }
 
 /// A contact that touched at the last force pass, carried over a rebuild by the ids of its two
-/// particles (lower id first): its tangential spring (seen from the lower id) and κ.
+/// particles (lower id first): its tangential spring (seen from the lower id) and, in
+/// `Carried::kappa` order, κ.
 struct Carried {
     ids: (u32, u32),
     hist: Vec3,
-    kappa: f64,
 }
 
 /// The world.
@@ -123,7 +123,9 @@ pub struct World<L: NormalLaw> {
     ft: Vec<[Vec3; 2]>,
     mass: Vec<[f64; 3]>,
     id: Vec<u32>,
-    x_ref: Vec<Vec3>,
+    /// Centres at the last rebuild, in f32: only displacements of the order of the skin are
+    /// read from it (resolution ~1e-5 mm at 300 mm), and it halves the array.
+    x_ref: Vec<[f32; 3]>,
     faces: Vec<Face>,
     face_wall: Vec<usize>,
     walls: usize,
@@ -187,7 +189,7 @@ impl<L: NormalLaw> World<L> {
             track_kappa: law.name() == "volume",
             law,
             tang,
-            x_ref: bodies.iter().map(|b| b.x).collect(),
+            x_ref: bodies.iter().map(|b| b.x.map(|c| c as f32)).collect(),
             xr: bodies.iter().map(|b| [b.x[0], b.x[1], b.x[2], b.r]).collect(),
             vw: bodies.iter().map(|b| [b.v, b.w]).collect(),
             ft: vec![[[0.0; 3]; 2]; n],
@@ -259,7 +261,7 @@ impl<L: NormalLaw> World<L> {
             self.vw.push([b.v, b.w]);
             self.ft.push([[0.0; 3]; 2]);
             self.mass.push([b.m, 1.0 / b.m, 1.0 / b.inertia()]);
-            self.x_ref.push(b.x);
+            self.x_ref.push(b.x.map(|c| c as f32));
             self.id.push(first + k as u32);
             self.r_min = self.r_min.min(b.r);
         }
@@ -396,7 +398,7 @@ impl<L: NormalLaw> World<L> {
 
     /// The contacts that touched at the last force pass, by particle ids, sorted: what a
     /// rebuild carries over (a listed pair that does not touch has no history to keep).
-    fn carried(&self) -> Vec<Carried> {
+    fn carried(&self) -> (Vec<Carried>, Vec<f64>) {
         let list = &self.list;
         let mut out = Vec::new();
         // Rows of the particles the list was built for (particles added since have none).
@@ -409,23 +411,19 @@ impl<L: NormalLaw> World<L> {
                 let hist = if self.track_history { self.hist[s] } else { [0.0; 3] };
                 // The history is kept from the lower id's side: it flips with the order.
                 let (ids, hist) = if a < b { ((a, b), hist) } else { ((b, a), scale(hist, -1.0)) };
-                let kappa = if self.track_kappa { self.kappa[s] } else { 0.0 };
-                out.push(Carried { ids, hist, kappa });
+                out.push((Carried { ids, hist }, if self.track_kappa { self.kappa[s] } else { 0.0 }));
             }
         }
-        out.sort_unstable_by_key(|c| c.ids);
-        out
+        out.sort_unstable_by_key(|c| c.0.ids);
+        let kappa = if self.track_kappa { out.iter().map(|c| c.1).collect() } else { Vec::new() };
+        (out.into_iter().map(|c| c.0).collect(), kappa)
     }
 
     /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
     /// so that neighbours sit close in memory. Returns, for each new index, the old one.
     fn reorder(&mut self) -> Vec<u32> {
         let cell = 2.0 * self.xr.iter().map(|p| p[3]).fold(0.0, f64::max) + self.params.skin_mm;
-        // x_ref is rewritten at the rebuild anyway: use it as scratch for the positions.
-        for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
-            *x = [p[0], p[1], p[2]];
-        }
-        let old = neighbours::morton_order(&self.x_ref, cell, &self.id);
+        let old = neighbours::morton_order(&self.xr, cell, &self.id);
         permute_in_place(&mut self.xr, &old, 1);
         permute_in_place(&mut self.vw, &old, 1);
         permute_in_place(&mut self.mass, &old, 1);
@@ -471,7 +469,7 @@ impl<L: NormalLaw> World<L> {
 
     fn rebuild(&mut self) {
         // Keep only what touches, then free the old list before the new one is made.
-        let carried = self.carried();
+        let (carried, carried_kappa) = self.carried();
         self.slots = Vec::new();
         self.list = NeighbourList::default();
         self.hist = Vec::new();
@@ -482,11 +480,9 @@ impl<L: NormalLaw> World<L> {
         self.rebuild_wall_list(&came_from);
         drop(came_from);
         for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
-            *x = [p[0], p[1], p[2]];
+            *x = [p[0] as f32, p[1] as f32, p[2] as f32];
         }
-        let r: Vec<f64> = self.xr.iter().map(|p| p[3]).collect();
-        let new = neighbours::build(&self.x_ref, &r, self.params.skin_mm);
-        drop(r);
+        let new = neighbours::build(&self.xr, self.params.skin_mm);
         let m = new.len();
         let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
@@ -502,7 +498,7 @@ impl<L: NormalLaw> World<L> {
                             hist[s] = scale(carried[k].hist, sign);
                         }
                         if self.track_kappa {
-                            kappa[s] = carried[k].kappa;
+                            kappa[s] = carried_kappa[k];
                         }
                     }
                 }
@@ -734,7 +730,7 @@ impl<L: NormalLaw> World<L> {
                     *ftk = [scale(g, m[0]), [0.0; 3]];
                     let x = add([p[0], p[1], p[2]], scale(v, dt));
                     *p = [x[0], x[1], x[2], p[3]];
-                    let d2 = norm2(sub(x, *x0));
+                    let d2 = norm2(sub(x, x0.map(f64::from)));
                     // NaN propagates as "moved infinitely far".
                     worst = if d2.is_nan() { f64::INFINITY } else { worst.max(d2) };
                 }
