@@ -6,10 +6,11 @@
 //!    segregate by insertion.
 //! 2. A layer is a horizontal slab of height `layer_height_dmax`·D_max just above the
 //!    formwork (above its fixed height, or above an estimate of the fill height
-//!    V_s/(A·`phi_estimate`)). Particles are placed in the slab, in insertion order, at random
-//!    non-overlapping positions inside the section (stream `placement`); the first particle
-//!    that finds no free place in `placement_tries` tries closes the layer and opens the next.
-//!    A new layer starts with the downward speed `insert_speed_mm_per_ms`.
+//!    V_s/(A·`phi_estimate`)). It takes the next particles of the insertion order until their
+//!    volume is `layer_phi` of the slab, and places them largest first at random
+//!    non-overlapping positions inside the section (stream `placement`); one that finds no
+//!    place in `placement_tries` tries waits for the next layer. A new layer starts with the
+//!    downward speed `insert_speed_mm_per_ms`.
 //! 3. The next layer is inserted once the previous one has fallen clear of the slab (or has
 //!    come to rest on the pack, which then raises the slab).
 //! 4. When every particle is in, the pour runs until it has settled: kinetic energy per
@@ -48,11 +49,16 @@ pub struct PackParams {
     /// Tangential damping γ∥ of eq 21, 1/ms. Default 2.
     pub gamma_t_per_ms: f64,
     /// Static friction while packing: Coulomb coefficient μ of the tangential spring (0: the
-    /// paper's frictionless law). Default 0.3: friction arrests the pack once it has landed, so
-    /// that its structure does not keep creeping and the settling time does not change φ.
+    /// paper's frictionless law). Default 0.1: friction arrests the pack once it has landed, so
+    /// that its structure does not keep creeping and the settling time does not change φ, and
+    /// is low enough that the deposition history hardly matters (at μ = 0.3 clones of different
+    /// shapes differ by 1–1.5 % in height, at 0.1 by 0.6 %).
     pub mu: f64,
     /// Tangential spring k_t, N/mm (with μ > 0). Default 1.
     pub kt_n_per_mm: f64,
+    /// Coulomb friction μ against the formwork (spring k_t). Default 0: an oiled formwork, so
+    /// that the wall layer does not arch.
+    pub wall_mu: f64,
     /// Relative overlap h/d assumed for the stiffness in the time-step bound. Default 0.02.
     pub s_max: f64,
     /// Time step, ms; 0 means the stable step: the smaller of [`stable_dt`] for the set and
@@ -67,7 +73,10 @@ pub struct PackParams {
     pub layer_height_dmax: f64,
     /// Downward speed of newly inserted particles, mm/ms. Default 1.
     pub insert_speed_mm_per_ms: f64,
-    /// Random tries to place one particle before its layer is closed. Default 50.
+    /// Solid volume of a layer over the slab volume (the layer takes particles in insertion
+    /// order until it holds this much). Default 0.2.
+    pub layer_phi: f64,
+    /// Random tries to place one particle in a layer before it waits for the next. Default 50.
     pub placement_tries: u32,
     /// Solid fraction assumed for the insertion height when the formwork height is free (low,
     /// so that the slab starts above the final surface). Default 0.5.
@@ -93,14 +102,16 @@ impl Default for PackParams {
             k_mpa: 50.0,
             gamma_n_per_ms: 5.0,
             gamma_t_per_ms: 2.0,
-            mu: 0.3,
+            mu: 0.1,
             kt_n_per_mm: 1.0,
+            wall_mu: 0.0,
             s_max: 0.02,
             dt_ms: 0.0,
             skin_dmin: 0.25,
             gravity_mm_per_ms2: 9.81e-3,
             layer_height_dmax: 2.0,
             insert_speed_mm_per_ms: 1.0,
+            layer_phi: 0.2,
             placement_tries: 50,
             phi_estimate: 0.5,
             settle_ke_per_particle_mj: 1e-6,
@@ -121,6 +132,7 @@ impl PackParams {
             ("skin-dmin", self.skin_dmin),
             ("layer-height-dmax", self.layer_height_dmax),
             ("phi-estimate", self.phi_estimate),
+            ("layer-phi", self.layer_phi),
             ("settle-ke-per-particle-mj", self.settle_ke_per_particle_mj),
             ("settle-v-max-mm-per-ms", self.settle_v_max_mm_per_ms),
             ("max-ms", self.max_ms),
@@ -136,6 +148,7 @@ impl PackParams {
             ("dt-ms", self.dt_ms),
             ("mu", self.mu),
             ("kt-n-per-mm", self.kt_n_per_mm),
+            ("wall-mu", self.wall_mu),
             ("gravity-mm-per-ms2", self.gravity_mm_per_ms2),
             ("insert-speed-mm-per-ms", self.insert_speed_mm_per_ms),
             ("settle-drag-per-ms", self.settle_drag_per_ms),
@@ -150,6 +163,13 @@ impl PackParams {
                 "layer-height-dmax",
                 self.layer_height_dmax,
                 "at least 1 (a layer holds D_max)",
+            ));
+        }
+        if self.layer_phi >= 0.5 {
+            return Err(Error::invalid(
+                "layer-phi",
+                self.layer_phi,
+                "a fraction < 0.5 (random placement reaches about 0.3)",
             ));
         }
         if self.phi_estimate >= 1.0 {
@@ -259,71 +279,100 @@ pub fn check_formwork(formwork: &Formwork, d_max: f64) -> Result<()> {
     Ok(())
 }
 
-/// Places the next particles of `order` (from `*next`) in the slab [z0, z0 + height] at random
-/// non-overlapping positions inside `section`: returns their aggregate indices and centres.
-fn place_layer(
-    section: &Section,
-    d: &[f64],
-    order: &[u32],
-    next: &mut usize,
-    z0: f64,
+/// Feeds the particles layer by layer: each layer takes the next particles of the insertion
+/// order (after any the previous layer could not place) until their volume reaches
+/// `layer_phi` of the slab, and places them largest first (random sequential addition packs
+/// denser that way) at random non-overlapping positions inside the section; a particle that
+/// finds no place in `tries` tries waits for the next layer.
+struct Feeder<'a> {
+    section: &'a Section,
+    d: &'a [f64],
+    order: Vec<u32>,
+    next: usize,
+    deferred: Vec<u32>,
     height: f64,
     tries: u32,
-    rng: &mut Stream,
-) -> Vec<(u32, [f64; 3])> {
-    let [x0, y0, x1, y1] = section.bounds();
-    let cell = d.iter().copied().fold(0.0, f64::max);
-    let dims =
-        [((x1 - x0) / cell) as usize + 1, ((y1 - y0) / cell) as usize + 1, (height / cell) as usize + 1];
-    let mut grid: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
-    let cell_of = |p: [f64; 3]| {
-        let c = [(p[0] - x0) / cell, (p[1] - y0) / cell, (p[2] - z0) / cell];
-        [0, 1, 2].map(|a| (c[a].max(0.0) as usize).min(dims[a] - 1))
-    };
-    let mut placed: Vec<(u32, [f64; 3])> = Vec::new();
-    'particles: while *next < order.len() {
-        let k = order[*next];
-        let r = d[k as usize] / 2.0;
-        for _ in 0..tries {
-            // A lateral position inside the section (rejection from the bounding box: the
-            // section fills at least half of it for any formwork that passed the width check).
-            let (mut x, mut y) = (0.0, 0.0);
-            let mut inside = false;
-            for _ in 0..64 {
-                x = x0 + (x1 - x0) * rng.uniform_open();
-                y = y0 + (y1 - y0) * rng.uniform_open();
-                if section.inside_distance(x, y) >= r {
-                    inside = true;
-                    break;
+    layer_volume: f64,
+    rng: Stream,
+}
+
+impl Feeder<'_> {
+    /// Particles inserted so far.
+    fn inserted(&self) -> usize {
+        self.next - self.deferred.len()
+    }
+
+    /// True once every particle is in.
+    fn done(&self) -> bool {
+        self.next == self.order.len() && self.deferred.is_empty()
+    }
+
+    /// The next layer in the slab [z0, z0 + height]: aggregate indices and centres.
+    fn layer(&mut self, z0: f64) -> Vec<(u32, [f64; 3])> {
+        let (section, d, height) = (self.section, self.d, self.height);
+        let mut members = std::mem::take(&mut self.deferred);
+        let mut volume: f64 = members.iter().map(|&k| ball_volume(d[k as usize])).sum();
+        while self.next < self.order.len() && volume < self.layer_volume {
+            let k = self.order[self.next];
+            members.push(k);
+            volume += ball_volume(d[k as usize]);
+            self.next += 1;
+        }
+        // Largest first; ties in insertion order (the sort is stable).
+        members.sort_by(|a, b| d[*b as usize].total_cmp(&d[*a as usize]));
+        let [x0, y0, x1, y1] = section.bounds();
+        let cell = d.iter().copied().fold(0.0, f64::max);
+        let dims =
+            [((x1 - x0) / cell) as usize + 1, ((y1 - y0) / cell) as usize + 1, (height / cell) as usize + 1];
+        let mut grid: Vec<Vec<usize>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+        let cell_of = |p: [f64; 3]| {
+            let c = [(p[0] - x0) / cell, (p[1] - y0) / cell, (p[2] - z0) / cell];
+            [0, 1, 2].map(|a| (c[a].max(0.0) as usize).min(dims[a] - 1))
+        };
+        let mut placed: Vec<(u32, [f64; 3])> = Vec::new();
+        'particles: for k in members {
+            let r = d[k as usize] / 2.0;
+            for _ in 0..self.tries {
+                // A lateral position inside the section (rejection from the bounding box: the
+                // section fills at least half of it for any formwork that passed the width check).
+                let (mut x, mut y) = (0.0, 0.0);
+                let mut inside = false;
+                for _ in 0..64 {
+                    x = x0 + (x1 - x0) * self.rng.uniform_open();
+                    y = y0 + (y1 - y0) * self.rng.uniform_open();
+                    if section.inside_distance(x, y) >= r {
+                        inside = true;
+                        break;
+                    }
                 }
-            }
-            if !inside {
-                continue;
-            }
-            let z = z0 + r + (height - 2.0 * r).max(0.0) * rng.uniform_open();
-            let p = [x, y, z];
-            let c = cell_of(p);
-            let free = (c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1)).all(|cz| {
-                (c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1)).all(|cy| {
-                    (c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1)).all(|cx| {
-                        grid[(cz * dims[1] + cy) * dims[0] + cx].iter().all(|&e| {
-                            let (j, q) = placed[e];
-                            let cut = r + d[j as usize] / 2.0;
-                            (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2) >= cut * cut
+                if !inside {
+                    continue;
+                }
+                let z = z0 + r + (height - 2.0 * r).max(0.0) * self.rng.uniform_open();
+                let p = [x, y, z];
+                let c = cell_of(p);
+                let free = (c[2].saturating_sub(1)..=(c[2] + 1).min(dims[2] - 1)).all(|cz| {
+                    (c[1].saturating_sub(1)..=(c[1] + 1).min(dims[1] - 1)).all(|cy| {
+                        (c[0].saturating_sub(1)..=(c[0] + 1).min(dims[0] - 1)).all(|cx| {
+                            grid[(cz * dims[1] + cy) * dims[0] + cx].iter().all(|&e| {
+                                let (j, q) = placed[e];
+                                let cut = r + d[j as usize] / 2.0;
+                                (p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)
+                                    >= cut * cut
+                            })
                         })
                     })
-                })
-            });
-            if free {
-                grid[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(placed.len());
-                placed.push((k, p));
-                *next += 1;
-                continue 'particles;
+                });
+                if free {
+                    grid[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(placed.len());
+                    placed.push((k, p));
+                    continue 'particles;
+                }
             }
+            self.deferred.push(k); // no room left in this layer: it waits for the next
         }
-        break; // no room left for this particle: it opens the next layer
+        placed
     }
-    placed
 }
 
 /// Translational kinetic energy, mJ (the spin of frictionless spheres does not move them).
@@ -375,7 +424,6 @@ pub fn pack(
         let j = (rng.next_u64() % (i as u64 + 1)) as usize;
         order.swap(i, j);
     }
-    let mut place_rng = Stream::new(p.seed, "placement");
 
     let law = VolumeLaw { k_mpa: p.k_mpa, gamma_n_per_ms: p.gamma_n_per_ms, s_max: p.s_max };
     let tang = Tangential {
@@ -410,15 +458,29 @@ pub fn pack(
     };
 
     let start = Instant::now();
-    let mut next = 0;
+    let mut feeder = Feeder {
+        section,
+        d: d_mm,
+        order,
+        next: 0,
+        deferred: Vec::new(),
+        height: layer_h,
+        tries: p.placement_tries,
+        layer_volume: p.layer_phi * area * layer_h,
+        rng: Stream::new(p.seed, "placement"),
+    };
     let mut world_order: Vec<u32> = Vec::with_capacity(n); // world id → aggregate index
-    let first =
-        place_layer(section, d_mm, &order, &mut next, z_ins, layer_h, p.placement_tries, &mut place_rng);
+    let first = feeder.layer(z_ins);
     if first.is_empty() {
         return Err(Error::invalid("formwork", &formwork.spec, "room for at least one particle in a layer"));
     }
     world_order.extend(first.iter().map(|e| e.0));
     let mut world = World::new(bodies_of(&first), &formwork.walls(), law, tang, params)?;
+    world.set_wall_tangential(Tangential {
+        mu: p.wall_mu,
+        kt_n_per_mm: if p.wall_mu > 0.0 { p.kt_n_per_mm } else { 0.0 },
+        ..tang
+    })?;
     let (mut layers, mut layer_first, mut particle_steps) = (1usize, 0u32, 0u64);
     let mut settling = false;
     let max_steps = (p.max_ms / dt).ceil() as u64;
@@ -435,7 +497,7 @@ pub fn pack(
         let v_max = world.diagnostics().v_max;
         if steps % report_every == 0 {
             progress(&Progress {
-                inserted: next,
+                inserted: feeder.inserted(),
                 total: n,
                 layers,
                 t_ms,
@@ -443,7 +505,7 @@ pub fn pack(
                 v_max_mm_per_ms: v_max,
             });
         }
-        if next < n {
+        if !feeder.done() {
             let (top, v_layer) = layer_state(&world.internal(), layer_first);
             let resting = v_layer <= p.settle_v_max_mm_per_ms * 10.0;
             if top < z_ins || resting {
@@ -459,16 +521,7 @@ pub fn pack(
                     }
                     z_ins = top + 0.5 * d_max;
                 }
-                let placed = place_layer(
-                    section,
-                    d_mm,
-                    &order,
-                    &mut next,
-                    z_ins,
-                    layer_h,
-                    p.placement_tries,
-                    &mut place_rng,
-                );
+                let placed = feeder.layer(z_ins);
                 if placed.is_empty() {
                     return Err(Error::invalid(
                         "formwork",
@@ -492,9 +545,10 @@ pub fn pack(
         }
         if steps >= max_steps {
             return Err(Error::Unstable(format!(
-                "the pour did not settle within max-ms = {} ms ({next} of {n} particles in, kinetic energy {ke:.3e} mJ per \
+                "the pour did not settle within max-ms = {} ms ({} of {n} particles in, kinetic energy {ke:.3e} mJ per \
                  particle, largest speed {v_max:.3e} mm/ms); raise max-ms or the damping",
-                p.max_ms
+                p.max_ms,
+                feeder.inserted()
             )));
         }
     }

@@ -115,6 +115,8 @@ pub struct World<L: NormalLaw> {
     pub params: WorldParams,
     law: L,
     tang: Tangential,
+    /// The tangential law against walls (by default `tang`).
+    wall_tang: Tangential,
     /// Particles in internal (space-filling-curve) order, one array per quantity: centre and
     /// radius, velocity and angular velocity, force and torque, and [m, 1/m, 1/I]. `id[k]` is
     /// the id of internal k. The serial pass sums pair forces straight into `ft`.
@@ -189,6 +191,7 @@ impl<L: NormalLaw> World<L> {
             track_kappa: law.name() == "volume",
             law,
             tang,
+            wall_tang: tang,
             x_ref: bodies.iter().map(|b| b.x.map(|c| c as f32)).collect(),
             xr: bodies.iter().map(|b| [b.x[0], b.x[1], b.x[2], b.r]).collect(),
             vw: bodies.iter().map(|b| [b.v, b.w]).collect(),
@@ -321,6 +324,23 @@ impl<L: NormalLaw> World<L> {
     pub fn neighbours(&self) -> &NeighbourList {
         &self.list
     }
+    /// Sets the tangential law of particle–wall contacts (e.g. an oiled, frictionless
+    /// formwork); pairs keep theirs. Refuses a spring stiffer than the time step allows.
+    pub fn set_wall_tangential(&mut self, t: Tangential) -> Result<()> {
+        let old = self.wall_tang;
+        self.wall_tang = t;
+        let dt_max = stable_dt(&self.law, &t, self.xr.iter().zip(&self.mass).map(|(p, m)| (p[3], m[0])));
+        if self.params.dt_ms > dt_max {
+            self.wall_tang = old;
+            return Err(Error::invalid(
+                "wall kt",
+                t.kt_n_per_mm,
+                format!("a spring that keeps Δt ≤ {dt_max:.3e} ms"),
+            ));
+        }
+        Ok(())
+    }
+
     /// Sets a background drag −γ m v (and torque −γ I ω) on every particle (γ in 1/ms; 0 switches it off): a
     /// quasi-static damping for settling, not a physical force. Refuses γ < 0 and γΔt ≥ 1.
     pub fn set_drag(&mut self, per_ms: f64) -> Result<()> {
@@ -610,7 +630,7 @@ impl<L: NormalLaw> World<L> {
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
         let (law, tang, list, slots, faces, face_wall) =
-            (&self.law, &self.tang, &self.list, &self.slots, &self.faces, &self.face_wall);
+            (&self.law, &self.wall_tang, &self.list, &self.slots, &self.faces, &self.face_wall);
         let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
         let walls = self.walls;
         let drag = self.drag;

@@ -81,27 +81,53 @@ fn formworks_narrower_or_lower_than_3_dmax_are_refused_by_name() {
 }
 
 #[test]
-fn a_layer_is_placed_inside_the_section_without_overlaps_in_insertion_order() {
+fn layers_take_the_insertion_order_place_largest_first_without_overlaps_and_lose_nobody() {
     let f = Formwork::parse("prism:regular:3:120").unwrap();
-    let d: Vec<f64> = (0..2000).map(|k| 4.0 + (k % 5) as f64).collect();
-    let order: Vec<u32> = (0..2000).rev().collect();
-    let mut next = 0;
-    let mut rng = Stream::new(3, "placement");
-    let placed = place_layer(&f.section, &d, &order, &mut next, 50.0, 16.0, 50, &mut rng);
-    assert!(placed.len() > 20 && next == placed.len() && next < 2000);
-    for (k, &(i, p)) in placed.iter().enumerate() {
-        assert_eq!(i, order[k], "insertion order kept");
-        let r = d[i as usize] / 2.0;
-        assert!(
-            f.section.inside_distance(p[0], p[1]) >= r
-                && p[2] >= 50.0 + r - 1e-12
-                && p[2] <= 66.0 - r + 1e-12
-        );
-        for &(j, q) in &placed[..k] {
-            let dist = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
-            assert!(dist >= r + d[j as usize] / 2.0);
+    let d: Vec<f64> = (0..3000).map(|k| 4.0 + (k % 5) as f64).collect();
+    let order: Vec<u32> = (0..3000).rev().collect();
+    let slab = 16.0;
+    let mut feeder = Feeder {
+        section: &f.section,
+        d: &d,
+        order: order.clone(),
+        next: 0,
+        deferred: Vec::new(),
+        height: slab,
+        tries: 50,
+        layer_volume: 0.2 * f.area_mm2() * slab,
+        rng: Stream::new(3, "placement"),
+    };
+    let mut seen = Vec::new();
+    let mut layers = 0;
+    while !feeder.done() {
+        let placed = feeder.layer(50.0);
+        assert!(!placed.is_empty());
+        layers += 1;
+        let solid: f64 = placed.iter().map(|&(k, _)| ball_volume(d[k as usize])).sum();
+        assert!(feeder.done() || solid > 0.1 * f.area_mm2() * slab, "layer {layers} holds {solid} mm³");
+        for (k, &(i, p)) in placed.iter().enumerate() {
+            let r = d[i as usize] / 2.0;
+            assert!(
+                f.section.inside_distance(p[0], p[1]) >= r
+                    && p[2] >= 50.0 + r - 1e-12
+                    && p[2] <= 66.0 - r + 1e-12
+            );
+            if k > 0 {
+                assert!(d[placed[k - 1].0 as usize] >= d[i as usize], "largest first");
+            }
+            for &(j, q) in &placed[..k] {
+                let dist = ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt();
+                assert!(dist >= r + d[j as usize] / 2.0);
+            }
         }
+        seen.extend(placed.iter().map(|e| e.0));
+        // Membership follows the insertion order: everything placed so far came from its head.
+        let head: std::collections::BTreeSet<u32> = order[..feeder.next].iter().copied().collect();
+        assert!(seen.iter().all(|k| head.contains(k)));
+        assert_eq!(feeder.inserted(), seen.len());
     }
+    seen.sort_unstable();
+    assert_eq!(seen, (0..3000).collect::<Vec<u32>>(), "every particle placed exactly once");
 }
 
 #[test]
@@ -111,9 +137,8 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
     let m: Vec<f64> = d.iter().map(|&d| 2.65e-3 * ball_volume(d)).collect();
     let f = Formwork::parse("cylinder:50").unwrap();
     let p = PackParams { seed: 5, ..Default::default() };
-    let a = pack(&d, &m, &f, &p, &mut |g| eprintln!("{g:?}")).unwrap();
+    let a = pack(&d, &m, &f, &p, &mut |_| {}).unwrap();
     let r = &a.report;
-    eprintln!("{r:?}");
     assert_eq!((r.count, r.lost), (700, 0));
     for (x, &di) in a.x_mm.iter().zip(&d) {
         assert!(f.section.inside_distance(x[0], x[1]) > 0.0 && x[2] > 0.0);

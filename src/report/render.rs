@@ -146,9 +146,10 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_sphere_is_drawn_round_and_shaded_with_the_legend_below() {
+    fn spheres_are_drawn_where_they_are_shaded_towards_the_light_with_the_legend_below() {
         let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("one.png");
+        let path = dir.path().join("two.png");
+        // Two spheres of 10 mm side by side, seen from the side: 10 mm apart at the centres' gap.
         render(
             &path,
             &[[0.0, 0.0, 5.0], [20.0, 0.0, 5.0]],
@@ -160,10 +161,24 @@ mod tests {
             300,
         )
         .unwrap();
-        let img = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()));
-        let reader = img.read_info().unwrap();
-        let info = reader.info();
-        assert_eq!(info.width, 300);
-        assert!(info.height > 40);
+        let mut reader = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&path).unwrap()))
+            .read_info()
+            .unwrap();
+        let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+        let info = reader.next_frame(&mut buf).unwrap();
+        let (w, h) = (info.width as usize, info.height as usize);
+        let px =
+            |x: usize, y: usize| [buf[3 * (y * w + x)], buf[3 * (y * w + x) + 1], buf[3 * (y * w + x) + 2]];
+        // Scale: 260 px over 30 mm; the first centre at x = 20 + 5·s, z = 5 at y = 20 + 5·s.
+        let s = 260.0 / 30.0;
+        let (cx, cy) = ((20.0 + 5.0 * s) as usize, (20.0 + 5.0 * s) as usize);
+        assert_ne!(px(cx, cy), [255, 255, 255], "sphere centre drawn");
+        assert_eq!(px((20.0 + 15.0 * s) as usize, cy), [255, 255, 255], "the gap between them is empty");
+        // Lit from the upper left: the upper-left of a sphere is brighter than its lower right.
+        let lum = |p: [u8; 3]| p.iter().map(|&c| c as u32).sum::<u32>();
+        let d = (2.5 * s) as usize;
+        assert!(lum(px(cx - d, cy - d)) > lum(px(cx + d, cy + d)));
+        assert_eq!(w, 300);
+        assert!(h as f64 > 10.0 * s + 40.0, "picture plus legend");
     }
 }

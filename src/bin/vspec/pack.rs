@@ -29,9 +29,12 @@ pub struct ProtocolArgs {
     /// Tangential damping γ∥ (eq 21), 1/ms [default: 2]
     #[arg(long, value_name = "PER_MS")]
     gamma_t: Option<f64>,
-    /// Coulomb friction μ while packing (0: frictionless, the paper's law) [default: 0.3]
+    /// Coulomb friction μ while packing (0: frictionless, the paper's law) [default: 0.1]
     #[arg(long, value_name = "MU")]
     mu: Option<f64>,
+    /// Coulomb friction μ against the formwork [default: 0, an oiled formwork]
+    #[arg(long, value_name = "MU")]
+    wall_mu: Option<f64>,
     /// Time step, ms [default: the stable step]
     #[arg(long, value_name = "MS")]
     dt_ms: Option<f64>,
@@ -65,6 +68,7 @@ impl ProtocolArgs {
             gamma_t_per_ms: self.gamma_t.unwrap_or(d.gamma_t_per_ms),
             dt_ms: self.dt_ms.unwrap_or(d.dt_ms),
             mu: self.mu.unwrap_or(d.mu),
+            wall_mu: self.wall_mu.unwrap_or(d.wall_mu),
             layer_height_dmax: self.layer_height_dmax.unwrap_or(d.layer_height_dmax),
             insert_speed_mm_per_ms: self.insert_speed.unwrap_or(d.insert_speed_mm_per_ms),
             settle_ke_per_particle_mj: self.settle_ke.unwrap_or(d.settle_ke_per_particle_mj),
@@ -253,13 +257,10 @@ fn print_pack(s: &Stored) {
     );
 }
 
-fn pack_one(
-    store: &mut Store,
-    aggregate: &str,
-    formwork: &Formwork,
-    p: &PackParams,
-    quiet: bool,
-) -> Result<Stored> {
+/// Packs, with a progress line on stderr when it is a terminal.
+fn pack_one(store: &mut Store, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
+    use std::io::IsTerminal;
+    let quiet = !std::io::stderr().is_terminal();
     let agg = store.resolve(aggregate)?;
     let mut bar = progress_bar(&formwork.spec);
     let mut silent = |_: &Progress| {};
@@ -277,7 +278,7 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
     let p = args.protocol.params();
     p.validate()?;
     let mut store = Store::open_existing(root)?;
-    let s = pack_one(&mut store, &args.aggregate, &formwork, &p, args.protocol.json)?;
+    let s = pack_one(&mut store, &args.aggregate, &formwork, &p)?;
     if args.protocol.json {
         println!("{}", serde_json::to_string_pretty(&pack_json(&s))?);
     } else {
@@ -327,7 +328,7 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     let mut ids = serde_json::Map::new();
     let mut reports = Vec::new();
     for (shape, f) in &specs {
-        let s = pack_one(&mut store, &agg, f, &p, args.protocol.json)?;
+        let s = pack_one(&mut store, &agg, f, &p)?;
         ids.insert(shape.clone(), Value::String(s.id.clone()));
         reports.push(pack_json(&s));
         if !args.protocol.json {
