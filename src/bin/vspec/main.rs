@@ -41,6 +41,7 @@ enum Command {
     #[command(allow_negative_numbers = true)]
     Pack(pack::PackArgs),
     /// Pack one aggregate into a cube, a cylinder and a prism of equal cross-section (clones).
+    #[command(allow_negative_numbers = true)]
     Clones(pack::ClonesArgs),
     /// The Cavalieri check: do clones of one aggregate reach the same fill height?
     Compare(pack::CompareArgs),
