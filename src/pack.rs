@@ -257,8 +257,16 @@ pub struct Progress {
 /// Steps between checks of the layer and the settling criteria.
 const CHECK_EVERY: u64 = 25;
 
-/// Checks that `formwork` can take particles up to `d_max`: at least 3 D_max wide.
-pub fn check_formwork(formwork: &Formwork, d_max: f64) -> Result<()> {
+/// The densest and loosest solid fractions assumed when judging up front whether a set fits a
+/// formwork and fills enough of it: only what is impossible at either bound is refused.
+const PHI_CEILING: f64 = 0.8;
+const PHI_FLOOR: f64 = 0.5;
+
+/// Checks, before any packing, that `formwork` suits the set of diameters `d`: a section at
+/// least 3 D_max wide, a fixed height (if any) of at least 3 D_max that can hold the set, and
+/// enough particles for a bulk region (a fill of at least 5 D_max at least at φ = 0.5).
+pub fn check_formwork(formwork: &Formwork, d: &[f64]) -> Result<()> {
+    let d_max = d.iter().copied().fold(0.0, f64::max);
     let w = formwork.min_width_mm();
     if w < 3.0 * d_max {
         return Err(Error::invalid(
@@ -267,13 +275,36 @@ pub fn check_formwork(formwork: &Formwork, d_max: f64) -> Result<()> {
             format!("a section at least 3 D_max = {:.2} mm wide (it is {w:.2} mm)", 3.0 * d_max),
         ));
     }
-    if let Some(h) = formwork.height_mm
-        && h < 3.0 * d_max
-    {
+    let volume = d.iter().map(|&d| ball_volume(d)).sum::<f64>();
+    let lowest = volume / (formwork.area_mm2() * PHI_CEILING);
+    let highest = volume / (formwork.area_mm2() * PHI_FLOOR);
+    if let Some(h) = formwork.height_mm {
+        if h < 3.0 * d_max {
+            return Err(Error::invalid(
+                "formwork",
+                &formwork.spec,
+                format!("a height of at least 3 D_max = {:.2} mm", 3.0 * d_max),
+            ));
+        }
+        if lowest > h {
+            return Err(Error::invalid(
+                "formwork",
+                &formwork.spec,
+                format!(
+                    "a height that holds the set (it fills at least {lowest:.1} mm even at φ = {PHI_CEILING})"
+                ),
+            ));
+        }
+    }
+    if highest < 5.0 * d_max {
         return Err(Error::invalid(
             "formwork",
             &formwork.spec,
-            format!("a height of at least 3 D_max = {:.2} mm", 3.0 * d_max),
+            format!(
+                "a set that fills at least 5 D_max = {:.1} mm for a bulk region (this one fills at most {highest:.1} mm \
+                 at φ = {PHI_FLOOR}: use a larger aggregate or a smaller section)",
+                5.0 * d_max
+            ),
         ));
     }
     Ok(())
@@ -412,7 +443,7 @@ pub fn pack(
     }
     let d_max = d_mm.iter().copied().fold(0.0, f64::max);
     let d_min = d_mm.iter().copied().fold(f64::INFINITY, f64::min);
-    check_formwork(formwork, d_max)?;
+    check_formwork(formwork, d_mm)?;
     let section = &formwork.section;
     let area = formwork.area_mm2();
     let v_solid: f64 = d_mm.iter().map(|&d| ball_volume(d)).sum();

@@ -69,10 +69,20 @@ fn the_core_fraction_of_a_jittered_lattice_is_its_sphere_volume_over_the_cell() 
 
 #[test]
 fn formworks_narrower_or_lower_than_3_dmax_are_refused_by_name() {
-    let err = check_formwork(&Formwork::parse("cylinder:40").unwrap(), 16.0).unwrap_err().to_string();
+    // 2,000 spheres of 16 mm: 4.29e6 mm³, which fills at least 4.29e6/(A·0.8).
+    let d = vec![16.0; 2000];
+    let err = check_formwork(&Formwork::parse("cylinder:40").unwrap(), &d).unwrap_err().to_string();
     assert!(err.contains("formwork") && err.contains("cylinder:40") && err.contains("48.00"), "{err}");
-    assert!(check_formwork(&Formwork::parse("cube:100:40").unwrap(), 16.0).is_err());
-    assert!(check_formwork(&Formwork::parse("cube:48").unwrap(), 16.0).is_ok());
+    assert!(check_formwork(&Formwork::parse("cube:100:40").unwrap(), &d).is_err());
+    assert!(check_formwork(&Formwork::parse("cube:48").unwrap(), &d).is_ok());
+    // cube:100 fills at least 536 mm: a 500 mm formwork cannot hold it, 600 mm can.
+    let err = check_formwork(&Formwork::parse("cube:100:500").unwrap(), &d).unwrap_err().to_string();
+    assert!(err.contains("holds the set") && err.contains("536.2"), "{err}");
+    assert!(check_formwork(&Formwork::parse("cube:100:600").unwrap(), &d).is_ok());
+    // Too few for a bulk region: 100 spheres in cube:100 fill at most 42.9 mm (φ = 0.5) < 80 mm.
+    let err = check_formwork(&Formwork::parse("cube:100").unwrap(), &d[..100]).unwrap_err().to_string();
+    assert!(err.contains("5 D_max = 80.0") && err.contains("42.9"), "{err}");
+    assert!(check_formwork(&Formwork::parse("cube:100").unwrap(), &d[..200]).is_ok());
     // Too short for a bulk region: 2 D_max from the floor and from the top.
     let (x, d) = lattice(4.0, 25, 5);
     assert!(

@@ -321,9 +321,9 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     let mut store = Store::open_existing(root)?;
     let agg = store.resolve(&args.aggregate)?;
     // Check every formwork before packing any, so that a bad one stores nothing.
-    let d_max = runner::aggregate_particles(&store, &agg)?.d_mm.iter().copied().fold(0.0, f64::max);
+    let d = runner::aggregate_particles(&store, &agg)?.d_mm;
     for (_, f) in &specs {
-        vspec::pack::check_formwork(f, d_max)?;
+        vspec::pack::check_formwork(f, &d)?;
     }
     let mut ids = serde_json::Map::new();
     let mut reports = Vec::new();
