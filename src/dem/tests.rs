@@ -241,3 +241,41 @@ fn a_too_large_step_is_refused_and_a_blow_up_is_caught() {
         World::new(bodies, &[], law, Tangential::default(), params(limit, [0.0, 0.0, f64::NAN])).unwrap();
     assert!(matches!(w.step(), Err(crate::Error::Unstable(_))));
 }
+
+#[test]
+fn an_added_sphere_lands_on_the_resting_one_and_the_pair_carries_both_weights() {
+    // Hooke: at rest the lower sphere's floor contact carries both weights, k h = (m1 + m2) g,
+    // and the pair's overlap is m2 g / k.
+    let (r, k, g) = (1.0, 5.0, 9.81e-3);
+    // Damping ratio about 0.4: the bounces die out within a few flights.
+    let law = HookeLaw { kn_n_per_mm: k, cn_g_per_ms: 0.2 };
+    let floor = [Wall::plane([0.0; 3], [0.0, 0.0, 1.0])];
+    let mut w = World::new(
+        vec![body([0.0, 0.0, r], r, [0.0; 3])],
+        &floor,
+        law,
+        Tangential::default(),
+        params(2e-3, [0.0, 0.0, -g]),
+    )
+    .unwrap();
+    for _ in 0..2000 {
+        w.step().unwrap();
+    }
+    w.add_bodies(&[body([0.0, 0.0, 4.0 * r], r, [0.0; 3])]).unwrap();
+    assert_eq!(w.len(), 2);
+    for _ in 0..60_000 {
+        w.step().unwrap();
+    }
+    let b = w.bodies();
+    let m = b[0].m;
+    assert_eq!(w.contacts(), vec![(0, 1)], "the new sphere (id 1) rests on the first");
+    let floor_h = r - b[0].x[2];
+    assert!((floor_h - 2.0 * m * g / k).abs() < 1e-3 * 2.0 * m * g / k, "floor overlap {floor_h}");
+    let pair_h = 2.0 * r - (b[1].x[2] - b[0].x[2]);
+    assert!((pair_h - m * g / k).abs() < 1e-3 * m * g / k, "pair overlap {pair_h}");
+    assert!((w.wall_forces()[0][2] + 2.0 * m * g).abs() < 1e-6 * m * g, "the floor carries both");
+    // Refused: a body without mass, and one so light that the step becomes unstable.
+    assert!(w.add_bodies(&[Body { r: 1.0, ..Default::default() }]).is_err());
+    assert!(w.add_bodies(&[Body { x: [5.0, 0.0, 5.0], r: 0.01, m: 1e-9, ..Default::default() }]).is_err());
+    assert_eq!(w.len(), 2, "nothing half-added");
+}
