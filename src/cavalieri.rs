@@ -32,6 +32,14 @@ pub struct Specimen {
     pub phi_bulk: f64,
     /// Relative standard error of the bulk-slab fraction (statistics).
     pub phi_slab_stat_rel: f64,
+}
+
+/// A specimen with its differences from the first one compared.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Compared {
+    /// The specimen.
+    #[serde(flatten)]
+    pub specimen: Specimen,
     /// Height difference from the first specimen over its height.
     pub rel_height_diff: f64,
     /// Area difference from the first specimen over its area.
@@ -48,7 +56,7 @@ pub struct Comparison {
     /// True if every specimen comes from the same aggregate.
     pub same_aggregate: bool,
     /// The specimens, the first one the reference of the differences.
-    pub specimens: Vec<Specimen>,
+    pub specimens: Vec<Compared>,
     /// (largest − smallest fill height) / smallest.
     pub max_rel_height_diff: f64,
     /// The largest |difference| the wall-layer model predicts between any two.
@@ -65,23 +73,29 @@ pub struct Comparison {
 }
 
 /// Compares specimens; `d_wall_mm` is the wall layer's effective diameter.
-pub fn compare(mut specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
-    let first = specimens.first().cloned();
+pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
     let same_aggregate = specimens.windows(2).all(|w| w[0].aggregate == w[1].aggregate);
-    if let Some(f) = &first {
-        for s in &mut specimens {
-            s.rel_height_diff = s.fill_height_mm / f.fill_height_mm - 1.0;
-            s.rel_area_diff = s.area_mm2 / f.area_mm2 - 1.0;
-            s.rel_phi_bulk_diff = s.phi_bulk / f.phi_bulk - 1.0;
-            s.wall_effect_rel = wall_effect(d_wall_mm, s.perimeter_mm - f.perimeter_mm, s.area_mm2);
-        }
-    }
-    let h = specimens.iter().map(|s| s.fill_height_mm);
+    let first = specimens.first().cloned();
+    let specimens: Vec<Compared> = specimens
+        .into_iter()
+        .map(|s| {
+            let f = first.as_ref().expect("a first specimen when there is any");
+            Compared {
+                rel_height_diff: s.fill_height_mm / f.fill_height_mm - 1.0,
+                rel_area_diff: s.area_mm2 / f.area_mm2 - 1.0,
+                rel_phi_bulk_diff: s.phi_bulk / f.phi_bulk - 1.0,
+                wall_effect_rel: wall_effect(d_wall_mm, s.perimeter_mm - f.perimeter_mm, s.area_mm2),
+                specimen: s,
+            }
+        })
+        .collect();
+    let h = specimens.iter().map(|s| s.specimen.fill_height_mm);
     let (lo, hi) = h.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
     let max_rel_height_diff = if specimens.is_empty() { 0.0 } else { hi / lo - 1.0 };
     let w = specimens.iter().map(|s| s.wall_effect_rel);
     let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
-    let statistical_rel = 2f64.sqrt() * specimens.iter().map(|s| s.phi_slab_stat_rel).fold(0.0, f64::max);
+    let statistical_rel =
+        2f64.sqrt() * specimens.iter().map(|s| s.specimen.phi_slab_stat_rel).fold(0.0, f64::max);
     Comparison {
         same_aggregate,
         pass: same_aggregate && specimens.len() >= 2 && max_rel_height_diff <= TOLERANCE,
@@ -126,10 +140,6 @@ mod tests {
             fill_height_mm: h,
             phi_bulk: 0.65,
             phi_slab_stat_rel: 0.002,
-            rel_height_diff: 0.0,
-            rel_area_diff: 0.0,
-            rel_phi_bulk_diff: 0.0,
-            wall_effect_rel: 0.0,
         }
     }
 

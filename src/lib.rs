@@ -19,6 +19,7 @@ pub mod bench;
 pub mod cavalieri;
 pub mod dem;
 pub mod error;
+pub mod files;
 pub mod geometry;
 pub mod grading;
 pub mod pack;

@@ -15,9 +15,7 @@
 //!    come to rest on the pack, which then raises the slab).
 //! 4. When every particle is in, the pour runs until it has settled: kinetic energy per
 //!    particle ≤ `settle_ke_per_particle_mj` (translation: the spin of frictionless spheres
-//!    does not move them) and every speed ≤ `settle_v_max_mm_per_ms`. Once the last layer has
-//!    landed (its speeds ≤ 10 × that threshold) a background drag `settle_drag_per_ms` damps
-//!    the creep and spin that frictionless spheres otherwise keep up.
+//!    does not move them) and every speed ≤ `settle_v_max_mm_per_ms`.
 //!
 //! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping and the
 //! viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
@@ -86,10 +84,6 @@ pub struct PackParams {
     pub settle_ke_per_particle_mj: f64,
     /// … and every speed at most this, mm/ms. Default 0.02.
     pub settle_v_max_mm_per_ms: f64,
-    /// Background drag γ (force −γ m v, torque −γ I ω) in the settling phase, which begins once
-    /// the last layer has landed, 1/ms: quasi-static damping (like PFC's), which stops the slow
-    /// creep of frictionless spheres. Default 1 (free speeds decay e-fold in 1 ms).
-    pub settle_drag_per_ms: f64,
     /// Give up (an error) after this much simulated time, ms. Default 5000.
     pub max_ms: f64,
     /// Seed of the insertion order and the placements.
@@ -116,7 +110,6 @@ impl Default for PackParams {
             phi_estimate: 0.5,
             settle_ke_per_particle_mj: 1e-6,
             settle_v_max_mm_per_ms: 0.02,
-            settle_drag_per_ms: 0.0,
             max_ms: 5000.0,
             seed: 1,
         }
@@ -151,7 +144,6 @@ impl PackParams {
             ("wall-mu", self.wall_mu),
             ("gravity-mm-per-ms2", self.gravity_mm_per_ms2),
             ("insert-speed-mm-per-ms", self.insert_speed_mm_per_ms),
-            ("settle-drag-per-ms", self.settle_drag_per_ms),
         ];
         for (name, v) in non_negative {
             if !(v.is_finite() && v >= 0.0) {
@@ -187,23 +179,9 @@ impl PackParams {
 pub struct PackReport {
     /// Particles packed.
     pub count: usize,
-    /// Particles outside the formwork at the end (a run with any fails).
-    pub lost: usize,
-    /// Fill height H, mm (reference.md §5's H_eq, made robust): H = z_c + V_above/(A·φ_slab)
-    /// with z_c = H − 2 D_max, V_above the solid volume above z_c (exact sphere–slab volumes)
-    /// and φ_slab the solid fraction of the whole section between 2 D_max above the floor and
-    /// z_c (iterated with H). The pack below z_c counts as it is; only the rough top 2 D_max is
-    /// converted with the bulk fraction. A uniform pack of fraction φ gives V_s/(A·φ).
-    pub fill_height_mm: f64,
-    /// The height where the section-averaged solid fraction falls to φ_slab/2, mm.
-    pub surface_height_mm: f64,
-    /// Solid fraction of the core: at least 2 D_max from the side walls, floor and surface
-    /// (sampled on a lattice of spacing `d_min`/8, coarser for very large specimens).
-    pub phi_bulk: f64,
-    /// Solid fraction of the bulk slab over the whole section (wall layers included).
-    pub phi_slab: f64,
-    /// Standard error of φ_slab over φ_slab, from its spread between four sub-slabs.
-    pub phi_slab_stat_rel: f64,
+    /// Heights, solid fractions and lost particles (flattened into the report's keys).
+    #[serde(flatten)]
+    pub measures: Measures,
     /// Solid volume over A × `surface_height_mm`.
     pub phi_global: f64,
     /// Particle–particle contacts per particle (2 × contacts / count).
@@ -513,7 +491,6 @@ pub fn pack(
         ..tang
     })?;
     let (mut layers, mut layer_first, mut particle_steps) = (1usize, 0u32, 0u64);
-    let mut settling = false;
     let max_steps = (p.max_ms / dt).ceil() as u64;
     let report_every = (500 / CHECK_EVERY).max(1) * CHECK_EVERY;
     loop {
@@ -567,12 +544,6 @@ pub fn pack(
             }
         } else if ke <= p.settle_ke_per_particle_mj && v_max <= p.settle_v_max_mm_per_ms {
             break;
-        } else if !settling
-            && layer_state(&world.internal(), layer_first).1 <= 10.0 * p.settle_v_max_mm_per_ms
-        {
-            // The last layer has landed: damp the creep from here on.
-            settling = true;
-            world.set_drag(p.settle_drag_per_ms)?;
         }
         if steps >= max_steps {
             return Err(Error::Unstable(format!(
@@ -610,12 +581,7 @@ pub fn pack(
     }
     let report = PackReport {
         count: n,
-        lost,
-        fill_height_mm: m.fill_height_mm,
-        surface_height_mm: m.surface_height_mm,
-        phi_bulk: m.phi_bulk,
-        phi_slab: m.phi_slab,
-        phi_slab_stat_rel: m.phi_slab_stat_rel,
+        measures: m,
         phi_global: v_solid / (area * m.surface_height_mm),
         coordination: 2.0 * contacts as f64 / n as f64,
         max_overlap_rel,
@@ -629,20 +595,25 @@ pub fn pack(
     Ok(Packed { x_mm, d_mm: d_mm.to_vec(), m_g: m_g.to_vec(), report })
 }
 
-/// Heights and solid fractions of a packing (see [`PackReport`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// Heights and solid fractions of a packing, and the particles outside its formwork.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Measures {
-    /// Particles outside the formwork.
+    /// Particles outside the formwork at the end (a run with any fails).
     pub lost: usize,
-    /// Fill height (see [`PackReport::fill_height_mm`]), mm.
+    /// Fill height H, mm (reference.md §5's H_eq, made robust): H = z_c + V_above/(A·φ_slab)
+    /// with z_c = H − 2 D_max, V_above the solid volume above z_c (exact sphere–slab volumes)
+    /// and φ_slab the solid fraction of the whole section between 2 D_max above the floor and
+    /// z_c (iterated with H). The pack below z_c counts as it is; only the rough top 2 D_max is
+    /// converted with the bulk fraction. A uniform pack of fraction φ gives V_s/(A·φ).
     pub fill_height_mm: f64,
-    /// Where the section-averaged solid fraction falls to φ_slab/2, mm.
+    /// The height where the section-averaged solid fraction falls to φ_slab/2, mm.
     pub surface_height_mm: f64,
-    /// Core solid fraction.
+    /// Solid fraction of the core: at least 2 D_max from the side walls, floor and surface
+    /// (sampled on a lattice of spacing `d_min`/8, coarser for very large specimens).
     pub phi_bulk: f64,
-    /// Bulk-slab solid fraction.
+    /// Solid fraction of the bulk slab over the whole section (wall layers included).
     pub phi_slab: f64,
-    /// Relative standard error of φ_slab.
+    /// Standard error of φ_slab over φ_slab, from its spread between four sub-slabs.
     pub phi_slab_stat_rel: f64,
 }
 

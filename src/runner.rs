@@ -183,7 +183,6 @@ pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> R
         .with("phi_estimate", f(p.phi_estimate))
         .with("settle_ke_per_particle_mj", f(p.settle_ke_per_particle_mj))
         .with("settle_v_max_mm_per_ms", f(p.settle_v_max_mm_per_ms))
-        .with("settle_drag_per_ms", f(p.settle_drag_per_ms))
         .with("max_ms", f(p.max_ms))
         .with("seed", RecipeValue::U64(p.seed))
 }
@@ -230,8 +229,8 @@ pub fn store_packed(
             formwork.spec,
             shape_name(formwork),
             &agg_id[..12],
-            r.fill_height_mm,
-            r.phi_bulk,
+            r.measures.fill_height_mm,
+            r.measures.phi_bulk,
             p.seed
         );
         let meta = json!({
@@ -280,16 +279,4 @@ pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f
         ) => Ok((x.iter().zip(y).zip(z).map(|((a, b), c)| [*a, *b, *c]).collect(), d.clone())),
         _ => Err(Error::Store(format!("{id}: particles table lacks x_mm, y_mm, z_mm or d_mm"))),
     }
-}
-
-/// The number of touching neighbours of each sphere (centres `x`, diameters `d`, mm).
-pub fn contact_counts(x: &[[f64; 3]], d: &[f64]) -> Vec<u32> {
-    let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
-    let list = crate::dem::neighbours::build(&crate::dem::neighbours::spheres(x, &r), 0.0);
-    let mut count = vec![0u32; x.len()];
-    for (i, j) in list.pairs() {
-        count[i as usize] += 1;
-        count[j as usize] += 1;
-    }
-    count
 }

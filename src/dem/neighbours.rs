@@ -244,6 +244,16 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
     NeighbourList { row_start, partner, lo_start: Vec::new(), lo_slot: Vec::new() }
 }
 
+/// The number of overlapping neighbours of each sphere of `xr` ([x, y, z, r], mm).
+pub fn contact_counts(xr: &[[f64; 4]]) -> Vec<u32> {
+    let mut count = vec![0u32; xr.len()];
+    for (i, j) in build(xr, 0.0).pairs() {
+        count[i as usize] += 1;
+        count[j as usize] += 1;
+    }
+    count
+}
+
 /// The order of the points `x` along the Morton (Z-order) curve of cells of width `cell`, ties
 /// broken by `tie` (e.g. particle ids): `order[k]` is the index of the k-th point.
 pub fn morton_order(x: &[[f64; 4]], cell: f64, tie: &[u32]) -> Vec<u32> {
@@ -306,6 +316,16 @@ mod tests {
                 let mut list = build(&xr, skin);
                 list.index_partners();
                 assert_eq!(list.pairs(), brute_force(&xr, skin), "ratio {ratio}, skin {skin}");
+                if skin == 0.0 {
+                    // Contact counts are the brute-force pairs counted at both ends.
+                    let mut want = vec![0u32; xr.len()];
+                    for (i, j) in brute_force(&xr, 0.0) {
+                        want[i as usize] += 1;
+                        want[j as usize] += 1;
+                    }
+                    assert!(want.iter().any(|&c| c > 0));
+                    assert_eq!(contact_counts(&xr), want);
+                }
                 // The transposed index lists every slot once, under its partner.
                 let mut seen = vec![false; list.len()];
                 for j in 0..x.len() {

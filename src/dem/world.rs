@@ -146,8 +146,6 @@ pub struct World<L: NormalLaw> {
     /// 1 where the slot's pair touched at the last force computation.
     touch: Vec<u8>,
     diag: Diagnostics,
-    /// Background drag on absolute velocities, 1/ms (0: none).
-    drag: f64,
     /// True when `ft` holds just gravity (set by the drift, which has used the forces).
     ft_is_gravity: bool,
     track_history: bool,
@@ -212,7 +210,6 @@ impl<L: NormalLaw> World<L> {
             touch: Vec::new(),
             diag: Diagnostics::default(),
             ft_is_gravity: false,
-            drag: 0.0,
             r_min,
             track_history,
         };
@@ -338,16 +335,6 @@ impl<L: NormalLaw> World<L> {
                 format!("a spring that keeps Δt ≤ {dt_max:.3e} ms"),
             ));
         }
-        Ok(())
-    }
-
-    /// Sets a background drag −γ m v (and torque −γ I ω) on every particle (γ in 1/ms; 0 switches it off): a
-    /// quasi-static damping for settling, not a physical force. Refuses γ < 0 and γΔt ≥ 1.
-    pub fn set_drag(&mut self, per_ms: f64) -> Result<()> {
-        if !(per_ms.is_finite() && per_ms >= 0.0 && per_ms * self.params.dt_ms < 1.0) {
-            return Err(Error::invalid("drag", format!("{per_ms} 1/ms"), "γ ≥ 0 with γ·Δt < 1"));
-        }
-        self.drag = per_ms;
         Ok(())
     }
 
@@ -633,7 +620,6 @@ impl<L: NormalLaw> World<L> {
             (&self.law, &self.wall_tang, &self.list, &self.slots, &self.faces, &self.face_wall);
         let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
         let walls = self.walls;
-        let drag = self.drag;
         let n = xr.len();
         let wall_lens: Vec<usize> = (0..n)
             .step_by(CHUNK)
@@ -701,10 +687,6 @@ impl<L: NormalLaw> World<L> {
                         tq = add(tq, scale(cross(nrm, fw), -r));
                         let wi = face_wall[fi];
                         wall_sum[wi] = sub(wall_sum[wi], fw);
-                    }
-                    if drag != 0.0 {
-                        f = sub(f, scale(v, drag * m));
-                        tq = sub(tq, scale(w, drag / inv_i));
                     }
                     *ftk = [f, tq];
                     if kick != 0.0 {

@@ -49,6 +49,14 @@ fn positive(spec: &str, text: &str) -> Result<f64> {
         .ok_or_else(|| bad(spec, &format!("sizes that are numbers > 0 mm, not `{text}`")))
 }
 
+/// The edges of a closed polygon in order: (start, end, length).
+fn edges(v: &[[f64; 2]]) -> impl Iterator<Item = ([f64; 2], [f64; 2], f64)> + '_ {
+    (0..v.len()).map(move |k| {
+        let (a, b) = (v[k], v[(k + 1) % v.len()]);
+        (a, b, ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt())
+    })
+}
+
 /// Twice the signed area of the triangle (a, b, c): positive if counter-clockwise.
 fn turn(a: [f64; 2], b: [f64; 2], c: [f64; 2]) -> f64 {
     (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0])
@@ -173,13 +181,8 @@ impl Formwork {
             Section::Circle { d } => *d,
             Section::Polygon(v) => {
                 // For a convex polygon the width is smallest perpendicular to one of its edges.
-                let n = v.len();
-                (0..n)
-                    .map(|k| {
-                        let (a, b) = (v[k], v[(k + 1) % n]);
-                        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-                        v.iter().map(|p| turn(a, b, *p).abs() / len).fold(0.0, f64::max)
-                    })
+                edges(v)
+                    .map(|(a, b, len)| v.iter().map(|p| turn(a, b, *p).abs() / len).fold(0.0, f64::max))
                     .fold(f64::INFINITY, f64::min)
             }
         }
@@ -207,14 +210,7 @@ impl Section {
             Section::Rect { w, d } => (w / 2.0 - x.abs()).min(d / 2.0 - y.abs()),
             Section::Circle { d } => d / 2.0 - (x * x + y * y).sqrt(),
             Section::Polygon(v) => {
-                let n = v.len();
-                (0..n)
-                    .map(|k| {
-                        let (a, b) = (v[k], v[(k + 1) % n]);
-                        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-                        turn(a, b, [x, y]) / len
-                    })
-                    .fold(f64::INFINITY, f64::min)
+                edges(v).map(|(a, b, len)| turn(a, b, [x, y]) / len).fold(f64::INFINITY, f64::min)
             }
         }
     }
@@ -241,10 +237,8 @@ impl Section {
                 // Intersect consecutive edges moved inwards by delta; a convex polygon whose
                 // edges all survive stays convex with the same orientation.
                 let n = v.len();
-                let shifted: Vec<([f64; 2], [f64; 2])> = (0..n)
-                    .map(|k| {
-                        let (a, b) = (v[k], v[(k + 1) % n]);
-                        let len = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+                let shifted: Vec<([f64; 2], [f64; 2])> = edges(v)
+                    .map(|(a, b, len)| {
                         let nrm = [-(b[1] - a[1]) / len * delta, (b[0] - a[0]) / len * delta];
                         ([a[0] + nrm[0], a[1] + nrm[1]], [b[0] - a[0], b[1] - a[1]])
                     })
@@ -283,15 +277,7 @@ impl Section {
         match self {
             Section::Rect { w, d } => 2.0 * (w + d),
             Section::Circle { d } => PI * d,
-            Section::Polygon(v) => {
-                let n = v.len();
-                (0..n)
-                    .map(|k| {
-                        let (a, b) = (v[k], v[(k + 1) % n]);
-                        ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt()
-                    })
-                    .sum()
-            }
+            Section::Polygon(v) => edges(v).map(|(_, _, len)| len).sum(),
         }
     }
 }

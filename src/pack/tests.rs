@@ -149,7 +149,7 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
     let p = PackParams { seed: 5, ..Default::default() };
     let a = pack(&d, &m, &f, &p, &mut |_| {}).unwrap();
     let r = &a.report;
-    assert_eq!((r.count, r.lost), (700, 0));
+    assert_eq!((r.count, r.measures.lost), (700, 0));
     for (x, &di) in a.x_mm.iter().zip(&d) {
         assert!(f.section.inside_distance(x[0], x[1]) > 0.0 && x[2] > 0.0);
         assert!(
@@ -158,7 +158,7 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
         );
     }
     assert!(r.max_overlap_rel < 0.02, "overlap {}", r.max_overlap_rel);
-    assert!((0.5..0.7).contains(&r.phi_slab), "φ_slab {}", r.phi_slab);
+    assert!((0.5..0.7).contains(&r.measures.phi_slab), "φ_slab {}", r.measures.phi_slab);
     assert!(r.coordination > 3.0, "a settled pack is connected: {}", r.coordination);
     assert!(r.layers >= 2);
     let b = pack(&d, &m, &f, &p, &mut |_| {}).unwrap();

@@ -1,12 +1,12 @@
 //! A minimal RGB raster: filled rectangles, lines, 8×8-font text and PNG output. Enough for
 //! plots with axes and labels, without a plotting stack.
 
-use std::fs::File;
 use std::io::BufWriter;
 use std::path::Path;
 
 use font8x8::UnicodeFonts;
 
+use crate::files::write_atomically;
 use crate::{Error, Result};
 
 /// An sRGB colour.
@@ -90,25 +90,17 @@ impl Canvas {
         8 * scale * text.chars().count() as i64
     }
 
-    /// Writes the canvas as an 8-bit RGB PNG, atomically (temporary file, then rename).
+    /// Writes the canvas as an 8-bit RGB PNG, crash-safely ([`write_atomically`]).
     pub fn save_png(&self, path: &Path) -> Result<()> {
         let png_err = |e: png::EncodingError| Error::Png { path: path.to_path_buf(), message: e.to_string() };
-        let tmp = path.with_extension("png.tmp");
-        let write = || -> Result<()> {
-            let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+        write_atomically(path, |file| {
             let mut encoder = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
             encoder.set_color(png::ColorType::Rgb);
             encoder.set_depth(png::BitDepth::Eight);
             let mut writer = encoder.write_header().map_err(png_err)?;
             writer.write_image_data(&self.pixels).map_err(png_err)?;
-            writer.finish().map_err(png_err)?;
-            std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-        };
-        let result = write();
-        if result.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        result
+            writer.finish().map_err(png_err)
+        })
     }
 }
 

@@ -4,6 +4,7 @@
 use std::io::Write;
 use std::path::Path;
 
+use crate::files::write_atomically;
 use crate::{Error, Result};
 
 /// Writes spheres (centres `x` in mm, diameters `d` in mm, ids in order) as a legacy ASCII VTK
@@ -30,20 +31,7 @@ pub fn write_spheres(path: &Path, title: &str, x: &[[f64; 3]], d: &[f64]) -> Res
     for k in 0..x.len() {
         text.push_str(&format!("{k}\n"));
     }
-    let mut tmp_name =
-        path.file_name().ok_or_else(|| Error::invalid("vtk", path.display(), "a file name"))?.to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut f = std::fs::File::create(&tmp)?;
-        f.write_all(text.as_bytes())?;
-        f.sync_all()?;
-        std::fs::rename(&tmp, path)
-    })();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result.map_err(|e| Error::io(path, e))
+    write_atomically(path, |f| f.write_all(text.as_bytes()).map_err(|e| Error::io(path, e)))
 }
 
 #[cfg(test)]
@@ -63,6 +51,6 @@ mod tests {
         assert_eq!(back, vec![0.001, -4.0, 7.25]);
         let at = lines.iter().position(|l| l.starts_with("SCALARS diameter_mm")).unwrap();
         assert_eq!((lines[at + 2], lines[at + 3]), ("2.0", "3.5"));
-        assert!(!dir.path().join("s.vtk.tmp").exists());
+        assert!(!crate::files::temporary_for(&path).exists());
     }
 }

@@ -13,6 +13,7 @@ use parquet::basic::Compression;
 use parquet::file::metadata::KeyValue;
 use parquet::file::properties::WriterProperties;
 
+use crate::files::write_atomically;
 use crate::{Error, Result};
 
 /// The values of one column, borrowed.
@@ -121,23 +122,13 @@ pub fn write_table(path: &Path, columns: &[Column<'_>], metadata: &[(&str, &str)
         .set_compression(Compression::SNAPPY)
         .set_key_value_metadata(Some(kv))
         .build();
-    let mut tmp_name = path.file_name().unwrap_or_default().to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = path.with_file_name(tmp_name);
-    let write = || -> Result<()> {
-        let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    write_atomically(path, |file| {
         let mut writer =
             ArrowWriter::try_new(file, schema, Some(props)).map_err(|e| parquet_err(path, &e))?;
         writer.write(&batch).map_err(|e| parquet_err(path, &e))?;
-        let file = writer.into_inner().map_err(|e| parquet_err(path, &e))?;
-        file.sync_all().map_err(|e| Error::io(&tmp, e))?;
-        std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
-    };
-    let result = write();
-    if result.is_err() {
-        let _ = std::fs::remove_file(&tmp);
-    }
-    result
+        writer.close().map_err(|e| parquet_err(path, &e))?;
+        Ok(())
+    })
 }
 
 /// A table read back: its columns in file order and the file's key–value metadata.
@@ -240,6 +231,6 @@ mod tests {
         }
         assert_eq!(t.column("id"), Some(&ColumnBuf::U32(id.to_vec())));
         assert_eq!(t.column("class"), Some(&ColumnBuf::U16(class.to_vec())));
-        assert!(!dir.path().join("t.parquet.tmp").exists());
+        assert!(!crate::files::temporary_for(&path).exists());
     }
 }

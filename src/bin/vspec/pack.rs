@@ -158,7 +158,8 @@ pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
         bail!("id = {}: expected a specimen, not a {}", args.id, rec.kind);
     }
     let (x, d) = runner::specimen_spheres(&store, &id)?;
-    let contacts = runner::contact_counts(&x, &d);
+    let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
+    let contacts = vspec::dem::neighbours::contact_counts(&vspec::dem::neighbours::spheres(&x, &r));
     let view = match args.view {
         ViewArg::Side => View::Side,
         ViewArg::Top => View::Top,
@@ -369,10 +370,6 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
             fill_height_mm: num(r, "fill_height_mm")?,
             phi_bulk: num(r, "phi_bulk")?,
             phi_slab_stat_rel: num(r, "phi_slab_stat_rel")?,
-            rel_height_diff: 0.0,
-            rel_area_diff: 0.0,
-            rel_phi_bulk_diff: 0.0,
-            wall_effect_rel: 0.0,
         });
     }
     let c = cavalieri::compare(specimens, d_wall);
@@ -384,17 +381,18 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
             "{:<12} {:<9} {:>10} {:>9} {:>10} {:>8} {:>9} {:>9}",
             "id", "shape", "area mm²", "ΔA %", "H mm", "ΔH %", "φ_bulk", "wall %"
         );
-        for s in &c.specimens {
+        for cmp in &c.specimens {
+            let s = &cmp.specimen;
             println!(
                 "{:<12} {:<9} {:>10.1} {:>9.4} {:>10.2} {:>8.3} {:>9.4} {:>9.3}",
                 &s.id[..12],
                 s.shape,
                 s.area_mm2,
-                100.0 * s.rel_area_diff,
+                100.0 * cmp.rel_area_diff,
                 s.fill_height_mm,
-                100.0 * s.rel_height_diff,
+                100.0 * cmp.rel_height_diff,
                 s.phi_bulk,
-                100.0 * s.wall_effect_rel
+                100.0 * cmp.wall_effect_rel
             );
         }
         println!(

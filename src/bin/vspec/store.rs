@@ -183,33 +183,21 @@ pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     };
     let t = store.read(&id, &name)?;
-    let mut tmp_name = csv.file_name().context("csv: expected a file name")?.to_os_string();
-    tmp_name.push(".tmp");
-    let tmp = csv.with_file_name(tmp_name);
-    let write = || -> Result<usize> {
-        let mut out = std::io::BufWriter::new(
-            std::fs::File::create(&tmp).with_context(|| format!("csv {}", tmp.display()))?,
-        );
-        let cols: Vec<(&str, ColumnData<'_>)> =
-            t.columns.iter().map(|(n, c)| (n.as_str(), c.as_data())).collect();
-        writeln!(out, "{}", cols.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(","))?;
-        let rows = cols.first().map_or(0, |(_, c)| c.len());
-        for row in 0..rows {
-            let line: Vec<String> = cols.iter().map(|(_, c)| c.display(row)).collect();
-            writeln!(out, "{}", line.join(","))?;
-        }
-        out.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-        std::fs::rename(&tmp, csv)?;
-        Ok(rows)
-    };
-    match write() {
-        Ok(rows) => {
-            println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), csv.display());
-            Ok(ExitCode::SUCCESS)
-        }
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            Err(e)
-        }
-    }
+    let cols: Vec<(&str, ColumnData<'_>)> =
+        t.columns.iter().map(|(n, c)| (n.as_str(), c.as_data())).collect();
+    let rows = cols.first().map_or(0, |(_, c)| c.len());
+    vspec::files::write_atomically(csv, |file| {
+        let lines = || -> std::io::Result<()> {
+            let mut out = std::io::BufWriter::new(file);
+            writeln!(out, "{}", cols.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(","))?;
+            for row in 0..rows {
+                let line: Vec<String> = cols.iter().map(|(_, c)| c.display(row)).collect();
+                writeln!(out, "{}", line.join(","))?;
+            }
+            out.flush()
+        };
+        lines().map_err(|e| vspec::Error::io(csv, e))
+    })?;
+    println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), csv.display());
+    Ok(ExitCode::SUCCESS)
 }
