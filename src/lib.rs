@@ -17,6 +17,7 @@
 pub mod aggregate;
 pub mod bench;
 pub mod cavalieri;
+pub mod cure;
 pub mod dem;
 pub mod error;
 pub mod files;
@@ -27,6 +28,7 @@ pub mod report;
 pub mod rng;
 pub mod runner;
 pub mod spall1d;
+pub mod specimen;
 pub mod store;
 
 pub use error::{Error, Result};

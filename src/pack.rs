@@ -240,9 +240,16 @@ const CHECK_EVERY: u64 = 25;
 const PHI_CEILING: f64 = 0.8;
 const PHI_FLOOR: f64 = 0.5;
 
+/// The margin of the core region (φ_bulk, and the slab of φ_slab) from the walls, the floor and
+/// the surface, mm: 2 D_max when the set fills at least 5 D_max (estimated at φ = 0.6),
+/// D_max for shorter specimens (down to 3 D_max).
+pub fn core_margin(v_solid: f64, area: f64, d_max: f64) -> f64 {
+    if v_solid / (area * 0.6) >= 5.0 * d_max { 2.0 * d_max } else { d_max }
+}
+
 /// Checks, before any packing, that `formwork` suits the set of diameters `d`: a section at
 /// least 3 D_max wide, a fixed height (if any) of at least 3 D_max that can hold the set, and
-/// enough particles for a bulk region (a fill of at least 5 D_max at least at φ = 0.5).
+/// enough particles for a bulk region (a fill of at least 3 D_max at least at φ = 0.5).
 pub fn check_formwork(formwork: &Formwork, d: &[f64]) -> Result<()> {
     let d_max = d.iter().copied().fold(0.0, f64::max);
     let w = formwork.min_width_mm();
@@ -274,14 +281,14 @@ pub fn check_formwork(formwork: &Formwork, d: &[f64]) -> Result<()> {
             ));
         }
     }
-    if highest < 5.0 * d_max {
+    if highest < 3.0 * d_max {
         return Err(Error::invalid(
             "formwork",
             &formwork.spec,
             format!(
-                "a set that fills at least 5 D_max = {:.1} mm for a bulk region (this one fills at most {highest:.1} mm \
+                "a set that fills at least 3 D_max = {:.1} mm for a bulk region (this one fills at most {highest:.1} mm \
                  at φ = {PHI_FLOOR}: use a larger aggregate or a smaller section)",
-                5.0 * d_max
+                3.0 * d_max
             ),
         ));
     }
@@ -601,20 +608,23 @@ pub struct Measures {
     /// Particles outside the formwork at the end (a run with any fails).
     pub lost: usize,
     /// Fill height H, mm (reference.md §5's H_eq, made robust): H = z_c + V_above/(A·φ_slab)
-    /// with z_c = H − 2 D_max, V_above the solid volume above z_c (exact sphere–slab volumes)
-    /// and φ_slab the solid fraction of the whole section between 2 D_max above the floor and
-    /// z_c (iterated with H). The pack below z_c counts as it is; only the rough top 2 D_max is
+    /// with z_c = H − m, V_above the solid volume above z_c (exact sphere–slab volumes)
+    /// and φ_slab the solid fraction of the whole section between m above the floor and
+    /// z_c (iterated with H), m the core margin (2 D_max, or D_max for a fill below 5 D_max,
+    /// see [`core_margin`]). The pack below z_c counts as it is; only the rough top m is
     /// converted with the bulk fraction. A uniform pack of fraction φ gives V_s/(A·φ).
     pub fill_height_mm: f64,
     /// The height where the section-averaged solid fraction falls to φ_slab/2, mm.
     pub surface_height_mm: f64,
-    /// Solid fraction of the core: at least 2 D_max from the side walls, floor and surface
+    /// Solid fraction of the core: at least the core margin from the side walls, floor and surface
     /// (sampled on a lattice of spacing `d_min`/8, coarser for very large specimens).
     pub phi_bulk: f64,
     /// Solid fraction of the bulk slab over the whole section (wall layers included).
     pub phi_slab: f64,
     /// Standard error of φ_slab over φ_slab, from its spread between four sub-slabs.
     pub phi_slab_stat_rel: f64,
+    /// The core's margin from walls, floor and surface, mm ([`core_margin`]).
+    pub core_margin_mm: f64,
 }
 
 /// Solid fraction of the whole section between heights a and b (exact sphere–slab volumes).
@@ -641,7 +651,7 @@ pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measure
     // H = z_c + V_above(z_c)/(A φ_slab) with z_c = H − 2 D_max and φ_slab over
     // [2 D_max, z_c]: the pack below z_c is measured as it is, only the rough top 2 D_max is
     // converted with the bulk fraction. A fixed point, reached in a few rounds.
-    let margin = 2.0 * d_max;
+    let margin = core_margin(v_solid, area, d_max);
     let mut h = v_solid / (area * 0.6);
     let mut phi_slab = 0.6;
     for _ in 0..12 {
@@ -650,8 +660,8 @@ pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measure
                 "formwork",
                 &formwork.spec,
                 format!(
-                    "a fill height of at least 5 D_max = {:.1} mm for a bulk region (this set fills {h:.1} mm)",
-                    5.0 * d_max
+                    "a fill height of at least 3 D_max = {:.1} mm for a bulk region (this set fills {h:.1} mm)",
+                    3.0 * d_max
                 ),
             ));
         }
@@ -697,6 +707,7 @@ pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measure
         phi_bulk,
         phi_slab,
         phi_slab_stat_rel,
+        core_margin_mm: margin,
     })
 }
 

@@ -4,9 +4,11 @@
 use serde_json::{Value, json};
 
 use crate::aggregate::{self, Aggregate, AggregateParams, Particles};
+use crate::cure::{self, CureParams};
 use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
 use crate::pack::{self, PackParams};
+use crate::specimen::State;
 use crate::store::canonical::{Recipe, RecipeValue};
 use crate::store::parquet::ColumnBuf;
 use crate::store::{NewObject, ObjectRecord, Store};
@@ -279,4 +281,90 @@ pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f
         ) => Ok((x.iter().zip(y).zip(z).map(|((a, b), c)| [*a, *b, *c]).collect(), d.clone())),
         _ => Err(Error::Store(format!("{id}: particles table lacks x_mm, y_mm, z_mm or d_mm"))),
     }
+}
+
+/// The recipe of a cure: the packed specimen and every protocol parameter.
+pub fn cure_recipe(packed_id: &str, p: &CureParams) -> Recipe {
+    let f = RecipeValue::F64;
+    Recipe::new("cure", 1)
+        .with("packed", RecipeValue::Str(packed_id.to_string()))
+        .with("k_mpa", f(p.k_mpa))
+        .with("kappa", f(p.kappa))
+        .with("ramp_ms", f(p.ramp_ms))
+        .with("stiffen_ms", f(p.stiffen_ms))
+        .with("hold_ms", f(p.hold_ms))
+        .with("relax_ms", f(p.relax_ms))
+        .with("gamma_n_per_ms", f(p.gamma_n_per_ms))
+        .with("gamma_t_per_ms", f(p.gamma_t_per_ms))
+        .with("mu", f(p.mu))
+        .with("kt_n_per_mm", f(p.kt_n_per_mm))
+        .with("s_max", f(p.s_max))
+        .with("rotations", RecipeValue::U64(p.rotations.into()))
+        .with("gravity_mm_per_ms2", f(p.gravity_mm_per_ms2))
+        .with("skin_dmin", f(p.skin_dmin))
+}
+
+/// A stored specimen's catalog row, refused unless its state is `state`.
+pub fn specimen_in_state(store: &Store, id: &str, field: &str, state: &str) -> Result<ObjectRecord> {
+    let rec = store.object(id)?;
+    let have = rec.meta["state"].as_str().unwrap_or("");
+    if rec.kind != "specimen" || have != state {
+        let what =
+            if rec.kind == "specimen" { format!("a {have} specimen") } else { format!("a {}", rec.kind) };
+        return Err(Error::invalid(field, &rec.id, format!("the id of a {state} specimen, not {what}")));
+    }
+    Ok(rec)
+}
+
+/// Cures the stored packed specimen `packed_id` and stores the `cured` specimen (tables
+/// `particles` and `contacts`, see [`State::tables`]) with the packed one as its parent, or
+/// returns the stored one.
+pub fn store_cured(
+    store: &mut Store,
+    packed_id: &str,
+    p: &CureParams,
+    progress: &mut dyn FnMut(&cure::Progress),
+) -> Result<Stored> {
+    let rec = specimen_in_state(store, packed_id, "specimen", "packed")?;
+    p.validate()?;
+    let recipe = cure_recipe(&rec.id, p);
+    let id = rec.id.clone();
+    memo(store, &recipe, &[("packed", &id)], |store| {
+        let formwork = Formwork::parse(rec.meta["formwork"]["spec"].as_str().unwrap_or(""))?;
+        let pack_k = rec.meta["params"]["k_mpa"]
+            .as_f64()
+            .ok_or_else(|| Error::Store(format!("{id}: meta lacks params.k_mpa")))?;
+        let (x, d) = specimen_spheres(store, &id)?;
+        let m = match store.read(&id, "particles")?.column("m_g") {
+            Some(ColumnBuf::F64(m)) => m.clone(),
+            _ => return Err(Error::Store(format!("{id}: particles table lacks m_g"))),
+        };
+        let n = x.len();
+        let packed = State {
+            x_mm: x,
+            d_mm: d,
+            m_g: m,
+            v: vec![[0.0; 3]; n],
+            w: vec![[0.0; 3]; n],
+            contacts: Vec::new(),
+        };
+        let (cured, report) = cure::cure(&packed, pack_k, &formwork, p, progress)?;
+        let summary = format!(
+            "cured {} ({}) k {} MPa κ {} ramp {} ms: {n} spheres, {} bonds, {} lost, keeps shape: {}",
+            formwork.spec,
+            shape_name(&formwork),
+            p.k_mpa,
+            p.kappa,
+            p.ramp_ms,
+            report.contacts_after,
+            report.contacts_lost,
+            report.keeps_shape
+        );
+        let mut meta = rec.meta.clone();
+        meta["state"] = json!("cured");
+        meta["packed"] = json!(id);
+        meta["cure_params"] = json!(p);
+        meta["cure_report"] = json!(report);
+        Ok(NewObject { kind: "specimen", layout: SPECIMEN_LAYOUT, tables: cured.tables(), summary, meta })
+    })
 }

@@ -25,7 +25,7 @@ pub(crate) fn contact_force<L: NormalLaw>(
     xi: &mut Vec3,
     dt: f64,
 ) -> Vec3 {
-    let f_n = law.force(g);
+    let (f_n, cohesion) = law.force_and_cohesion(g);
     let mut force = scale(n, f_n);
     // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
     let vc = sub(vrel, cross(spin, n));
@@ -35,7 +35,7 @@ pub(crate) fn contact_force<L: NormalLaw>(
         s = add(s, scale(vt, dt));
         let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
         let mut ft = scale(add(scale(s, tang.kt_n_per_mm), damp), -1.0);
-        let limit = tang.mu * f_n.abs();
+        let limit = tang.mu * (f_n + cohesion).abs();
         let ft2 = norm2(ft);
         if ft2 > limit * limit {
             let k = limit / ft2.sqrt();
@@ -47,7 +47,7 @@ pub(crate) fn contact_force<L: NormalLaw>(
         force = add(force, ft);
     } else if tang.gamma_t_per_ms > 0.0 {
         let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
-        let limit = tang.mu * f_n.abs();
+        let limit = tang.mu * (f_n + cohesion).abs();
         if tang.mu > 0.0 && norm2(ft) > limit * limit {
             ft = scale(ft, limit / norm2(ft).sqrt());
         }
@@ -150,9 +150,16 @@ impl RowSorter {
 }
 
 /// Clears the outputs of contacts that ended: a zero slot (the gather adds every slot, without
-/// branches) and no history.
+/// branches), no history, and the κ of a contact that forms anew (`kappa_new`). Returns how many
+/// of them were bonds (κ > 0), which have now broken for good.
 #[inline(always)]
-pub(crate) fn end_contacts(ended: &[u32], slots: Option<&mut [Slot]>, hist: &mut [Vec3]) {
+pub(crate) fn end_contacts(
+    ended: &[u32],
+    slots: Option<&mut [Slot]>,
+    hist: &mut [Vec3],
+    kappa: &mut [f64],
+    kappa_new: f64,
+) -> u64 {
     if let Some(slots) = slots {
         for &s in ended {
             slots[s as usize] = Slot::default();
@@ -163,4 +170,12 @@ pub(crate) fn end_contacts(ended: &[u32], slots: Option<&mut [Slot]>, hist: &mut
             hist[s as usize] = [0.0; 3];
         }
     }
+    let mut broken = 0;
+    if !kappa.is_empty() {
+        for &s in ended {
+            broken += u64::from(kappa[s as usize] > 0.0);
+            kappa[s as usize] = kappa_new;
+        }
+    }
+    broken
 }

@@ -30,6 +30,14 @@ pub struct ContactGeom {
 pub trait NormalLaw: Sync + Send {
     /// The normal force, N.
     fn force(&self, g: &ContactGeom) -> f64;
+    /// The normal force and its cohesive part c ≥ 0 (the attraction the law adds, N), so that
+    /// friction can be limited by μ|f⊥ + c|: a bond resists shear up to μ times its repulsive
+    /// part, which at rest (f⊥ ≈ 0) is its cohesion. Without cohesion c = 0 and the limit is
+    /// the usual μ|f⊥|.
+    #[inline]
+    fn force_and_cohesion(&self, g: &ContactGeom) -> (f64, f64) {
+        (self.force(g), 0.0)
+    }
     /// The largest contact stiffness dF/dh to expect for particles up to radius `r_max`, N/mm
     /// (for the time-step estimate).
     fn max_stiffness(&self, r_max: f64) -> f64;
@@ -62,6 +70,17 @@ impl NormalLaw for VolumeLaw {
             (sphere_volume(g.ri.min(g.rj)), lens_volume(g.ri, g.rj, g.dist), di * dj / (di + dj))
         };
         self.k_mpa / d * (v_c / v_min - g.kappa) * v_min - self.gamma_n_per_ms * g.m_eff * g.vn
+    }
+
+    #[inline]
+    fn force_and_cohesion(&self, g: &ContactGeom) -> (f64, f64) {
+        let f = self.force(g);
+        if g.kappa == 0.0 {
+            return (f, 0.0);
+        }
+        let v_min = sphere_volume(if g.rj.is_infinite() { g.ri } else { g.ri.min(g.rj) });
+        let d = if g.rj.is_infinite() { 2.0 * g.ri } else { 2.0 * g.ri * g.rj / (g.ri + g.rj) };
+        (f, self.k_mpa / d * g.kappa * v_min)
     }
 
     fn max_stiffness(&self, r_max: f64) -> f64 {

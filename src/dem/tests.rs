@@ -2,6 +2,7 @@
 //! law, momentum conservation, wall forces, brute-force contact sets and determinism.
 
 use super::vec3::{norm2, sub};
+use super::world::ContactState;
 use super::*;
 use crate::geometry::sphere_volume;
 use crate::rng::Stream;
@@ -278,4 +279,80 @@ fn an_added_sphere_lands_on_the_resting_one_and_the_pair_carries_both_weights() 
     assert!(w.add_bodies(&[Body { r: 1.0, ..Default::default() }]).is_err());
     assert!(w.add_bodies(&[Body { x: [5.0, 0.0, 5.0], r: 0.01, m: 1e-9, ..Default::default() }]).is_err());
     assert_eq!(w.len(), 2, "nothing half-added");
+}
+
+#[test]
+fn a_bond_pulled_apart_breaks_at_its_cohesion_and_never_heals() {
+    // Two equal spheres, the volume law without damping and κ = 1e-3; sphere 0 held, sphere 1
+    // pulled away slowly. Just before the overlap vanishes the pull is the bond's cohesion
+    // (k/d) κ V_min (V_rel → 0); then it breaks, and pushed back it only repels.
+    let (r, kappa) = (1.0, 1e-3);
+    let law = VolumeLaw { k_mpa: 1000.0, gamma_n_per_ms: 0.0, s_max: 0.05 };
+    let bodies = vec![body([0.0; 3], r, [0.0; 3]), body([2.0 * r - 0.02, 0.0, 0.0], r, [0.0; 3])];
+    let dt = 0.5 * stable_dt(&law, &Tangential::default(), bodies.iter().map(|b| (b.r, b.m)));
+    let mut w = World::new(bodies, &[], law, Tangential::default(), params(dt, [0.0; 3])).unwrap();
+    w.set_kappa_all(kappa);
+    w.params.kappa_new = 0.0;
+    assert_eq!(w.bonds(), 1);
+    let (held, pulled) = (vec![true, false], vec![false, true]);
+    w.drive(&held, [0.0; 3]);
+    let v = 1e-3;
+    w.drive(&pulled, [v, 0.0, 0.0]);
+    let cohesion = 1000.0 / r * kappa * sphere_volume(r); // d = r for equal spheres
+    let mut strongest: f64 = 0.0;
+    while w.bonds() == 1 {
+        w.step().unwrap();
+        strongest = strongest.max(-w.force_on(&pulled)[0]);
+        assert!(w.diagnostics().steps < 10_000_000);
+    }
+    assert!((strongest - cohesion).abs() < 2e-3 * cohesion, "{strongest} vs {cohesion}");
+    assert_eq!(w.diagnostics().broken, 1);
+    // Back together: a plain repulsive contact, no bond.
+    w.drive(&pulled, [-v, 0.0, 0.0]);
+    let mut pushed: f64 = 0.0;
+    for _ in 0..((0.03 / v) / dt) as usize {
+        w.step().unwrap();
+        let f = w.force_on(&pulled)[0];
+        assert!(f >= 0.0, "an attraction {f} N after the bond broke");
+        pushed = pushed.max(f);
+    }
+    assert!(pushed > 0.0 && w.bonds() == 0 && w.contacts().len() == 1);
+}
+
+#[test]
+fn restored_contact_states_give_the_same_bonds_and_springs() {
+    // A 4 × 4 × 4 cubic stack of touching spheres (r = 1, spacing 1.98 mm) that shears a little.
+    let mut rng = Stream::new(3, "test");
+    let bodies: Vec<Body> = (0..64)
+        .map(|k| {
+            let x = [k % 4, (k / 4) % 4, k / 16].map(|c| 1.0 + 1.98 * c as f64);
+            body(x, 1.0, [0.02 * rng.symmetric(), 0.02 * rng.symmetric(), 0.0])
+        })
+        .collect();
+    let walls = vec![Wall::plane([0.0; 3], [0.0, 0.0, 1.0])];
+    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 1.0, s_max: 0.05 };
+    let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.5, gamma_t_per_ms: 1.0, ..Default::default() };
+    let dt = 0.5 * stable_dt(&law, &tang, bodies.iter().map(|b| (b.r, b.m)));
+    let mut a = World::new(bodies, &walls, law, tang, params(dt, [0.0, 0.0, -9.81e-3])).unwrap();
+    a.set_kappa_all(1e-3);
+    for _ in 0..250 {
+        a.step().unwrap();
+    }
+    let states = a.contact_states();
+    let bonded = states.iter().filter(|c| c.kappa > 0.0).count();
+    let sprung = states.iter().filter(|c| c.spring != [0.0; 3]).count();
+    assert!(bonded > 0 && sprung > 0, "{} contacts, {bonded} bonded, {sprung} with a spring", states.len());
+    let mut b = World::new(a.bodies(), &walls, law, tang, params(dt, [0.0, 0.0, -9.81e-3])).unwrap();
+    b.restore_contacts(&states).unwrap();
+    let back = b.contact_states();
+    let v_max = a.diagnostics().v_max;
+    assert_eq!(back.len(), states.len());
+    for (x, y) in states.iter().zip(&back) {
+        assert_eq!((x.i, x.j, x.kappa), (y.i, y.j, y.kappa));
+        // The restore recomputes forces once, which advances each spring by v∥ Δt.
+        assert!(norm2(sub(x.spring, y.spring)).sqrt() <= 2.0 * v_max * dt, "{x:?} vs {y:?}");
+    }
+    assert_eq!(a.bonds(), b.bonds());
+    let bad = [ContactState { i: 5, j: 5, kappa: 0.0, spring: [0.0; 3] }];
+    assert!(b.restore_contacts(&bad).unwrap_err().to_string().contains("contacts[0]"));
 }

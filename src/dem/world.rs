@@ -82,6 +82,23 @@ pub struct Diagnostics {
     pub rebuilds: u64,
     /// Largest speed at the last step, mm/ms.
     pub v_max: f64,
+    /// Bonds (contacts with κ > 0) that have come apart so far: each breaks for good, since a
+    /// contact that forms anew gets [`WorldParams::kappa_new`].
+    pub broken: u64,
+}
+
+/// The state of one touching contact, as stored with a cured specimen so that a later run
+/// restarts from it: the particle ids (`i` < `j`), κ, and the tangential spring seen from `i`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactState {
+    /// The lower particle id.
+    pub i: u32,
+    /// The higher particle id.
+    pub j: u32,
+    /// κ of eq 20 (0: an unbonded, purely repulsive contact).
+    pub kappa: f64,
+    /// The tangential spring displacement, mm, seen from particle `i` (zero without a spring).
+    pub spring: Vec3,
 }
 
 /// A chunk of particles for the gather pass: its first index, velocities, forces and the wall
@@ -104,6 +121,7 @@ pub struct Internal<'a> {
 /// A contact that touched at the last force pass, carried over a rebuild by the ids of its two
 /// particles (lower id first): its tangential spring (seen from the lower id) and, in
 /// `Carried::kappa` order, κ.
+#[derive(Clone, Copy)]
 struct Carried {
     ids: (u32, u32),
     hist: Vec3,
@@ -344,6 +362,163 @@ impl<L: NormalLaw> World<L> {
         self.params.kappa_new = kappa;
     }
 
+    /// Replaces the normal law (curing brings the packing stiffness to the material's). Refuses
+    /// a law too stiff for the time step, keeping the old one.
+    pub fn set_law(&mut self, law: L) -> Result<()> {
+        let dt_max = stable_dt(&law, &self.tang, self.xr.iter().zip(&self.mass).map(|(p, m)| (p[3], m[0])));
+        if self.params.dt_ms > dt_max {
+            return Err(Error::invalid(
+                "law",
+                law.name(),
+                format!(
+                    "a stiffness that keeps Δt = {} ms ≤ Δt_max (it gives {dt_max:.6e} ms)",
+                    self.params.dt_ms
+                ),
+            ));
+        }
+        self.law = law;
+        Ok(())
+    }
+
+    /// The normal law.
+    pub fn law(&self) -> &L {
+        &self.law
+    }
+
+    /// Replaces the walls (stripping the formwork; setting up load plates). Wall springs are
+    /// dropped; the forces of the last step are kept for the next half kick, so the change acts
+    /// between two steps.
+    pub fn set_walls(&mut self, walls: &[Wall]) -> Result<()> {
+        let mut faces = Vec::new();
+        let mut face_wall = Vec::new();
+        for (w, wall) in walls.iter().enumerate() {
+            for f in wall.faces()? {
+                faces.push(f);
+                face_wall.push(w);
+            }
+        }
+        self.faces = faces;
+        self.face_wall = face_wall;
+        self.walls = walls.len();
+        self.wall_force = vec![[0.0; 3]; walls.len()];
+        self.wall_start = Vec::new();
+        self.wall_face = Vec::new();
+        self.wall_hist = Vec::new();
+        let same: Vec<u32> = (0..self.len() as u32).collect();
+        self.rebuild_wall_list(&same);
+        Ok(())
+    }
+
+    /// Sets the velocity of a moving plane wall (load plates), mm/ms. Refuses a wall that is
+    /// not a plane.
+    pub fn set_wall_velocity(&mut self, wall: usize, velocity: Vec3) -> Result<()> {
+        let mut found = false;
+        for (f, &w) in self.faces.iter_mut().zip(&self.face_wall) {
+            if let (true, Face::Plane(p)) = (w == wall, f) {
+                p.velocity = velocity;
+                found = true;
+            }
+        }
+        if !found {
+            return Err(Error::invalid("wall", wall, "the index of a plane wall"));
+        }
+        // A plane that starts moving must be in every particle's wall list.
+        let same: Vec<u32> = (0..self.len() as u32).collect();
+        self.rebuild_wall_list(&same);
+        Ok(())
+    }
+
+    /// The faces of the walls now (a moving plane's point has moved with it).
+    pub fn faces(&self) -> &[Face] {
+        &self.faces
+    }
+
+    /// Drives the particles with ids in `group` (`group[id]` true) at the velocity `v` (mm/ms),
+    /// without rotation, whatever the forces on them: they become the grips of a load case.
+    /// Calling it again changes the velocity.
+    pub fn drive(&mut self, group: &[bool], v: Vec3) {
+        for k in 0..self.len() {
+            if group.get(self.id[k] as usize).copied().unwrap_or(false) {
+                self.mass[k][1] = 0.0;
+                self.mass[k][2] = 0.0;
+                self.vw[k] = [v, [0.0; 3]];
+            }
+        }
+    }
+
+    /// Stops all rotation: ω = 0 and 1/I = 0 from now on (the paper's model has no rotations).
+    /// Tangential springs then act between the particle centres, so a particle held by one or
+    /// two bonds cannot roll around its partners.
+    pub fn freeze_rotations(&mut self) {
+        for (m, vw) in self.mass.iter_mut().zip(&mut self.vw) {
+            m[2] = 0.0;
+            vw[1] = [0.0; 3];
+        }
+    }
+
+    /// The force the other particles and the walls exert on the particles with `group[id]`
+    /// true at the last step (gravity excluded), N; summed in internal order.
+    pub fn force_on(&self, group: &[bool]) -> Vec3 {
+        let g = self.params.gravity;
+        let mut f = [0.0; 3];
+        for k in 0..self.len() {
+            if group.get(self.id[k] as usize).copied().unwrap_or(false) {
+                f = add(f, sub(self.ft[k][0], scale(g, self.mass[k][0])));
+            }
+        }
+        f
+    }
+
+    /// The contacts that touch now, with κ and spring, sorted by ids.
+    pub fn contact_states(&self) -> Vec<ContactState> {
+        let (carried, kappa) = self.carried();
+        carried
+            .iter()
+            .enumerate()
+            .map(|(k, c)| ContactState {
+                i: c.ids.0,
+                j: c.ids.1,
+                kappa: kappa.get(k).copied().unwrap_or(0.0),
+                spring: c.hist,
+            })
+            .collect()
+    }
+
+    /// Bonds (touching contacts with κ > 0) now.
+    pub fn bonds(&self) -> usize {
+        if !self.track_kappa {
+            return 0;
+        }
+        self.touch.iter().zip(&self.kappa).filter(|(t, k)| **t != 0 && **k > 0.0).count()
+    }
+
+    /// Restores stored contact states (see [`World::contact_states`]): the listed pairs that
+    /// touch get their κ and spring; the forces are recomputed. Refuses ids out of range.
+    pub fn restore_contacts(&mut self, states: &[ContactState]) -> Result<()> {
+        let n = self.len() as u32;
+        let mut carried = Vec::with_capacity(states.len());
+        let mut kappa = Vec::with_capacity(states.len());
+        for (k, c) in states.iter().enumerate() {
+            if !(c.i < c.j && c.j < n) {
+                return Err(Error::invalid_at(
+                    "contacts",
+                    k,
+                    format!("({}, {})", c.i, c.j),
+                    format!("ids i < j < {n}"),
+                ));
+            }
+            carried.push(Carried { ids: (c.i, c.j), hist: c.spring });
+            kappa.push(c.kappa);
+        }
+        let mut order: Vec<usize> = (0..carried.len()).collect();
+        order.sort_unstable_by_key(|&k| carried[k].ids);
+        let carried: Vec<Carried> = order.iter().map(|&k| carried[k]).collect();
+        let kappa = order.iter().map(|&k| kappa[k]).collect();
+        self.rebuild_from(carried, kappa);
+        self.forces_and_kick(0.0);
+        Ok(())
+    }
+
     /// Kinetic energy (translation + rotation), mJ, summed in a fixed order.
     pub fn kinetic_energy(&self) -> f64 {
         let parts: Vec<f64> =
@@ -477,6 +652,12 @@ impl<L: NormalLaw> World<L> {
     fn rebuild(&mut self) {
         // Keep only what touches, then free the old list before the new one is made.
         let (carried, carried_kappa) = self.carried();
+        self.rebuild_from(carried, carried_kappa);
+    }
+
+    /// Rebuilds the lists, giving the pairs in `carried` (sorted by ids; κ in `carried_kappa`
+    /// when κ is tracked) their state.
+    fn rebuild_from(&mut self, carried: Vec<Carried>, carried_kappa: Vec<f64>) {
         self.slots = Vec::new();
         self.list = NeighbourList::default();
         self.hist = Vec::new();
@@ -542,14 +723,15 @@ impl<L: NormalLaw> World<L> {
             }
         }
         self.ft_is_gravity = false;
-        let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &self.kappa);
+        let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &mut self.kappa);
         let mut dummy = [0.0; 3];
         let mut rows = RowSorter::default();
+        let mut broken = 0;
         for i in 0..xr.len() {
             let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
             let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
             let (hits, ended) = rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
-            end_contacts(ended, None, hist);
+            broken += end_contacts(ended, None, hist, kappa, kappa_new);
             // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
             let [mut fi, mut ti] = acc[i];
             for &s in hits {
@@ -565,6 +747,7 @@ impl<L: NormalLaw> World<L> {
             }
             acc[i] = [fi, ti];
         }
+        self.diag.broken += broken;
     }
 
     fn pair_forces_parallel(&mut self) {
@@ -584,18 +767,24 @@ impl<L: NormalLaw> World<L> {
         let hist_parts = split_blocks(&mut self.hist, &lens);
         let kappa_parts = split_blocks(&mut self.kappa, &lens);
         let kappa_new = self.params.kappa_new;
-        blocks.into_par_iter().zip(slot_parts).zip(touch_parts).zip(hist_parts).zip(kappa_parts).for_each(
-            |(((((a, b), slots), touch), hist), kappa)| {
+        let broken: u64 = blocks
+            .into_par_iter()
+            .zip(slot_parts)
+            .zip(touch_parts)
+            .zip(hist_parts)
+            .zip(kappa_parts)
+            .map(|(((((a, b), slots), touch), hist), kappa)| {
                 let base = list.row_start[a] as usize;
                 let mut dummy = [0.0; 3];
                 let mut rows = RowSorter::default();
+                let mut broken = 0;
                 for i in a..b {
                     let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
                     let local = row.start - base..row.end - base;
                     let (hits, ended) =
                         rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
-                    end_contacts(ended, Some(slots), hist);
+                    broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
                     for &k in hits {
                         let k = k as usize;
                         let j = list.partner[k + base] as usize;
@@ -606,8 +795,10 @@ impl<L: NormalLaw> World<L> {
                         slots[k] = Slot { f, nxf };
                     }
                 }
-            },
-        );
+                broken
+            })
+            .sum();
+        self.diag.broken += broken;
     }
 
     /// Gathers forces, adds gravity and walls, and kicks velocities by `kick`·Δt.

@@ -79,14 +79,14 @@ fn formworks_narrower_or_lower_than_3_dmax_are_refused_by_name() {
     let err = check_formwork(&Formwork::parse("cube:100:500").unwrap(), &d).unwrap_err().to_string();
     assert!(err.contains("holds the set") && err.contains("536.2"), "{err}");
     assert!(check_formwork(&Formwork::parse("cube:100:600").unwrap(), &d).is_ok());
-    // Too few for a bulk region: 100 spheres in cube:100 fill at most 42.9 mm (φ = 0.5) < 80 mm.
+    // Too few for a bulk region: 100 spheres in cube:100 fill at most 42.9 mm (φ = 0.5) < 48 mm.
     let err = check_formwork(&Formwork::parse("cube:100").unwrap(), &d[..100]).unwrap_err().to_string();
-    assert!(err.contains("5 D_max = 80.0") && err.contains("42.9"), "{err}");
-    assert!(check_formwork(&Formwork::parse("cube:100").unwrap(), &d[..200]).is_ok());
-    // Too short for a bulk region: 2 D_max from the floor and from the top.
-    let (x, d) = lattice(4.0, 25, 5);
+    assert!(err.contains("3 D_max = 48.0") && err.contains("42.9"), "{err}");
+    assert!(check_formwork(&Formwork::parse("cube:100").unwrap(), &d[..120]).is_ok());
+    // Too short for a bulk region: a fill of 2 D_max has no core at a margin of D_max.
+    let (x, d) = lattice(4.0, 25, 2);
     assert!(
-        measure(&x, &d, &Formwork::parse("cube:100").unwrap()).unwrap_err().to_string().contains("5 D_max")
+        measure(&x, &d, &Formwork::parse("cube:100").unwrap()).unwrap_err().to_string().contains("3 D_max")
     );
 }
 

@@ -105,7 +105,7 @@ fn bad_formworks_areas_shapes_and_ids_fail_in_one_line_and_store_nothing() {
         ),
         (vec!["pack", "--aggregate", "0123456789abcdef", "--formwork", "cube:100"], "0123456789abcdef"),
         (vec!["pack", "--aggregate", agg, "--formwork", "cube:100", "--k-mpa", "-1"], "k-mpa"),
-        (vec!["pack", "--aggregate", agg, "--formwork", "cube:100"], "5 D_max"),
+        (vec!["pack", "--aggregate", agg, "--formwork", "cube:100"], "3 D_max"),
         (vec!["clones", "--aggregate", agg, "--area-mm2", "0"], "area-mm2"),
         (vec!["clones", "--aggregate", agg, "--area-mm2", "-100"], "area-mm2"),
         (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--shapes", "cube,blob"], "blob"),

@@ -2,6 +2,7 @@
 
 mod aggregate;
 mod bench;
+mod cure;
 mod grading;
 mod pack;
 mod spall1d;
@@ -45,6 +46,9 @@ enum Command {
     Clones(pack::ClonesArgs),
     /// The Cavalieri check: do clones of one aggregate reach the same fill height?
     Compare(pack::CompareArgs),
+    /// Cure a packed specimen: stiffen, ramp κ (cohesion), strip the formwork, stand (§5.2).
+    #[command(allow_negative_numbers = true)]
+    Cure(cure::CureArgs),
     /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
     Render(pack::RenderArgs),
     Catalog(store::CatalogArgs),
@@ -82,6 +86,7 @@ fn main() -> ExitCode {
         Command::Pack(args) => pack::pack(&root, args),
         Command::Clones(args) => pack::clones(&root, args),
         Command::Compare(args) => pack::compare(&root, args),
+        Command::Cure(args) => cure::run(&root, args),
         Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),
