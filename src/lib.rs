@@ -23,6 +23,7 @@ pub mod error;
 pub mod files;
 pub mod geometry;
 pub mod grading;
+pub mod load;
 pub mod pack;
 pub mod report;
 pub mod rng;

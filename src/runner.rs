@@ -7,6 +7,7 @@ use crate::aggregate::{self, Aggregate, AggregateParams, Particles};
 use crate::cure::{self, CureParams};
 use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
+use crate::load::{self, Case};
 use crate::pack::{self, PackParams};
 use crate::specimen::State;
 use crate::store::canonical::{Recipe, RecipeValue};
@@ -367,4 +368,157 @@ pub fn store_cured(
         meta["cure_report"] = json!(report);
         Ok(NewObject { kind: "specimen", layout: SPECIMEN_LAYOUT, tables: cured.tables(), summary, meta })
     })
+}
+
+/// The layout tag of a load result.
+pub const RESULT_LAYOUT: &str = "vspec/result/v1";
+
+/// The recipe key of a resolved case on its own (the case is stored under it).
+pub fn case_recipe(case: &Case) -> Recipe {
+    let mut r = Recipe::new("case", 1).with("kind", RecipeValue::Str(case.kind().into()));
+    for (name, v) in case.fields() {
+        r = r.with(name, RecipeValue::F64(v));
+    }
+    r
+}
+
+/// Where the pictures of result `id` are kept: `<store>/pictures/<id>.<what>.png`.
+pub fn picture_path(store: &Store, id: &str, what: &str) -> std::path::PathBuf {
+    store.root().join("pictures").join(format!("{id}.{what}.png"))
+}
+
+/// Runs the resolved `case` on the stored cured specimen `specimen_id` and stores the `result`
+/// (tables `series`: `t_ms`, `strain`, `stress_mpa`, `lateral_strain`, `broken`; and `broken`:
+/// the bonds that broke, `i`, `j`), with the specimen as its parent, or returns the stored
+/// one. Writes the stress–strain and crack PNGs beside the store's objects.
+pub fn store_loaded(
+    store: &mut Store,
+    specimen_id: &str,
+    case: &Case,
+    progress: &mut dyn FnMut(&load::Progress),
+) -> Result<Stored> {
+    let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
+    case.validate()?;
+    let case_key = case_recipe(case).key();
+    let recipe = Recipe::new("load", 2)
+        .with("specimen", RecipeValue::Str(rec.id.clone()))
+        .with("case", RecipeValue::Str(case_key.clone()));
+    let id = rec.id.clone();
+    let mut pictures = None;
+    let stored = memo(store, &recipe, &[("specimen", &id)], |store| {
+        let cure: CureParams = serde_json::from_value(rec.meta["cure_params"].clone())
+            .map_err(|e| Error::Store(format!("{id}: meta cure_params: {e}")))?;
+        let area = rec.meta["formwork"]["area_mm2"]
+            .as_f64()
+            .ok_or_else(|| Error::Store(format!("{id}: meta lacks formwork.area_mm2")))?;
+        let state = State::read(store, &id)?;
+        let out = load::run(&state, &cure, area, case, progress)?;
+        let r = &out.report;
+        let shape = rec.meta["formwork"]["shape"].as_str().unwrap_or("").to_string();
+        let summary = match case {
+            Case::Drop(_) => format!(
+                "drop of {} ({shape}): {} bonds broken, largest fragment {:.1} % of the mass",
+                &id[..12],
+                r.broken,
+                100.0 * r.largest_fragment_mass_share
+            ),
+            _ => format!(
+                "{} of {} ({shape}): peak {:.4} MPa at strain {:.4}, E {:.1} MPa (R² {:.4}), {} bonds broken",
+                r.kind,
+                &id[..12],
+                r.peak_stress_mpa,
+                r.strain_at_peak,
+                r.e_mpa,
+                r.r2_linear,
+                r.broken
+            ),
+        };
+        let s = &out.series;
+        let col = |f: fn(&load::Sample) -> f64| ColumnBuf::F64(s.iter().map(f).collect());
+        let object = NewObject {
+            kind: "result",
+            layout: RESULT_LAYOUT,
+            tables: vec![
+                (
+                    "series",
+                    vec![
+                        ("t_ms", col(|s| s.t_ms)),
+                        ("strain", col(|s| s.strain)),
+                        ("stress_mpa", col(|s| s.stress_mpa)),
+                        ("lateral_strain", col(|s| s.lateral_strain)),
+                        ("broken", ColumnBuf::U32(s.iter().map(|s| s.broken as u32).collect())),
+                    ],
+                ),
+                (
+                    "broken",
+                    vec![
+                        ("i", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.0).collect())),
+                        ("j", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.1).collect())),
+                    ],
+                ),
+            ],
+            summary,
+            meta: json!({
+                "specimen": id,
+                "shape": shape,
+                "aggregate": rec.meta["aggregate"],
+                "case": case,
+                "case_name": case.kind(),
+                "case_key": case_key,
+                "report": r,
+            }),
+        };
+        pictures = Some((out, state.d_mm, shape));
+        Ok(object)
+    })?;
+    if let Some((out, d, shape)) = pictures {
+        write_pictures(store, &stored.id, case, &out, &d, &shape)?;
+    }
+    Ok(stored)
+}
+
+/// The stress–strain (or plate-force) plot and the crack picture of a result.
+fn write_pictures(
+    store: &Store,
+    id: &str,
+    case: &Case,
+    out: &load::Loaded,
+    d: &[f64],
+    shape: &str,
+) -> Result<()> {
+    use crate::report::plot::{Line, Plot, line_plot};
+    use crate::report::render::{View, render_marked};
+    let dir = store.root().join("pictures");
+    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    let r = &out.report;
+    let title = format!("{} {} of a {shape}, {} particles", &id[..12], r.kind, r.count);
+    let broken: Vec<(f64, f64)> = out
+        .series
+        .iter()
+        .map(|s| (if matches!(case, Case::Drop(_)) { s.t_ms } else { 1000.0 * s.strain }, s.broken as f64))
+        .collect();
+    let (x_label, y_label, pts): (&str, &str, Vec<(f64, f64)>) = match case {
+        Case::Drop(_) => (
+            "time after impact, ms",
+            "plate force / area, MPa",
+            out.series.iter().map(|s| (s.t_ms, s.stress_mpa)).collect(),
+        ),
+        _ => (
+            "strain, per mille",
+            "stress, MPa",
+            out.series.iter().map(|s| (1000.0 * s.strain, s.stress_mpa)).collect(),
+        ),
+    };
+    let lines = [Line { name: "stress", color: [30, 80, 180], points: &pts }];
+    let plot = Plot {
+        title: &title,
+        x_label,
+        y_label,
+        lines: &lines,
+        right: Some((Line { name: "broken bonds", color: [200, 60, 30], points: &broken }, "broken bonds")),
+    };
+    line_plot(&picture_path(store, id, "stress_strain"), &plot, 800, 500)?;
+    let legend =
+        format!("{} {} of a {shape}: {} bonds broken (red), load zone white", &id[..12], r.kind, r.broken);
+    render_marked(&picture_path(store, id, "cracks"), &out.x_mm, d, &out.marks, View::Side, &legend, 700)
 }

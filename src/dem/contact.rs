@@ -89,9 +89,11 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
         dist,
         ri: pi[3],
         rj: pj[3],
-        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it.
+        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it. Two driven
+        // particles (1/m = 0, moving together in one grip) get no damping between them.
         m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
-            1.0 / (bi.inv_m + bj.inv_m)
+            let s = bi.inv_m + bj.inv_m;
+            if s > 0.0 { 1.0 / s } else { 0.0 }
         } else {
             0.0
         },

@@ -59,6 +59,7 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// Draws spheres (centres `x`, diameters `d`, mm; `contacts[i]` touching neighbours) into a
 /// `width`-pixel-wide PNG at `path`, with `legend` written under the picture.
+#[allow(clippy::too_many_arguments)]
 pub fn render(
     path: &Path,
     x: &[[f64; 3]],
@@ -67,6 +68,69 @@ pub fn render(
     view: View,
     coloring: Coloring,
     legend: &str,
+    width: usize,
+) -> Result<()> {
+    let value = |i: usize| match coloring {
+        Coloring::Size => d[i],
+        Coloring::Height => x[i][2],
+        Coloring::Contacts => contacts.get(i).copied().unwrap_or(0) as f64,
+    };
+    let (vmin, vmax) =
+        (0..x.len()).map(value).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+    let colors: Vec<[f64; 3]> = (0..x.len())
+        .map(|i| ramp(if vmax > vmin { (value(i) - vmin) / (vmax - vmin) } else { 0.5 }))
+        .collect();
+    let what = match coloring {
+        Coloring::Size => format!("colour: diameter {vmin:.1}-{vmax:.1} mm"),
+        Coloring::Height => format!("colour: height {vmin:.0}-{vmax:.0} mm"),
+        Coloring::Contacts => format!("colour: contacts {vmin:.0}-{vmax:.0}"),
+    };
+    draw(path, x, d, &colors, view, legend, &what, true, width)
+}
+
+/// What a particle of a crack picture is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Mark {
+    /// Intact material.
+    Intact,
+    /// A particle that lost a bond during loading.
+    Cracked,
+    /// A particle in the load-application zone (drawn white, as in the paper's Fig. 9).
+    Loaded,
+}
+
+/// A crack picture in the style of the paper's Fig. 9: particles that lost a bond in red, the
+/// load-application zone white, the rest grey.
+pub fn render_marked(
+    path: &Path,
+    x: &[[f64; 3]],
+    d: &[f64],
+    marks: &[Mark],
+    view: View,
+    legend: &str,
+    width: usize,
+) -> Result<()> {
+    let colors: Vec<[f64; 3]> = marks
+        .iter()
+        .map(|m| match m {
+            Mark::Intact => [0.55, 0.57, 0.6],
+            Mark::Cracked => [0.9, 0.15, 0.1],
+            Mark::Loaded => [1.0, 1.0, 1.0],
+        })
+        .collect();
+    draw(path, x, d, &colors, view, legend, "red: lost a bond during loading; white: load zone", false, width)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn draw(
+    path: &Path,
+    x: &[[f64; 3]],
+    d: &[f64],
+    colors: &[[f64; 3]],
+    view: View,
+    legend: &str,
+    what: &str,
+    bar: bool,
     width: usize,
 ) -> Result<()> {
     let (right, up, toward) = axes(view);
@@ -84,13 +148,6 @@ pub fn render(
     let height = ((hi[1] - lo[1]) * scale + 2.0 * margin) as usize + legend_h;
     let mut canvas = Canvas::new(width, height, WHITE);
     let mut depth = vec![f64::NEG_INFINITY; width * height];
-    let value = |i: usize| match coloring {
-        Coloring::Size => d[i],
-        Coloring::Height => x[i][2],
-        Coloring::Contacts => contacts.get(i).copied().unwrap_or(0) as f64,
-    };
-    let (vmin, vmax) =
-        (0..x.len()).map(value).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
     let light = {
         let l = [-0.4, 0.5, 0.75];
         let n = dot(l, l).sqrt();
@@ -100,7 +157,7 @@ pub fn render(
         let r = d[i] / 2.0 * scale;
         let cx = margin + (p[0] - lo[0]) * scale;
         let cy = margin + (hi[1] - p[1]) * scale;
-        let base = ramp(if vmax > vmin { (value(i) - vmin) / (vmax - vmin) } else { 0.5 });
+        let base = colors[i];
         let (x0, x1) = ((cx - r).floor().max(0.0) as usize, ((cx + r).ceil() as usize).min(width - 1));
         let (y0, y1) = ((cy - r).floor().max(0.0) as usize, ((cy + r).ceil() as usize).min(height - 1));
         for py in y0..=y1 {
@@ -125,18 +182,15 @@ pub fn render(
             }
         }
     }
-    let what = match coloring {
-        Coloring::Size => format!("colour: diameter {vmin:.1}-{vmax:.1} mm"),
-        Coloring::Height => format!("colour: height {vmin:.0}-{vmax:.0} mm"),
-        Coloring::Contacts => format!("colour: contacts {vmin:.0}-{vmax:.0}"),
-    };
     let y = (height - legend_h + 8) as i64;
     canvas.text(10, y, legend, 1, BLACK);
-    canvas.text(10, y + 14, &what, 1, BLACK);
-    let bar_x = 10 + Canvas::text_width(&what, 1) + 10;
-    for k in 0..100 {
-        let c = ramp(k as f64 / 99.0).map(|c| (255.0 * c) as u8);
-        canvas.fill_rect(bar_x + k, y + 13, bar_x + k + 1, y + 22, c);
+    canvas.text(10, y + 14, what, 1, BLACK);
+    if bar {
+        let bar_x = 10 + Canvas::text_width(what, 1) + 10;
+        for k in 0..100 {
+            let c = ramp(k as f64 / 99.0).map(|c| (255.0 * c) as u8);
+            canvas.fill_rect(bar_x + k, y + 13, bar_x + k + 1, y + 22, c);
+        }
     }
     canvas.save_png(path)
 }

@@ -4,6 +4,7 @@ mod aggregate;
 mod bench;
 mod cure;
 mod grading;
+mod load;
 mod pack;
 mod spall1d;
 mod store;
@@ -49,6 +50,10 @@ enum Command {
     /// Cure a packed specimen: stiffen, ramp κ (cohesion), strip the formwork, stand (§5.2).
     #[command(allow_negative_numbers = true)]
     Cure(cure::CureArgs),
+    /// Run a load case (compression, tension, drop) on a cured specimen and store the result.
+    Load(load::LoadArgs),
+    /// List stored load results.
+    Results(load::ResultsArgs),
     /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
     Render(pack::RenderArgs),
     Catalog(store::CatalogArgs),
@@ -87,6 +92,8 @@ fn main() -> ExitCode {
         Command::Clones(args) => pack::clones(&root, args),
         Command::Compare(args) => pack::compare(&root, args),
         Command::Cure(args) => cure::run(&root, args),
+        Command::Load(args) => load::load(&root, args),
+        Command::Results(args) => load::results(&root, args),
         Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),

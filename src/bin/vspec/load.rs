@@ -1,0 +1,192 @@
+//! `vspec load` and `vspec results`: run load cases on cured specimens, list the results.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::Args;
+use serde_json::{Value, json};
+use vspec::load::{Case, Progress};
+use vspec::runner::{self, Stored};
+use vspec::store::Store;
+
+/// Arguments of `vspec load`.
+#[derive(Args)]
+pub struct LoadArgs {
+    /// The cured specimen (id or unique prefix)
+    specimen: String,
+    /// The case: a TOML file with `kind` = compression, tension or drop and its parameters
+    #[arg(long, value_name = "FILE.toml")]
+    case: PathBuf,
+    /// Print JSON
+    #[arg(long)]
+    json: bool,
+}
+
+/// Arguments of `vspec results`.
+#[derive(Args)]
+pub struct ResultsArgs {
+    /// Only results of this specimen (id or prefix)
+    #[arg(long, value_name = "ID")]
+    specimen: Option<String>,
+    /// Only results of this case kind (compression, tension, drop)
+    #[arg(long, value_name = "NAME")]
+    case: Option<String>,
+    /// Print JSON
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs a case with a progress line on stderr when it is a terminal.
+pub fn load_one(store: &mut Store, specimen: &str, case: &Case) -> Result<Stored> {
+    use std::io::IsTerminal;
+    let quiet = !std::io::stderr().is_terminal();
+    let id = store.resolve(specimen)?;
+    let kind = case.kind();
+    let mut bar = |p: &Progress| {
+        let done = (30.0 * p.fraction).min(30.0) as usize;
+        eprint!(
+            "\r{kind} [{}{}] strain {:.3} ‰, stress {:.4} MPa (peak {:.4}), {} bonds broken   ",
+            "#".repeat(done),
+            " ".repeat(30 - done),
+            1000.0 * p.sample.strain,
+            p.sample.stress_mpa,
+            p.peak_mpa,
+            p.sample.broken
+        );
+        let _ = std::io::stderr().flush();
+    };
+    let mut silent = |_: &Progress| {};
+    let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
+    let stored = runner::store_loaded(store, &id, case, progress);
+    if !quiet {
+        eprintln!();
+    }
+    Ok(stored?)
+}
+
+/// A result as JSON: id, specimen, case and the report's keys.
+pub fn result_json(store: &Store, s: &Stored) -> Value {
+    let m = &s.record.meta;
+    let mut out = json!({
+        "id": s.id,
+        "already_stored": s.already_stored,
+        "specimen": m["specimen"],
+        "shape": m["shape"],
+        "case": m["case"],
+        "stress_strain_png": runner::picture_path(store, &s.id, "stress_strain"),
+        "cracks_png": runner::picture_path(store, &s.id, "cracks"),
+    });
+    if let (Some(o), Some(r)) = (out.as_object_mut(), m["report"].as_object()) {
+        o.extend(r.clone());
+    }
+    out
+}
+
+/// Prints a result in a few lines.
+pub fn print_result(store: &Store, s: &Stored) {
+    let r = &s.record.meta["report"];
+    let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+    println!("{} {}", if s.already_stored { "already stored:" } else { "stored" }, s.id);
+    println!("  {}", s.record.summary);
+    if r["kind"] == "drop" {
+        println!(
+            "  {} of {} bonds broken; {} fragments, the largest {:.2} % of the mass; deformation {:.4} mm: keeps shape: {}",
+            r["broken"],
+            r["bonds_before"],
+            r["fragments"],
+            100.0 * f("largest_fragment_mass_share"),
+            f("max_deformation_mm"),
+            r["keeps_shape"]
+        );
+    } else {
+        println!(
+            "  peak {:.4} MPa at strain {:.3} ‰; E = {:.2} MPa (R² {:.5} below 30 % of peak); lateral/axial {:.3}",
+            f("peak_stress_mpa"),
+            1000.0 * f("strain_at_peak"),
+            f("e_mpa"),
+            f("r2_linear"),
+            f("strain_ratio")
+        );
+        println!(
+            "  bonds broken: {} at the peak, {} in all (of {}); wave speed {:.1} m/s, {:.0} transits to the peak; ended by {}",
+            r["broken_at_peak"],
+            r["broken"],
+            r["bonds_before"],
+            f("wave_speed_mm_per_ms"),
+            f("transits_to_peak"),
+            r["ended_by"].as_str().unwrap_or("")
+        );
+    }
+    println!("  {} steps of {:.3e} ms in {:.1} s wall", r["steps"], f("dt_ms"), f("wall_s"));
+    println!("  pictures: {}", runner::picture_path(store, &s.id, "stress_strain").display());
+    println!("            {}", runner::picture_path(store, &s.id, "cracks").display());
+}
+
+/// Runs `vspec load`.
+pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
+    let case = Case::read(&args.case)?;
+    let mut store = Store::open_existing(root)?;
+    let s = load_one(&mut store, &args.specimen, &case)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&result_json(&store, &s))?);
+    } else {
+        print_result(&store, &s);
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Runs `vspec results`.
+pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
+    let store = Store::open_existing(root)?;
+    let specimen = args.specimen.as_deref().map(|s| store.resolve(s)).transpose()?;
+    let mut rows = Vec::new();
+    for rec in store.list(Some("result"))? {
+        let m = &rec.meta;
+        if specimen.as_deref().is_some_and(|s| m["specimen"] != s)
+            || args.case.as_deref().is_some_and(|c| m["case_name"] != c)
+        {
+            continue;
+        }
+        let r = &m["report"];
+        rows.push(json!({
+            "id": rec.id,
+            "specimen": m["specimen"],
+            "shape": m["shape"],
+            "case": m["case_name"],
+            "peak_stress_mpa": r["peak_stress_mpa"],
+            "strain_at_peak": r["strain_at_peak"],
+            "e_mpa": r["e_mpa"],
+            "r2_linear": r["r2_linear"],
+            "broken": r["broken"],
+            "largest_fragment_mass_share": r["largest_fragment_mass_share"],
+        }));
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&rows)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{:<12} {:<12} {:<9} {:<12} {:>11} {:>10} {:>10} {:>8} {:>8}",
+        "id", "specimen", "shape", "case", "peak MPa", "ε_peak ‰", "E MPa", "R²", "broken"
+    );
+    for r in &rows {
+        let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+        let short = |k: &str| r[k].as_str().unwrap_or("").chars().take(12).collect::<String>();
+        println!(
+            "{:<12} {:<12} {:<9} {:<12} {:>11.4} {:>10.3} {:>10.2} {:>8.4} {:>8}",
+            short("id"),
+            short("specimen"),
+            short("shape"),
+            short("case"),
+            f("peak_stress_mpa"),
+            1000.0 * f("strain_at_peak"),
+            f("e_mpa"),
+            f("r2_linear"),
+            r["broken"]
+        );
+    }
+    println!("{} results", rows.len());
+    Ok(ExitCode::SUCCESS)
+}
