@@ -2,6 +2,7 @@
 
 mod aggregate;
 mod bench;
+mod cure;
 mod pack;
 mod spall1d;
 mod store;

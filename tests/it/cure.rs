@@ -1,0 +1,141 @@
+//! Curing and load cases through the CLI on a small B8 specimen (about 2,100 spheres): shape
+//! after stripping, Fig. 7's abrupt activation, tension to softening, a drop, the same ids on 1
+//! and 2 threads, and bad input that stores nothing.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::{tempdir, vspec, vspec_fails, vspec_json};
+
+/// B8 cut 2 on a 50 × 50 mm² section, packed: about 2,100 spheres, 28 mm high.
+fn small_packed(dir: &Path) -> String {
+    let a = vspec_json(
+        dir,
+        &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:50x50x60", "--seed", "1"],
+    );
+    let agg = a["id"].as_str().unwrap();
+    let p = vspec_json(dir, &["pack", "--aggregate", agg, "--formwork", "cube:50", "--seed", "1"]);
+    p["id"].as_str().unwrap().to_string()
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        let target = to.join(e.file_name());
+        if e.file_type().unwrap().is_dir() {
+            copy_dir(&e.path(), &target);
+        } else {
+            std::fs::copy(e.path(), target).unwrap();
+        }
+    }
+}
+
+/// `vspec … --json` in `dir` with RAYON_NUM_THREADS = `threads`.
+fn json_on(dir: &Path, threads: &str, args: &[&str]) -> Value {
+    let mut all = args.to_vec();
+    all.push("--json");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(&all)
+        .current_dir(dir)
+        .env_remove("VSPEC_STORE")
+        .env("RAYON_NUM_THREADS", threads)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{all:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
+}
+
+fn catalog_len(dir: &Path) -> usize {
+    vspec_json(dir, &["catalog"]).as_array().unwrap().len()
+}
+
+#[test]
+fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any_thread_count() {
+    let dir = tempdir();
+    let d = dir.path();
+    let packed = small_packed(d);
+    let twin = tempdir();
+    copy_dir(&d.join("specimens"), &twin.path().join("specimens"));
+
+    // Curing with the default slow ramp: bonds form, the specimen shrinks and keeps its shape.
+    let cured = json_on(d, "1", &["cure", &packed]);
+    let id = cured["id"].as_str().unwrap().to_string();
+    assert_eq!(cured["keeps_shape"], true, "{cured}");
+    assert!(num(&cured, "max_deformation_mm") < 0.01 * num(&cured, "d_min_mm"));
+    let (before, after, lost) =
+        (num(&cured, "contacts_before"), num(&cured, "contacts_after"), num(&cured, "contacts_lost"));
+    assert!(after > before && lost < 0.05 * after, "{cured}");
+    assert!(num(&cured, "shrinkage_axial") > 0.0 && num(&cured, "shrinkage_lateral") > 0.0);
+    // Fig. 7: switching cohesion on at once cracks the specimen: several times the losses.
+    let abrupt = json_on(d, "1", &["cure", &packed, "--ramp-ms", "0"]);
+    assert!(num(&abrupt, "contacts_lost") > 3.0 * lost, "abrupt {} vs slow {lost}", abrupt["contacts_lost"]);
+    // The same cured id on two threads, in a copy of the store made before curing.
+    let cured2 = json_on(twin.path(), "2", &["cure", &packed]);
+    assert_eq!(cured2["id"], cured["id"]);
+    assert_eq!(cured2["already_stored"], false);
+
+    // Tension: linear, then a peak, then softening with bonds breaking after the peak.
+    let ten = d.join("tension.toml");
+    std::fs::write(&ten, "kind = \"tension\"\n").unwrap();
+    let t = json_on(d, "1", &["load", &id, "--case", ten.to_str().unwrap()]);
+    assert!(num(&t, "peak_stress_mpa") > 0.0 && num(&t, "r2_linear") >= 0.99, "{t}");
+    assert_eq!(t["ended_by"], "stop_fraction");
+    assert!(num(&t, "broken") > num(&t, "broken_at_peak"));
+    assert!(num(&t, "transits_to_peak") >= 100.0, "the default rate is not quasi-static: {t}");
+    for png in ["stress_strain_png", "cracks_png"] {
+        assert!(Path::new(t[png].as_str().unwrap()).exists() || d.join(t[png].as_str().unwrap()).exists());
+    }
+    let t2 = json_on(twin.path(), "2", &["load", &id, "--case", ten.to_str().unwrap()]);
+    assert_eq!(t2["id"], t["id"]);
+    // A second run is a lookup.
+    assert_eq!(json_on(d, "1", &["load", &id, "--case", ten.to_str().unwrap()])["already_stored"], true);
+
+    // Compression to 0.5 % strain: linear start, and already above the tensile strength.
+    let comp = d.join("compression.toml");
+    std::fs::write(&comp, "kind = \"compression\"\nstrain_rate_per_ms = 1e-3\nmax_strain = 0.005\n").unwrap();
+    let c = json_on(d, "1", &["load", &id, "--case", comp.to_str().unwrap()]);
+    assert!(num(&c, "r2_linear") >= 0.99 && num(&c, "e_mpa") > 0.0, "{c}");
+    assert!(num(&c, "peak_stress_mpa") > num(&t, "peak_stress_mpa"), "compression {c} vs tension {t}");
+
+    // A drop from 100 mm leaves one piece with at least 95 % of the mass.
+    let drop = d.join("drop.toml");
+    std::fs::write(&drop, "kind = \"drop\"\nheight_mm = 100\n").unwrap();
+    let dr = json_on(d, "1", &["load", &id, "--case", drop.to_str().unwrap()]);
+    assert!(num(&dr, "largest_fragment_mass_share") >= 0.95, "{dr}");
+
+    let listed = vspec_json(d, &["results", "--specimen", &id]);
+    assert_eq!(listed.as_array().unwrap().len(), 3);
+    assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);
+
+    // Bad input: one line, non-zero exit, nothing stored.
+    let bad = |name: &str, text: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, text).unwrap();
+        p.to_str().unwrap().to_string()
+    };
+    let kind = bad("kind.toml", "kind = \"shear\"\n");
+    let key = bad("key.toml", "kind = \"compression\"\nrate = 1e-3\n");
+    let rate = bad("rate.toml", "kind = \"compression\"\nstrain_rate_per_ms = 0\n");
+    let n = catalog_len(d);
+    for (args, expect) in [
+        (vec!["load", id.as_str(), "--case", kind.as_str()], "shear"),
+        (vec!["load", id.as_str(), "--case", key.as_str()], "rate"),
+        (vec!["load", id.as_str(), "--case", rate.as_str()], "strain_rate_per_ms"),
+        (vec!["load", packed.as_str(), "--case", ten.to_str().unwrap()], "cured"),
+        (vec!["load", "0123456789abcdef", "--case", ten.to_str().unwrap()], "0123456789abcdef"),
+        (vec!["cure", id.as_str()], "packed"),
+        (vec!["cure", packed.as_str(), "--kappa", "-1"], "kappa"),
+        (vec!["cure", packed.as_str(), "--ramp-ms", "nan"], "ramp-ms"),
+    ] {
+        let err = vspec_fails(d, &args);
+        assert!(err.contains(expect), "{args:?}: {err}");
+    }
+    assert_eq!(catalog_len(d), n, "a refused command stored something");
+    let _ = vspec(d, &["verify"]);
+}
