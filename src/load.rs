@@ -201,7 +201,8 @@ pub struct LoadReport {
     pub e_mpa: f64,
     /// R² of that fit.
     pub r2_linear: f64,
-    /// Lateral over axial strain in the elastic range (−ε_lat/ε_ax at 30 % of the peak).
+    /// Lateral over axial strain in the elastic range, at 30 % of the peak (a Poisson ratio:
+    /// positive when the section widens in compression or narrows in tension).
     pub strain_ratio: f64,
     /// Bonds at the start of loading.
     pub bonds_before: usize,
@@ -496,7 +497,9 @@ fn axial(
         e_mpa: e,
         r2_linear: r2,
         strain_ratio: if ratio_at.strain > 0.0 {
-            -ratio_at.lateral_strain / ratio_at.strain
+            // Positive when the section widens in compression or narrows in tension.
+            let sign = if compression { 1.0 } else { -1.0 };
+            sign * ratio_at.lateral_strain / ratio_at.strain
         } else {
             f64::NAN
         },
