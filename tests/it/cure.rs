@@ -109,6 +109,16 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let dr = json_on(d, "1", &["load", &id, "--case", drop.to_str().unwrap()]);
     assert!(num(&dr, "largest_fragment_mass_share") >= 0.95, "{dr}");
 
+    // compare takes results too: clones on strength and stiffness (here two cases of one).
+    let cmp = vspec_json(d, &["compare", t["id"].as_str().unwrap(), c["id"].as_str().unwrap()]);
+    assert_eq!(
+        (cmp["same_aggregate"].clone(), cmp["same_case"].clone()),
+        (Value::Bool(true), Value::Bool(false))
+    );
+    let rel = num(&cmp, "max_rel_peak_diff");
+    let want = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa") - 1.0;
+    assert!((rel - want.abs()).abs() < 1e-9, "{cmp}");
+
     let listed = vspec_json(d, &["results", "--specimen", &id]);
     assert_eq!(listed.as_array().unwrap().len(), 3);
     assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);

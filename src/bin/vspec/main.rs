@@ -45,7 +45,8 @@ enum Command {
     /// Pack one aggregate into a cube, a cylinder and a prism of equal cross-section (clones).
     #[command(allow_negative_numbers = true)]
     Clones(pack::ClonesArgs),
-    /// The Cavalieri check: do clones of one aggregate reach the same fill height?
+    /// The Cavalieri check: do clones of one aggregate reach the same fill height? Given load
+    /// results, compares the clones' peak stress and modulus instead.
     Compare(pack::CompareArgs),
     /// Cure a packed specimen: stiffen, ramp κ (cohesion), strip the formwork, stand (§5.2).
     #[command(allow_negative_numbers = true)]

@@ -185,7 +185,8 @@ pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
 /// Arguments of `vspec compare`.
 #[derive(Args)]
 pub struct CompareArgs {
-    /// Packed specimens (ids or unique prefixes); the first is the reference
+    /// Packed specimens (ids or unique prefixes), or load results of clones; the first is the
+    /// reference
     #[arg(required = true, num_args = 2..)]
     ids: Vec<String>,
     /// Print JSON: {same_aggregate, specimens: [{id, shape, area_mm2, fill_height_mm, phi_bulk, …}], max_rel_height_diff, pass, …}
@@ -342,9 +343,71 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// Compares load results of clones on peak stress and modulus.
+fn compare_results(store: &Store, args: &CompareArgs) -> Result<ExitCode> {
+    use vspec::load::{ResultRow, compare_results};
+    let mut rows = Vec::new();
+    for given in &args.ids {
+        let id = store.resolve(given)?;
+        let rec = store.object(&id)?;
+        if rec.kind != "result" {
+            bail!("id = {given}: expected a result like the first id, not a {}", rec.kind);
+        }
+        let (m, r) = (&rec.meta, &rec.meta["report"]);
+        let text = |v: &Value| v.as_str().unwrap_or("").to_string();
+        rows.push(ResultRow {
+            id: id.clone(),
+            specimen: text(&m["specimen"]),
+            aggregate: text(&m["aggregate"]),
+            shape: text(&m["shape"]),
+            case_key: text(&m["case_key"]),
+            peak_stress_mpa: r["peak_stress_mpa"].as_f64().unwrap_or(f64::NAN),
+            e_mpa: r["e_mpa"].as_f64().unwrap_or(f64::NAN),
+            rel_peak_diff: 0.0,
+            rel_e_diff: 0.0,
+        });
+    }
+    let c = compare_results(rows);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&c)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "same aggregate: {}; same case: {}",
+        if c.same_aggregate { "yes" } else { "NO" },
+        if c.same_case { "yes" } else { "NO" }
+    );
+    println!(
+        "{:<12} {:<12} {:<9} {:>11} {:>9} {:>10} {:>9}",
+        "result", "specimen", "shape", "peak MPa", "Δ %", "E MPa", "Δ %"
+    );
+    for r in &c.results {
+        println!(
+            "{:<12} {:<12} {:<9} {:>11.4} {:>9.2} {:>10.2} {:>9.2}",
+            &r.id[..12],
+            r.specimen.chars().take(12).collect::<String>(),
+            r.shape,
+            r.peak_stress_mpa,
+            100.0 * r.rel_peak_diff,
+            r.e_mpa,
+            100.0 * r.rel_e_diff
+        );
+    }
+    println!(
+        "largest differences: peak {:.2} %, E {:.2} %",
+        100.0 * c.max_rel_peak_diff,
+        100.0 * c.max_rel_e_diff
+    );
+    Ok(ExitCode::SUCCESS)
+}
+
 /// Runs `vspec compare`.
 pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
     let store = Store::open_existing(root)?;
+    let first = store.resolve(&args.ids[0])?;
+    if store.object(&first)?.kind == "result" {
+        return compare_results(&store, &args);
+    }
     let mut specimens = Vec::new();
     let mut d_wall: f64 = 0.0;
     for given in &args.ids {
