@@ -45,7 +45,9 @@ pub struct CureParams {
     /// bond's cohesion, see [`crate::dem::NormalLaw::force_and_cohesion`]); 0 gives the paper's
     /// purely viscous tangential law. Default 0.5.
     pub mu: f64,
-    /// Tangential spring stiffness with μ > 0, N/mm. Default 100.
+    /// Tangential spring stiffness with μ > 0, N/mm. Default 10 (about a third of the normal
+    /// stiffness of a 2.5 mm bond at κ = 1e-4 and k = 1000 MPa, which gives a Poisson ratio
+    /// near 0.2; scale it with k).
     pub kt_n_per_mm: f64,
     /// Largest relative overlap s = h/d_min expected, for the time-step estimate. Default 0.05.
     pub s_max: f64,
@@ -71,7 +73,7 @@ impl Default for CureParams {
             gamma_n_per_ms: 5.0,
             gamma_t_per_ms: 2.0,
             mu: 0.5,
-            kt_n_per_mm: 100.0,
+            kt_n_per_mm: 10.0,
             s_max: 0.05,
             rotations: false,
             gravity_mm_per_ms2: 9.81e-3,

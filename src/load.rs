@@ -22,23 +22,25 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Axial {
-    /// Nominal strain rate: plate (grip) speed over the initial length, 1/ms. Default: 2e-4
+    /// Nominal strain rate: plate (grip) speed over the initial length, 1/ms. Default: 1e-3
     /// for compression, 7e-5 for tension — quasi-static, see the README (≥ 100 wave transits
     /// to the peak, reported as `transits_to_peak`).
     pub strain_rate_per_ms: Option<f64>,
-    /// Compression only: how the load is applied. `"glued"` (default): the particles within
-    /// one D_max of each end move rigidly with the platens (fully rough, bonded platens, the
-    /// white zone of the paper's Fig. 9). `"plates"`: rigid wall plates with Coulomb friction
-    /// `mu_plate`; their contacts with the rough end faces seat gradually (the volume law's
-    /// wall contact stiffens with the overlap), which gives a toe at the start of the curve.
-    /// Tension always glues the end layers to the grips.
+    /// How the load is applied. `"lubricated"` (default): the particles within one D_max of
+    /// each end move axially with the platens (grips) and freely sideways (bonded, lubricated
+    /// platens; the white zone of the paper's Fig. 9). `"glued"`: they move rigidly with them
+    /// (fully rough platens, which confine the ends). `"plates"` (compression only): rigid wall
+    /// plates with Coulomb friction `mu_plate`; their contacts with the rough end faces seat
+    /// gradually (the volume law's wall contact stiffens with the overlap), which gives a toe
+    /// at the start of the curve.
     pub loading: Option<Loading>,
     /// Coulomb friction μ between the specimen and the compression plates (`loading =
-    /// "plates"`). Default 0 (lubricated).
+    /// "plates"`). Default 0.
     pub mu_plate: Option<f64>,
-    /// The run ends at this nominal strain. Default 0.03 (compression), 0.01 (tension).
+    /// The run ends at this nominal strain. Default 0.06 (compression), 0.01 (tension).
     pub max_strain: Option<f64>,
-    /// … or once the stress has fallen to this fraction of the peak after it. Default 0.5.
+    /// … or once, past the peak and with bonds breaking, the stress has fallen to this
+    /// fraction of the peak. Default 0.7 (compression), 0.5 (tension).
     pub stop_fraction: Option<f64>,
 }
 
@@ -48,6 +50,8 @@ pub struct Axial {
 pub enum Loading {
     /// The end layers move with the platens.
     Glued,
+    /// The end layers move axially with the platens and freely sideways.
+    Lubricated,
     /// Rigid frictional wall plates.
     Plates,
 }
@@ -109,16 +113,16 @@ impl Case {
 
     /// The case with every default filled in.
     pub fn resolved(self) -> Self {
-        let axial = |a: Axial, rate: f64, max_strain: f64| Axial {
+        let axial = |a: Axial, rate: f64, max_strain: f64, stop: f64| Axial {
             strain_rate_per_ms: Some(a.strain_rate_per_ms.unwrap_or(rate)),
-            loading: Some(a.loading.unwrap_or(Loading::Glued)),
+            loading: Some(a.loading.unwrap_or(Loading::Lubricated)),
             mu_plate: Some(a.mu_plate.unwrap_or(0.0)),
             max_strain: Some(a.max_strain.unwrap_or(max_strain)),
-            stop_fraction: Some(a.stop_fraction.unwrap_or(0.5)),
+            stop_fraction: Some(a.stop_fraction.unwrap_or(stop)),
         };
         match self {
-            Case::Compression(a) => Case::Compression(axial(a, 2e-4, 0.03)),
-            Case::Tension(a) => Case::Tension(axial(a, 7e-5, 0.01)),
+            Case::Compression(a) => Case::Compression(axial(a, 1e-3, 0.06, 0.7)),
+            Case::Tension(a) => Case::Tension(axial(a, 7e-5, 0.01, 0.5)),
             Case::Drop(d) => Case::Drop(DropCase {
                 height_mm: Some(d.height_mm.unwrap_or(100.0)),
                 after_ms: Some(d.after_ms.unwrap_or(10.0)),
@@ -131,6 +135,9 @@ impl Case {
         let get = |v: Option<f64>| v.unwrap_or(f64::NAN);
         match self {
             Case::Compression(a) | Case::Tension(a) => {
+                if matches!(self, Case::Tension(_)) && a.loading == Some(Loading::Plates) {
+                    return Err(Error::invalid("loading", "plates", "glued or lubricated grips in tension"));
+                }
                 check("strain_rate_per_ms", get(a.strain_rate_per_ms), "1/ms", true)?;
                 check("mu_plate", get(a.mu_plate), "", false)?;
                 let m = get(a.max_strain);
@@ -156,7 +163,14 @@ impl Case {
         match self {
             Case::Compression(a) | Case::Tension(a) => vec![
                 ("strain_rate_per_ms", get(a.strain_rate_per_ms)),
-                ("plates", if a.loading == Some(Loading::Plates) { 1.0 } else { 0.0 }),
+                (
+                    "loading",
+                    match a.loading {
+                        Some(Loading::Glued) | None => 0.0,
+                        Some(Loading::Lubricated) => 1.0,
+                        Some(Loading::Plates) => 2.0,
+                    },
+                ),
                 ("mu_plate", get(a.mu_plate)),
                 ("max_strain", get(a.max_strain)),
                 ("stop_fraction", get(a.stop_fraction)),
@@ -412,8 +426,14 @@ fn axial(
         world.set_wall_velocity(1, [0.0, 0.0, -speed])?;
     } else {
         world.set_walls(&[])?;
-        world.drive(&low, [0.0; 3]);
-        world.drive(&high, [0.0, 0.0, if compression { -speed } else { speed }]);
+        let v = if compression { -speed } else { speed };
+        if a.loading == Some(Loading::Lubricated) {
+            world.drive_axial(&low, 0.0);
+            world.drive_axial(&high, v);
+        } else {
+            world.drive(&low, [0.0; 3]);
+            world.drive(&high, [0.0, 0.0, v]);
+        }
     }
     // Lateral strain: the middle third's mean distance from the initial axis.
     let mass: f64 = state.m_g.iter().sum();

@@ -169,6 +169,8 @@ pub struct World<L: NormalLaw> {
     track_history: bool,
     track_kappa: bool,
     r_min: f64,
+    /// Prescribed z velocities (NaN: free), internal order; empty when none is driven axially.
+    axial: Vec<f64>,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -230,6 +232,7 @@ impl<L: NormalLaw> World<L> {
             ft_is_gravity: false,
             r_min,
             track_history,
+            axial: Vec::new(),
         };
         drop(bodies);
         let dt_max = world.dt_max();
@@ -281,6 +284,9 @@ impl<L: NormalLaw> World<L> {
             self.mass.push([b.m, 1.0 / b.m, 1.0 / b.inertia()]);
             self.x_ref.push(b.x.map(|c| c as f32));
             self.id.push(first + k as u32);
+            if !self.axial.is_empty() {
+                self.axial.push(f64::NAN);
+            }
             self.r_min = self.r_min.min(b.r);
         }
         self.rebuild();
@@ -456,6 +462,20 @@ impl<L: NormalLaw> World<L> {
         }
     }
 
+    /// Prescribes the z velocity `vz` (mm/ms) of the particles with `group[id]` true, leaving
+    /// x and y free: lubricated, bonded platens. Calling it again changes the velocity.
+    pub fn drive_axial(&mut self, group: &[bool], vz: f64) {
+        if self.axial.is_empty() {
+            self.axial = vec![f64::NAN; self.len()];
+        }
+        for k in 0..self.len() {
+            if group.get(self.id[k] as usize).copied().unwrap_or(false) {
+                self.axial[k] = vz;
+                self.vw[k][0][2] = vz;
+            }
+        }
+    }
+
     /// The force the other particles and the walls exert on the particles with `group[id]`
     /// true at the last step (gravity excluded), N; summed in internal order.
     pub fn force_on(&self, group: &[bool]) -> Vec3 {
@@ -610,6 +630,9 @@ impl<L: NormalLaw> World<L> {
         permute_in_place(&mut self.vw, &old, 1);
         permute_in_place(&mut self.mass, &old, 1);
         permute_in_place(&mut self.id, &old, 1);
+        if !self.axial.is_empty() {
+            permute_in_place(&mut self.axial, &old, 1);
+        }
         // Forces are recomputed after every rebuild: ft needs no permutation.
         old
     }
@@ -811,6 +834,7 @@ impl<L: NormalLaw> World<L> {
             (&self.law, &self.wall_tang, &self.list, &self.slots, &self.faces, &self.face_wall);
         let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
         let walls = self.walls;
+        let axial = &self.axial;
         let n = xr.len();
         let wall_lens: Vec<usize> = (0..n)
             .step_by(CHUNK)
@@ -882,6 +906,9 @@ impl<L: NormalLaw> World<L> {
                     *ftk = [f, tq];
                     if kick != 0.0 {
                         *vwk = [add(v, scale(f, kick * dt * inv_m)), add(w, scale(tq, kick * dt * inv_i))];
+                        if !axial.is_empty() && !axial[i].is_nan() {
+                            vwk[0][2] = axial[i];
+                        }
                     }
                     let v2 = norm2(vwk[0]);
                     v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
@@ -906,6 +933,7 @@ impl<L: NormalLaw> World<L> {
         let dt = self.params.dt_ms;
         let half = 0.5 * dt;
         let g = self.params.gravity;
+        let axial = &self.axial;
         let moved: f64 = (
             self.xr.par_chunks_mut(CHUNK),
             self.vw.par_chunks_mut(CHUNK),
@@ -914,11 +942,17 @@ impl<L: NormalLaw> World<L> {
             self.x_ref.par_chunks(CHUNK),
         )
             .into_par_iter()
-            .map(|(xr, vw, ft, mass, x_ref)| {
+            .enumerate()
+            .map(|(c, (xr, vw, ft, mass, x_ref))| {
                 let mut worst: f64 = 0.0;
-                for ((((p, vwk), ftk), m), x0) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref) {
+                for (k, ((((p, vwk), ftk), m), x0)) in
+                    xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
+                {
                     let [f, t] = *ftk;
-                    let v = add(vwk[0], scale(f, half * m[1]));
+                    let mut v = add(vwk[0], scale(f, half * m[1]));
+                    if !axial.is_empty() && !axial[c * CHUNK + k].is_nan() {
+                        v[2] = axial[c * CHUNK + k];
+                    }
                     *vwk = [v, add(vwk[1], scale(t, half * m[2]))];
                     *ftk = [scale(g, m[0]), [0.0; 3]];
                     let x = add([p[0], p[1], p[2]], scale(v, dt));

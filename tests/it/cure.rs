@@ -96,12 +96,17 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     // A second run is a lookup.
     assert_eq!(json_on(d, "1", &["load", &id, "--case", ten.to_str().unwrap()])["already_stored"], true);
 
-    // Compression to 0.5 % strain: linear start, and already above the tensile strength.
+    // Compression (defaults: lubricated bonded platens): linear to 30 % of the peak, a peak,
+    // softening; bonds break before and after the peak; stronger than in tension.
     let comp = d.join("compression.toml");
-    std::fs::write(&comp, "kind = \"compression\"\nstrain_rate_per_ms = 1e-3\nmax_strain = 0.005\n").unwrap();
+    std::fs::write(&comp, "kind = \"compression\"\n").unwrap();
     let c = json_on(d, "1", &["load", &id, "--case", comp.to_str().unwrap()]);
     assert!(num(&c, "r2_linear") >= 0.99 && num(&c, "e_mpa") > 0.0, "{c}");
-    assert!(num(&c, "peak_stress_mpa") > num(&t, "peak_stress_mpa"), "compression {c} vs tension {t}");
+    assert_eq!(c["ended_by"], "stop_fraction", "no softening: {c}");
+    assert!(num(&c, "broken_at_peak") > 0.0 && num(&c, "broken") > num(&c, "broken_at_peak"));
+    assert!(num(&c, "transits_to_peak") >= 100.0, "{c}");
+    let ratio = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa");
+    assert!(ratio > 2.0, "compression/tension = {ratio}");
 
     // A drop from 100 mm leaves one piece with at least 95 % of the mass.
     let drop = d.join("drop.toml");
@@ -148,4 +153,34 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     }
     assert_eq!(catalog_len(d), n, "a refused command stored something");
     let _ = vspec(d, &["verify"]);
+}
+
+#[test]
+fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
+    let dir = tempdir();
+    let d = dir.path();
+    let q = vspec_json(d, &["quickstart"]);
+    let clones = q["clones"].as_object().unwrap();
+    assert_eq!(clones.len(), 3);
+    for (shape, c) in clones {
+        for key in ["packed", "cured", "compression", "tension"] {
+            assert!(c[key].is_string(), "{shape}: {key}");
+        }
+        let show = vspec_json(d, &["show", c["cured"].as_str().unwrap()]);
+        assert_eq!(show["meta"]["cure_report"]["keeps_shape"], true, "{shape}");
+    }
+    for p in q["pictures"].as_array().unwrap() {
+        assert!(d.join(p.as_str().unwrap()).is_file(), "{p}");
+    }
+    // A second run finds every object in the store: the same ids, nothing new.
+    let n = catalog_len(d);
+    let again = vspec_json(d, &["quickstart"]);
+    assert_eq!(again["clones"], q["clones"]);
+    assert_eq!(catalog_len(d), n);
+    // The readable form prints the tables.
+    let out = vspec(d, &["quickstart"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success() && text.contains("the strength table") && text.contains("same aggregate: yes")
+    );
 }

@@ -43,6 +43,9 @@ pub struct CureArgs {
     /// Interparticle Coulomb friction μ, limited at μ(f⊥ + cohesion) (0: the paper's viscous law) [default: 0.5]
     #[arg(long, value_name = "MU")]
     mu: Option<f64>,
+    /// Tangential spring stiffness with μ > 0, N/mm [default: 10]
+    #[arg(long, value_name = "N_PER_MM")]
+    kt: Option<f64>,
     /// Print JSON
     #[arg(long)]
     json: bool,
@@ -62,6 +65,7 @@ impl CureArgs {
             gamma_n_per_ms: self.gamma_n.unwrap_or(d.gamma_n_per_ms),
             gamma_t_per_ms: self.gamma_t.unwrap_or(d.gamma_t_per_ms),
             mu: self.mu.unwrap_or(d.mu),
+            kt_n_per_mm: self.kt.unwrap_or(d.kt_n_per_mm),
             ..d
         }
     }

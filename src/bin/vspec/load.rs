@@ -29,13 +29,13 @@ pub struct LoadArgs {
 pub struct ResultsArgs {
     /// Only results of this specimen (id or prefix)
     #[arg(long, value_name = "ID")]
-    specimen: Option<String>,
+    pub specimen: Option<String>,
     /// Only results of this case kind (compression, tension, drop)
     #[arg(long, value_name = "NAME")]
-    case: Option<String>,
+    pub case: Option<String>,
     /// Print JSON
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 /// Runs a case with a progress line on stderr when it is a terminal.

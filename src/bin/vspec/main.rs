@@ -6,6 +6,7 @@ mod cure;
 mod grading;
 mod load;
 mod pack;
+mod quickstart;
 mod spall1d;
 mod store;
 
@@ -27,6 +28,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// The whole pipeline on the default store: a B8 aggregate, three clones on 50 × 50 mm²,
+    /// curing, compression and tension; prints the catalog, the Cavalieri comparison and the
+    /// strength table, and writes the pictures.
+    Quickstart(quickstart::QuickstartArgs),
     /// The paper's 1D spall model (§2, eqs 1–13): a chain of overlapping segments, its left end
     /// driven by a velocity ramp and then released, integrated with Störmer–Verlet.
     #[command(allow_negative_numbers = true)]
@@ -86,6 +91,7 @@ fn main() -> ExitCode {
     };
     let root = cli.store;
     let result = match cli.command {
+        Command::Quickstart(args) => quickstart::run(&root, args),
         Command::Spall1d(args) => spall1d::run(args),
         Command::Grading(cmd) => grading::run(cmd),
         Command::Aggregate(args) => aggregate::run(&root, args),

@@ -145,21 +145,48 @@ enum ColorArg {
     Contacts,
 }
 
+/// Draws the stored specimen `id` to `png`, with its legend.
+fn draw_specimen(
+    store: &Store,
+    id: &str,
+    png: &Path,
+    view: vspec::report::render::View,
+    coloring: vspec::report::render::Coloring,
+    width: usize,
+) -> Result<()> {
+    let rec = store.object(id)?;
+    if rec.kind != "specimen" {
+        bail!("id = {id}: expected a specimen, not a {}", rec.kind);
+    }
+    let (x, d) = runner::specimen_spheres(store, id)?;
+    let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
+    let contacts = vspec::dem::neighbours::contact_counts(&vspec::dem::neighbours::spheres(&x, &r));
+    let legend = format!(
+        "{} {} {} ({}), {} particles",
+        &id[..12],
+        rec.meta["state"].as_str().unwrap_or(""),
+        rec.meta["formwork"]["spec"].as_str().unwrap_or(""),
+        rec.meta["formwork"]["shape"].as_str().unwrap_or(""),
+        x.len()
+    );
+    vspec::report::render::render(png, &x, &d, &contacts, view, coloring, &legend, width)?;
+    Ok(())
+}
+
+/// Draws a specimen seen obliquely, coloured by size, 900 pixels wide.
+pub fn render_specimen(store: &Store, id: &str, png: &Path) -> Result<()> {
+    use vspec::report::render::{Coloring, View};
+    draw_specimen(store, id, png, View::Iso, Coloring::Size, 900)
+}
+
 /// Runs `vspec render`.
 pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
-    use vspec::report::render::{self, Coloring, View};
+    use vspec::report::render::{Coloring, View};
     if !(200..=8000).contains(&args.width) {
         bail!("width = {}: expected 200 to 8000 pixels", args.width);
     }
     let store = Store::open_existing(root)?;
     let id = store.resolve(&args.id)?;
-    let rec = store.object(&id)?;
-    if rec.kind != "specimen" {
-        bail!("id = {}: expected a specimen, not a {}", args.id, rec.kind);
-    }
-    let (x, d) = runner::specimen_spheres(&store, &id)?;
-    let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
-    let contacts = vspec::dem::neighbours::contact_counts(&vspec::dem::neighbours::spheres(&x, &r));
     let view = match args.view {
         ViewArg::Side => View::Side,
         ViewArg::Top => View::Top,
@@ -170,14 +197,7 @@ pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
         ColorArg::Height => Coloring::Height,
         ColorArg::Contacts => Coloring::Contacts,
     };
-    let legend = format!(
-        "{} {} ({}), {} particles",
-        &id[..12],
-        rec.meta["formwork"]["spec"].as_str().unwrap_or(""),
-        rec.meta["formwork"]["shape"].as_str().unwrap_or(""),
-        x.len()
-    );
-    render::render(&args.png, &x, &d, &contacts, view, coloring, &legend, args.width)?;
+    draw_specimen(&store, &id, &args.png, view, coloring, args.width)?;
     println!("wrote {}", args.png.display());
     Ok(ExitCode::SUCCESS)
 }
@@ -188,10 +208,10 @@ pub struct CompareArgs {
     /// Packed specimens (ids or unique prefixes), or load results of clones; the first is the
     /// reference
     #[arg(required = true, num_args = 2..)]
-    ids: Vec<String>,
+    pub ids: Vec<String>,
     /// Print JSON: {same_aggregate, specimens: [{id, shape, area_mm2, fill_height_mm, phi_bulk, …}], max_rel_height_diff, pass, …}
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 /// A progress line on stderr: particles in, layers, simulated time and the settling measure.
@@ -260,7 +280,7 @@ fn print_pack(s: &Stored) {
 }
 
 /// Packs, with a progress line on stderr when it is a terminal.
-fn pack_one(store: &mut Store, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
+pub fn pack_one(store: &mut Store, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
     let agg = store.resolve(aggregate)?;
@@ -290,7 +310,7 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
 }
 
 /// The formwork spec of `shape` with cross-section `area` mm².
-fn clone_spec(shape: &str, prism: &str, area: f64) -> Result<String> {
+pub fn clone_spec(shape: &str, prism: &str, area: f64) -> Result<String> {
     Ok(match shape {
         "cube" => format!("cube:{:?}", area.sqrt()),
         "cylinder" => format!("cylinder:{:?}", (4.0 * area / std::f64::consts::PI).sqrt()),

@@ -15,14 +15,14 @@ use vspec::store::parquet::ColumnData;
 pub struct CatalogArgs {
     /// Only objects of this kind.
     #[arg(long, value_enum)]
-    kind: Option<Kind>,
+    pub kind: Option<Kind>,
     /// Print JSON: [{id, id_prefix, kind, created_utc, summary}].
     #[arg(long)]
-    json: bool,
+    pub json: bool,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
-enum Kind {
+pub enum Kind {
     Aggregate,
     Specimen,
     Case,

@@ -1,0 +1,133 @@
+//! `vspec quickstart`: the whole pipeline on the default store, in about a minute and a half.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::Result;
+use clap::Args;
+use serde_json::json;
+use vspec::aggregate::{AggregateParams, Convention, Fill};
+use vspec::cure::CureParams;
+use vspec::geometry::formwork::Formwork;
+use vspec::grading::{GradingCurve, Within};
+use vspec::load::{Axial, Case};
+use vspec::pack::PackParams;
+use vspec::runner;
+use vspec::store::Store;
+
+use crate::{cure, load, pack, store};
+
+/// Arguments of `vspec quickstart`.
+#[derive(Args)]
+pub struct QuickstartArgs {
+    /// Where the specimen pictures go
+    #[arg(long, value_name = "DIR", default_value = "quickstart")]
+    out: PathBuf,
+    /// Print JSON: {aggregate, clones: {shape: {packed, cured, compression, tension}}, pictures, wall_s}
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `vspec quickstart`: a B8 aggregate (cut 2 mm, about 2,100 spheres), three clones on a
+/// 50 × 50 mm² section, curing, compression and tension on each; prints the catalog, the
+/// Cavalieri comparison and the strength table, and writes the pictures.
+pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
+    let start = Instant::now();
+    let say = |text: &str| {
+        if !args.json {
+            println!("{text}");
+        }
+    };
+    let mut store = Store::open(root)?;
+    let fill = "box:50x50x60";
+    let params = AggregateParams {
+        grading: GradingCurve::resolve("B8")?,
+        cut_mm: 2.0,
+        volume_mm3: Fill::parse(fill)?.volume_mm3(),
+        phi: 0.70,
+        convention: Convention::Total,
+        within: Within::LogUniform,
+        density_g_per_mm3: 2.65e-3,
+        seed: 1,
+    };
+    let agg = runner::store_aggregate(&mut store, &params, fill)?;
+    say(&format!("1. aggregate {}: {}", &agg.id[..12], agg.record.summary));
+    std::fs::create_dir_all(&args.out)?;
+    let (pack_p, cure_p) = (PackParams::default(), CureParams::default());
+    let compression = Case::Compression(Axial::default()).resolved();
+    let tension = Case::Tension(Axial::default()).resolved();
+    let mut clones = serde_json::Map::new();
+    let (mut packed_ids, mut result_ids, mut pictures) = (Vec::new(), Vec::new(), Vec::new());
+    for shape in ["cube", "cylinder", "prism"] {
+        let formwork = Formwork::parse(&pack::clone_spec(shape, "regular:3", 2500.0)?)?;
+        let p = pack::pack_one(&mut store, &agg.id, &formwork, &pack_p)?;
+        let c = cure::cure_one(&mut store, &p.id, &cure_p)?;
+        let cr = &c.record.meta["cure_report"];
+        say(&format!(
+            "2. {shape}: packed {} ({} spheres, fill {:.2} mm); 3. cured {} ({} bonds, {} lost, keeps shape: {})",
+            &p.id[..12],
+            p.record.meta["report"]["count"],
+            p.record.meta["report"]["fill_height_mm"].as_f64().unwrap_or(f64::NAN),
+            &c.id[..12],
+            cr["contacts_after"],
+            cr["contacts_lost"],
+            cr["keeps_shape"]
+        ));
+        let png = args.out.join(format!("{shape}.png"));
+        crate::pack::render_specimen(&store, &c.id, &png)?;
+        pictures.push(png);
+        let lc = load::load_one(&mut store, &c.id, &compression)?;
+        let lt = load::load_one(&mut store, &c.id, &tension)?;
+        for r in [&lc, &lt] {
+            pictures.push(runner::picture_path(&store, &r.id, "stress_strain"));
+            pictures.push(runner::picture_path(&store, &r.id, "cracks"));
+        }
+        let peak =
+            |s: &runner::Stored| s.record.meta["report"]["peak_stress_mpa"].as_f64().unwrap_or(f64::NAN);
+        say(&format!(
+            "4. {shape}: compression peak {:.4} MPa, tension peak {:.4} MPa (ratio {:.1})",
+            peak(&lc),
+            peak(&lt),
+            peak(&lc) / peak(&lt)
+        ));
+        packed_ids.push(p.id.clone());
+        result_ids.push((lc.id.clone(), lt.id.clone()));
+        clones.insert(
+            shape.into(),
+            json!({"packed": p.id, "cured": c.id, "compression": lc.id, "tension": lt.id}),
+        );
+    }
+    drop(store);
+    let wall_s = start.elapsed().as_secs_f64();
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&json!({
+                "aggregate": agg.id,
+                "clones": clones,
+                "pictures": pictures,
+                "wall_s": wall_s,
+            }))?
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!("\n5. the catalog");
+    store::catalog(root, store::CatalogArgs { kind: None, json: false })?;
+    println!("\nthe Cavalieri comparison of the packed clones");
+    pack::compare(root, pack::CompareArgs { ids: packed_ids, json: false })?;
+    println!("\nthe strength table");
+    load::results(root, load::ResultsArgs { specimen: None, case: None, json: false })?;
+    for (label, pick) in [("compression", 0usize), ("tension", 1)] {
+        println!("\nclones in {label}");
+        let ids: Vec<String> =
+            result_ids.iter().map(|r| if pick == 0 { r.0.clone() } else { r.1.clone() }).collect();
+        pack::compare(root, pack::CompareArgs { ids, json: false })?;
+    }
+    println!("\npictures:");
+    for p in &pictures {
+        println!("  {}", p.display());
+    }
+    println!("\nquickstart done in {wall_s:.1} s");
+    Ok(ExitCode::SUCCESS)
+}
