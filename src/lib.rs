@@ -16,6 +16,7 @@
 
 pub mod aggregate;
 pub mod bench;
+pub mod campaign;
 pub mod cavalieri;
 pub mod cure;
 pub mod dem;

@@ -387,32 +387,78 @@ pub fn picture_path(store: &Store, id: &str, what: &str) -> std::path::PathBuf {
     store.root().join("pictures").join(format!("{id}.{what}.png"))
 }
 
-/// Runs the resolved `case` on the stored cured specimen `specimen_id` and stores the `result`
-/// (tables `series`: `t_ms`, `strain`, `stress_mpa`, `lateral_strain`, `broken`; and `broken`:
-/// the bonds that broke, `i`, `j`), with the specimen as its parent, or returns the stored
-/// one. Writes the stress–strain and crack PNGs beside the store's objects.
-pub fn store_loaded(
-    store: &mut Store,
-    specimen_id: &str,
-    case: &Case,
-    progress: &mut dyn FnMut(&load::Progress),
-) -> Result<Stored> {
+/// A load case to run on a stored cured specimen: everything read from the store, so that the
+/// simulation ([`LoadJob::run`]) needs no store and jobs can run in parallel.
+#[derive(Debug, Clone)]
+pub struct LoadJob {
+    /// The specimen's catalog row.
+    pub specimen: ObjectRecord,
+    /// The resolved case.
+    pub case: Case,
+    case_key: String,
+    recipe: Recipe,
+    state: State,
+    cure: CureParams,
+    area_mm2: f64,
+}
+
+/// A (specimen, case) pair: stored already, or to be run.
+#[derive(Debug, Clone)]
+pub enum LoadPair {
+    /// The result was in the store.
+    Stored(Box<Stored>),
+    /// It must be computed.
+    Todo(Box<LoadJob>),
+}
+
+/// Looks the pair up; if absent, reads what its simulation needs. Refuses a specimen that is
+/// not cured and an invalid case.
+pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case) -> Result<LoadPair> {
     let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
     case.validate()?;
     let case_key = case_recipe(case).key();
     let recipe = Recipe::new("load", 2)
         .with("specimen", RecipeValue::Str(rec.id.clone()))
         .with("case", RecipeValue::Str(case_key.clone()));
+    if let Some(id) = store.recipe_object(&recipe.key())? {
+        let record = store.object(&id)?;
+        return Ok(LoadPair::Stored(Box::new(Stored {
+            id,
+            recipe_key: recipe.key(),
+            already_stored: true,
+            record,
+        })));
+    }
     let id = rec.id.clone();
-    let mut pictures = None;
-    let stored = memo(store, &recipe, &[("specimen", &id)], |store| {
-        let cure: CureParams = serde_json::from_value(rec.meta["cure_params"].clone())
-            .map_err(|e| Error::Store(format!("{id}: meta cure_params: {e}")))?;
-        let area = rec.meta["formwork"]["area_mm2"]
-            .as_f64()
-            .ok_or_else(|| Error::Store(format!("{id}: meta lacks formwork.area_mm2")))?;
-        let state = State::read(store, &id)?;
-        let out = load::run(&state, &cure, area, case, progress)?;
+    let cure: CureParams = serde_json::from_value(rec.meta["cure_params"].clone())
+        .map_err(|e| Error::Store(format!("{id}: meta cure_params: {e}")))?;
+    let area_mm2 = rec.meta["formwork"]["area_mm2"]
+        .as_f64()
+        .ok_or_else(|| Error::Store(format!("{id}: meta lacks formwork.area_mm2")))?;
+    let state = State::read(store, &id)?;
+    Ok(LoadPair::Todo(Box::new(LoadJob {
+        specimen: rec,
+        case: *case,
+        case_key,
+        recipe,
+        state,
+        cure,
+        area_mm2,
+    })))
+}
+
+impl LoadJob {
+    /// Runs the simulation.
+    pub fn run(&self, progress: &mut dyn FnMut(&load::Progress)) -> Result<load::Loaded> {
+        load::run(&self.state, &self.cure, self.area_mm2, &self.case, progress)
+    }
+
+    /// Stores the outcome `out` of [`LoadJob::run`] as a `result` (tables `series`: `t_ms`,
+    /// `strain`, `stress_mpa`, `lateral_strain`, `broken`; and `broken`: the bonds that broke,
+    /// `i`, `j`) with the specimen as its parent, and writes its stress–strain and crack PNGs.
+    pub fn finish(self, store: &mut Store, out: &load::Loaded) -> Result<Stored> {
+        let (rec, case) = (&self.specimen, &self.case);
+        let id = rec.id.clone();
         let r = &out.report;
         let shape = rec.meta["formwork"]["shape"].as_str().unwrap_or("").to_string();
         let summary = match case {
@@ -464,17 +510,32 @@ pub fn store_loaded(
                 "aggregate": rec.meta["aggregate"],
                 "case": case,
                 "case_name": case.kind(),
-                "case_key": case_key,
+                "case_key": self.case_key,
                 "report": r,
             }),
         };
-        pictures = Some((out, state.d_mm, shape));
-        Ok(object)
-    })?;
-    if let Some((out, d, shape)) = pictures {
-        write_pictures(store, &stored.id, case, &out, &d, &shape)?;
+        let result_id = store.put(&object, &self.recipe, &[("specimen", &id)])?;
+        let record = store.object(&result_id)?;
+        write_pictures(store, &result_id, case, out, &self.state.d_mm, &shape)?;
+        Ok(Stored { id: result_id, recipe_key: self.recipe.key(), already_stored: false, record })
     }
-    Ok(stored)
+}
+
+/// Runs the resolved `case` on the stored cured specimen `specimen_id` and stores the result
+/// (see [`LoadJob::finish`]), or returns the stored one.
+pub fn store_loaded(
+    store: &mut Store,
+    specimen_id: &str,
+    case: &Case,
+    progress: &mut dyn FnMut(&load::Progress),
+) -> Result<Stored> {
+    match prepare_load(store, specimen_id, case)? {
+        LoadPair::Stored(s) => Ok(*s),
+        LoadPair::Todo(job) => {
+            let out = job.run(progress)?;
+            job.finish(store, &out)
+        }
+    }
 }
 
 /// The stress–strain (or plate-force) plot and the crack picture of a result.

@@ -9,7 +9,8 @@
 //! per table, in order of table name:
 //!     table name 0x00, u64 LE rows, u32 LE columns
 //!     per column, in the layout's order:
-//!         column name 0x00, u8 type (1 = f64, 2 = u32, 3 = u16)
+//!         column name 0x00, u8 type (1 = f64, 2 = u32, 3 = u16, 7 = UTF-8 strings, each
+//!         prefixed by its u64 LE byte length)
 //!         all values, little-endian (f64 as its IEEE-754 bit pattern)
 //! ```
 //!
@@ -65,6 +66,13 @@ pub fn content_id(layout: &str, tables: &[TableRef<'_>]) -> String {
                 ColumnData::U16(v) => {
                     h.update([3]);
                     v.iter().for_each(|x| buf.extend_from_slice(&x.to_le_bytes()));
+                }
+                ColumnData::Str(v) => {
+                    h.update([7]);
+                    for x in v.iter() {
+                        buf.extend_from_slice(&(x.len() as u64).to_le_bytes());
+                        buf.extend_from_slice(x.as_bytes());
+                    }
                 }
             }
             h.update(&buf);

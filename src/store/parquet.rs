@@ -5,7 +5,7 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, UInt16Array, UInt32Array};
+use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -25,6 +25,8 @@ pub enum ColumnData<'a> {
     U32(&'a [u32]),
     /// Unsigned 16-bit integers.
     U16(&'a [u16]),
+    /// UTF-8 strings (result tables: ids, names).
+    Str(&'a [String]),
 }
 
 /// The values of one column, owned (as read back from a file).
@@ -65,6 +67,7 @@ impl ColumnData<'_> {
             Self::F64(v) => v.len(),
             Self::U32(v) => v.len(),
             Self::U16(v) => v.len(),
+            Self::Str(v) => v.len(),
         }
     }
 
@@ -79,6 +82,7 @@ impl ColumnData<'_> {
             Self::F64(v) => format!("{}", v[row]),
             Self::U32(v) => v[row].to_string(),
             Self::U16(v) => v[row].to_string(),
+            Self::Str(v) => v[row].clone(),
         }
     }
 
@@ -87,6 +91,7 @@ impl ColumnData<'_> {
             Self::F64(_) => DataType::Float64,
             Self::U32(_) => DataType::UInt32,
             Self::U16(_) => DataType::UInt16,
+            Self::Str(_) => DataType::Utf8,
         }
     }
 
@@ -95,6 +100,7 @@ impl ColumnData<'_> {
             Self::F64(v) => Arc::new(Float64Array::from(v.to_vec())),
             Self::U32(v) => Arc::new(UInt32Array::from(v.to_vec())),
             Self::U16(v) => Arc::new(UInt16Array::from(v.to_vec())),
+            Self::Str(v) => Arc::new(StringArray::from(v.to_vec())),
         }
     }
 }

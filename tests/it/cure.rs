@@ -177,6 +177,41 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     let again = vspec_json(d, &["quickstart"]);
     assert_eq!(again["clones"], q["clones"]);
     assert_eq!(catalog_len(d), n);
+    // A campaign over the clones of the aggregate: the compression and tension pairs are the
+    // quickstart's (no simulation), the drops are new; a rerun simulates nothing.
+    let agg =
+        vspec_json(d, &["show", clones["cube"]["packed"].as_str().unwrap()])["meta"]["aggregate"].clone();
+    std::fs::write(d.join("ten.toml"), "kind = \"tension\"\n").unwrap();
+    let camp = d.join("camp.toml");
+    std::fs::write(
+        &camp,
+        format!("clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"),
+    )
+    .unwrap();
+    let c1 = vspec_json(d, &["campaign", camp.to_str().unwrap()]);
+    assert_eq!((c1["computed"].as_u64(), c1["stored"].as_u64()), (Some(3), Some(6)), "{c1}");
+    let tension_ids: Vec<&Value> = c1["results"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|r| r["kind"] == "tension")
+        .map(|r| &r["id"])
+        .collect();
+    assert!(clones.values().all(|c| tension_ids.contains(&&c["tension"])));
+    let c2 = vspec_json(d, &["campaign", camp.to_str().unwrap()]);
+    assert_eq!((c2["computed"].as_u64(), c2["stored"].as_u64()), (Some(0), Some(9)));
+    for t in c2["tables"].as_array().unwrap() {
+        assert!(d.join(t.as_str().unwrap()).is_file(), "{t}");
+    }
+    let csv = std::fs::read_to_string(d.join("camp.results.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 10);
+    let bad = d.join("bad.toml");
+    std::fs::write(&bad, format!("clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\nrate = 1\n"))
+        .unwrap();
+    let n = catalog_len(d);
+    assert!(vspec_fails(d, &["campaign", bad.to_str().unwrap()]).contains("rate"));
+    assert_eq!(catalog_len(d), n);
+
     // The readable form prints the tables.
     let out = vspec(d, &["quickstart"]);
     let text = String::from_utf8_lossy(&out.stdout);

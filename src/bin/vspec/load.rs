@@ -190,3 +190,62 @@ pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
     println!("{} results", rows.len());
     Ok(ExitCode::SUCCESS)
 }
+
+/// Arguments of `vspec campaign`.
+#[derive(Args)]
+pub struct CampaignArgs {
+    /// The campaign: `specimens = [IDS]` and/or `clones_of = [AGGREGATE IDS]`, and `[[cases]]`
+    /// tables, inline or `file = "CASE.toml"`
+    file: PathBuf,
+    /// Where the results table goes, without extension [default: the campaign file's name with
+    /// `.results`]; `.parquet` and `.csv` are written
+    #[arg(long, value_name = "PATH")]
+    out: Option<PathBuf>,
+    /// Print JSON: {results: [{id, specimen, shape, case, …report}], computed, stored, tables}
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `vspec campaign`.
+pub fn campaign(root: &Path, args: CampaignArgs) -> Result<ExitCode> {
+    use std::io::IsTerminal;
+    let c = vspec::campaign::Campaign::read(&args.file)?;
+    let mut store = Store::open_existing(root)?;
+    let out = args.out.clone().unwrap_or_else(|| args.file.with_extension("results"));
+    let quiet = !std::io::stderr().is_terminal();
+    let progress = |done: usize, total: usize| {
+        if !quiet {
+            let k = 30 * done / total.max(1);
+            eprint!("\rcampaign [{}{}] {done}/{total} pairs   ", "#".repeat(k), " ".repeat(30 - k));
+            let _ = std::io::stderr().flush();
+        }
+    };
+    let o = vspec::campaign::run(&mut store, &c, &out, &progress)?;
+    if !quiet {
+        eprintln!();
+    }
+    if args.json {
+        let rows: Vec<Value> = o.results.iter().map(|s| result_json(&store, s)).collect();
+        let v = json!({
+            "results": rows,
+            "computed": o.computed,
+            "stored": o.results.len() - o.computed,
+            "tables": o.tables,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    println!(
+        "{} pairs: {} simulated now, {} from the store",
+        o.results.len(),
+        o.computed,
+        o.results.len() - o.computed
+    );
+    for s in &o.results {
+        println!("  {} {}", &s.id[..12], s.record.summary);
+    }
+    for t in &o.tables {
+        println!("wrote {}", t.display());
+    }
+    Ok(ExitCode::SUCCESS)
+}

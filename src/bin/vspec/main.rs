@@ -58,6 +58,8 @@ enum Command {
     Cure(cure::CureArgs),
     /// Run a load case (compression, tension, drop) on a cured specimen and store the result.
     Load(load::LoadArgs),
+    /// Run specimens × load cases; pairs already in the store are not rerun.
+    Campaign(load::CampaignArgs),
     /// List stored load results.
     Results(load::ResultsArgs),
     /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
@@ -101,6 +103,7 @@ fn main() -> ExitCode {
         Command::Cure(args) => cure::run(&root, args),
         Command::Load(args) => load::load(&root, args),
         Command::Results(args) => load::results(&root, args),
+        Command::Campaign(args) => load::campaign(&root, args),
         Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),

@@ -1,0 +1,233 @@
+//! Campaigns: specimens × load cases. A campaign file names cured specimens (by id, or as the
+//! cured clones of an aggregate) and cases (inline tables or case files); every pair that is
+//! already in the store comes back without a simulation, the others run in parallel, and the
+//! results go into one table (Parquet and CSV).
+//!
+//! ```toml
+//! specimens = ["7b68bc12197c"]          # cured specimens (ids or unique prefixes)
+//! clones_of = ["c81964383f7c"]          # … and every cured specimen of these aggregates
+//!
+//! [[cases]]
+//! kind = "compression"                  # inline, as in a case file
+//!
+//! [[cases]]
+//! file = "tension.toml"                 # a case file, relative to the campaign file
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::Deserialize;
+
+use crate::load::{self, Case};
+use crate::runner::{self, LoadPair, Stored};
+use crate::store::Store;
+use crate::store::parquet::{Column, ColumnData, write_table};
+use crate::{Error, Result};
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CampaignFile {
+    #[serde(default)]
+    specimens: Vec<String>,
+    #[serde(default)]
+    clones_of: Vec<String>,
+    #[serde(default)]
+    cases: Vec<toml::Table>,
+}
+
+/// A parsed campaign.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Campaign {
+    /// Specimen ids or prefixes, as given.
+    pub specimens: Vec<String>,
+    /// Aggregate ids or prefixes whose cured specimens join the campaign.
+    pub clones_of: Vec<String>,
+    /// The cases, resolved, in order.
+    pub cases: Vec<Case>,
+}
+
+impl Campaign {
+    /// Reads a campaign file (at most 1 MiB); case files are read relative to it.
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = read_bounded(path)?;
+        let file_err = |message: String| Error::File { path: path.to_path_buf(), line: 0, message };
+        let raw: CampaignFile = toml::from_str(&text).map_err(|e| file_err(e.message().to_string()))?;
+        let base = path.parent().unwrap_or(Path::new("."));
+        let mut cases = Vec::with_capacity(raw.cases.len());
+        for (k, table) in raw.cases.into_iter().enumerate() {
+            let case = match table.get("file") {
+                Some(toml::Value::String(f)) if table.len() == 1 => Case::read(&base.join(f))?,
+                Some(_) => {
+                    return Err(Error::invalid_at(
+                        "cases",
+                        k,
+                        "file with other keys",
+                        "either file = \"CASE.toml\" alone or an inline case",
+                    ));
+                }
+                None => Case::parse(&toml::to_string(&table).unwrap_or_default(), path)?,
+            };
+            cases.push(case);
+        }
+        if cases.is_empty() {
+            return Err(file_err("cases: expected at least one [[cases]] table".into()));
+        }
+        if raw.specimens.is_empty() && raw.clones_of.is_empty() {
+            return Err(file_err("expected specimens = [IDS] or clones_of = [AGGREGATE IDS]".into()));
+        }
+        Ok(Self { specimens: raw.specimens, clones_of: raw.clones_of, cases })
+    }
+
+    /// The full ids of the campaign's cured specimens, in order (listed ones first, then each
+    /// aggregate's cured specimens by shape and id), without repeats. Refuses a listed id
+    /// that is not a cured specimen and an aggregate without cured specimens.
+    pub fn specimen_ids(&self, store: &Store) -> Result<Vec<String>> {
+        let mut out: Vec<String> = Vec::new();
+        for given in &self.specimens {
+            let id = store.resolve(given)?;
+            runner::specimen_in_state(store, &id, "specimens", "cured")?;
+            if !out.contains(&id) {
+                out.push(id);
+            }
+        }
+        let all = store.list(Some("specimen"))?;
+        for given in &self.clones_of {
+            let agg = store.resolve(given)?;
+            let mut found: Vec<(String, String)> = all
+                .iter()
+                .filter(|r| r.meta["state"] == "cured" && r.meta["aggregate"] == agg.as_str())
+                .map(|r| (r.meta["formwork"]["shape"].as_str().unwrap_or("").to_string(), r.id.clone()))
+                .collect();
+            if found.is_empty() {
+                return Err(Error::invalid("clones_of", &agg, "an aggregate with cured specimens"));
+            }
+            found.sort();
+            for (_, id) in found {
+                if !out.contains(&id) {
+                    out.push(id);
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn read_bounded(path: &Path) -> Result<String> {
+    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
+    if len > 1 << 20 {
+        return Err(Error::invalid("campaign", path.display(), "a TOML file of at most 1 MiB"));
+    }
+    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+}
+
+/// What a campaign did.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// Every pair's result, specimens outer, cases inner.
+    pub results: Vec<Stored>,
+    /// How many pairs were simulated now (the others were in the store).
+    pub computed: usize,
+    /// The results table files written.
+    pub tables: Vec<PathBuf>,
+}
+
+/// Runs `campaign` on `store`: looks every (specimen, case) pair up, simulates the missing ones
+/// in parallel, stores them in order, and writes the results table to `out` + `.parquet` and
+/// `.csv`. `progress(done, total)` is called as pairs finish.
+pub fn run(
+    store: &mut Store,
+    campaign: &Campaign,
+    out: &Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Outcome> {
+    let ids = campaign.specimen_ids(store)?;
+    let mut pairs = Vec::new();
+    for id in &ids {
+        for case in &campaign.cases {
+            pairs.push(runner::prepare_load(store, id, case)?);
+        }
+    }
+    let total = pairs.len();
+    let done = std::sync::atomic::AtomicUsize::new(
+        pairs.iter().filter(|p| matches!(p, LoadPair::Stored(_))).count(),
+    );
+    progress(done.load(std::sync::atomic::Ordering::Relaxed), total);
+    // Simulations in parallel; each is deterministic whatever the thread count.
+    let computed: Vec<Option<Result<load::Loaded>>> = pairs
+        .par_iter()
+        .map(|p| match p {
+            LoadPair::Stored(_) => None,
+            LoadPair::Todo(job) => {
+                let r = job.run(&mut |_| {});
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                progress(n, total);
+                Some(r)
+            }
+        })
+        .collect();
+    let mut results = Vec::with_capacity(total);
+    let mut fresh = 0;
+    for (pair, out) in pairs.into_iter().zip(computed) {
+        match (pair, out) {
+            (LoadPair::Stored(s), _) => results.push(*s),
+            (LoadPair::Todo(job), Some(out)) => {
+                results.push(job.finish(store, &out?)?);
+                fresh += 1;
+            }
+            (LoadPair::Todo(_), None) => unreachable!("every job ran"),
+        }
+    }
+    let tables = write_results(&results, out)?;
+    Ok(Outcome { results, computed: fresh, tables })
+}
+
+/// Writes the results table (one row per result) as `<out>.parquet` and `<out>.csv`.
+pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
+    let text = |f: &dyn Fn(&Stored) -> String| results.iter().map(f).collect::<Vec<String>>();
+    let num = |k: &str| {
+        results.iter().map(|s| s.record.meta["report"][k].as_f64().unwrap_or(f64::NAN)).collect::<Vec<f64>>()
+    };
+    let strs = [
+        ("result", text(&|s| s.id.clone())),
+        ("specimen", text(&|s| s.record.meta["specimen"].as_str().unwrap_or("").to_string())),
+        ("shape", text(&|s| s.record.meta["shape"].as_str().unwrap_or("").to_string())),
+        ("case", text(&|s| s.record.meta["case_name"].as_str().unwrap_or("").to_string())),
+        ("case_key", text(&|s| s.record.meta["case_key"].as_str().unwrap_or("").to_string())),
+    ];
+    let keys = [
+        "peak_stress_mpa",
+        "strain_at_peak",
+        "e_mpa",
+        "r2_linear",
+        "strain_ratio",
+        "broken",
+        "transits_to_peak",
+        "largest_fragment_mass_share",
+    ];
+    let nums: Vec<(&str, Vec<f64>)> = keys.iter().map(|k| (*k, num(k))).collect();
+    let mut columns: Vec<Column<'_>> =
+        strs.iter().map(|(n, v)| Column { name: n, data: ColumnData::Str(v) }).collect();
+    columns.extend(nums.iter().map(|(n, v)| Column { name: n, data: ColumnData::F64(v) }));
+    let with = |ext: &str| {
+        let mut p = out.as_os_str().to_owned();
+        p.push(ext);
+        PathBuf::from(p)
+    };
+    let (parquet, csv) = (with(".parquet"), with(".csv"));
+    if let Some(dir) = parquet.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
+    write_table(&parquet, &columns, &[("vspec_table", "vspec/campaign-results/v1")])?;
+    let mut body = columns.iter().map(|c| c.name).collect::<Vec<_>>().join(",");
+    body.push('\n');
+    for row in 0..results.len() {
+        body.push_str(&columns.iter().map(|c| c.data.display(row)).collect::<Vec<_>>().join(","));
+        body.push('\n');
+    }
+    crate::files::write_atomically(&csv, |f| {
+        use std::io::Write;
+        f.write_all(body.as_bytes()).map_err(|e| Error::io(&csv, e))
+    })?;
+    Ok(vec![parquet, csv])
+}
