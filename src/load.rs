@@ -16,6 +16,7 @@ use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams};
 use crate::report::render::Mark;
 use crate::specimen::{State, fragments, rigid_fit};
+use crate::store::canonical::RecipeValue;
 use crate::{Error, Result};
 
 /// Parameters of compression and tension. `None` takes the kind's default.
@@ -67,8 +68,49 @@ pub struct DropCase {
     pub after_ms: Option<f64>,
 }
 
+/// Parameters of cyclic loading. `None` takes the default.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Cyclic {
+    /// `"compression"` (default) or `"tension"`.
+    pub direction: Option<Direction>,
+    /// The strain amplitudes of the cycles, in order. Default [0.005, 0.01, 0.02, 0.03].
+    pub amplitudes: Option<Vec<f64>>,
+    /// Strain rate of loading and unloading, 1/ms. Default: the direction's monotonic default.
+    pub strain_rate_per_ms: Option<f64>,
+    /// `"lubricated"` (default) or `"glued"` platens (see [`Axial::loading`]).
+    pub loading: Option<Loading>,
+}
+
+/// Parameters of a triaxial test: lateral walls servo-controlled to a confining stress, then
+/// axial compression. `None` takes the default.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Triaxial {
+    /// Confining stresses, one run each, MPa. Default [0.0, 0.05, 0.1].
+    pub confining_mpa: Option<Vec<f64>>,
+    /// Axial strain rate, 1/ms. Default 1e-3.
+    pub strain_rate_per_ms: Option<f64>,
+    /// Time to bring the confinement up before the axial loading, ms. Default 5.
+    pub confine_ms: Option<f64>,
+    /// Each run ends at this axial strain … Default 0.06.
+    pub max_strain: Option<f64>,
+    /// … or when, past the peak, the stress has fallen to this fraction of it. Default 0.8.
+    pub stop_fraction: Option<f64>,
+}
+
+/// The direction of cyclic loading.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Direction {
+    /// Shortening.
+    Compression,
+    /// Elongation.
+    Tension,
+}
+
 /// A load case.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "lowercase")]
 pub enum Case {
     /// Rigid plates at top and bottom, the top one displacement-controlled.
@@ -77,6 +119,10 @@ pub enum Case {
     Tension(Axial),
     /// A fall onto a rigid plate.
     Drop(DropCase),
+    /// Strain-controlled loading and unloading to a list of amplitudes.
+    Cyclic(Cyclic),
+    /// Servo-controlled lateral confinement, then axial compression (box sections).
+    Triaxial(Triaxial),
 }
 
 impl Case {
@@ -108,6 +154,8 @@ impl Case {
             Case::Compression(_) => "compression",
             Case::Tension(_) => "tension",
             Case::Drop(_) => "drop",
+            Case::Cyclic(_) => "cyclic",
+            Case::Triaxial(_) => "triaxial",
         }
     }
 
@@ -126,6 +174,23 @@ impl Case {
             Case::Drop(d) => Case::Drop(DropCase {
                 height_mm: Some(d.height_mm.unwrap_or(100.0)),
                 after_ms: Some(d.after_ms.unwrap_or(10.0)),
+            }),
+            Case::Cyclic(c) => {
+                let direction = c.direction.unwrap_or(Direction::Compression);
+                let rate = if direction == Direction::Compression { 1e-3 } else { 7e-5 };
+                Case::Cyclic(Cyclic {
+                    direction: Some(direction),
+                    amplitudes: Some(c.amplitudes.unwrap_or_else(|| vec![0.005, 0.01, 0.02, 0.03])),
+                    strain_rate_per_ms: Some(c.strain_rate_per_ms.unwrap_or(rate)),
+                    loading: Some(c.loading.unwrap_or(Loading::Lubricated)),
+                })
+            }
+            Case::Triaxial(t) => Case::Triaxial(Triaxial {
+                confining_mpa: Some(t.confining_mpa.unwrap_or_else(|| vec![0.0, 0.05, 0.1])),
+                strain_rate_per_ms: Some(t.strain_rate_per_ms.unwrap_or(1e-3)),
+                confine_ms: Some(t.confine_ms.unwrap_or(5.0)),
+                max_strain: Some(t.max_strain.unwrap_or(0.06)),
+                stop_fraction: Some(t.stop_fraction.unwrap_or(0.8)),
             }),
         }
     }
@@ -153,29 +218,80 @@ impl Case {
                 check("height_mm", get(d.height_mm), "mm", true)?;
                 check("after_ms", get(d.after_ms), "ms", true)?;
             }
+            Case::Cyclic(c) => {
+                check("strain_rate_per_ms", get(c.strain_rate_per_ms), "1/ms", true)?;
+                if c.loading == Some(Loading::Plates) {
+                    return Err(Error::invalid(
+                        "loading",
+                        "plates",
+                        "glued or lubricated platens in cyclic loading",
+                    ));
+                }
+                let amps = c.amplitudes.as_deref().unwrap_or(&[]);
+                if amps.is_empty() {
+                    return Err(Error::invalid("amplitudes", "[]", "at least one strain amplitude"));
+                }
+                for (k, &a) in amps.iter().enumerate() {
+                    if !(a > 0.0 && a <= 0.5) {
+                        return Err(Error::invalid_at("amplitudes", k, a, "a strain in (0, 0.5]"));
+                    }
+                }
+            }
+            Case::Triaxial(t) => {
+                check("strain_rate_per_ms", get(t.strain_rate_per_ms), "1/ms", true)?;
+                check("confine_ms", get(t.confine_ms), "ms", true)?;
+                let m = get(t.max_strain);
+                if !(m > 0.0 && m <= 0.5) {
+                    return Err(Error::invalid("max_strain", m, "a strain in (0, 0.5]"));
+                }
+                let s = get(t.stop_fraction);
+                if !(s > 0.0 && s < 1.0) {
+                    return Err(Error::invalid("stop_fraction", s, "a fraction in (0, 1)"));
+                }
+                let conf = t.confining_mpa.as_deref().unwrap_or(&[]);
+                if conf.is_empty() {
+                    return Err(Error::invalid("confining_mpa", "[]", "at least one confining stress"));
+                }
+                for (k, &c) in conf.iter().enumerate() {
+                    check(&format!("confining_mpa[{k}]"), c, "MPa", false)?;
+                }
+            }
         }
         Ok(())
     }
 
     /// The resolved parameters as (name, value) pairs in a fixed order, for recipes.
-    pub fn fields(&self) -> Vec<(&'static str, f64)> {
-        let get = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    pub fn fields(&self) -> Vec<(&'static str, RecipeValue)> {
+        let f = |v: Option<f64>| RecipeValue::F64(v.unwrap_or(f64::NAN));
+        let loading = |l: Option<Loading>| {
+            RecipeValue::F64(match l {
+                Some(Loading::Glued) | None => 0.0,
+                Some(Loading::Lubricated) => 1.0,
+                Some(Loading::Plates) => 2.0,
+            })
+        };
         match self {
             Case::Compression(a) | Case::Tension(a) => vec![
-                ("strain_rate_per_ms", get(a.strain_rate_per_ms)),
-                (
-                    "loading",
-                    match a.loading {
-                        Some(Loading::Glued) | None => 0.0,
-                        Some(Loading::Lubricated) => 1.0,
-                        Some(Loading::Plates) => 2.0,
-                    },
-                ),
-                ("mu_plate", get(a.mu_plate)),
-                ("max_strain", get(a.max_strain)),
-                ("stop_fraction", get(a.stop_fraction)),
+                ("strain_rate_per_ms", f(a.strain_rate_per_ms)),
+                ("loading", loading(a.loading)),
+                ("mu_plate", f(a.mu_plate)),
+                ("max_strain", f(a.max_strain)),
+                ("stop_fraction", f(a.stop_fraction)),
             ],
-            Case::Drop(d) => vec![("height_mm", get(d.height_mm)), ("after_ms", get(d.after_ms))],
+            Case::Drop(d) => vec![("height_mm", f(d.height_mm)), ("after_ms", f(d.after_ms))],
+            Case::Cyclic(c) => vec![
+                ("tension", RecipeValue::U64((c.direction == Some(Direction::Tension)).into())),
+                ("amplitudes", RecipeValue::F64s(c.amplitudes.clone().unwrap_or_default())),
+                ("strain_rate_per_ms", f(c.strain_rate_per_ms)),
+                ("loading", loading(c.loading)),
+            ],
+            Case::Triaxial(t) => vec![
+                ("confining_mpa", RecipeValue::F64s(t.confining_mpa.clone().unwrap_or_default())),
+                ("strain_rate_per_ms", f(t.strain_rate_per_ms)),
+                ("confine_ms", f(t.confine_ms)),
+                ("max_strain", f(t.max_strain)),
+                ("stop_fraction", f(t.stop_fraction)),
+            ],
         }
     }
 }
@@ -193,6 +309,32 @@ pub struct Sample {
     /// Lateral strain of the middle third (mean distance from the axis), positive outwards.
     pub lateral_strain: f64,
     /// Bonds broken since the start of loading.
+    pub broken: u64,
+    /// The cycle (cyclic) or the run (triaxial) the sample belongs to; 0 otherwise.
+    pub stage: u32,
+}
+
+/// One cycle of a cyclic case or one run of a triaxial case.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StageReport {
+    /// Its index.
+    pub stage: u32,
+    /// Cyclic: the strain amplitude.
+    pub amplitude: f64,
+    /// Triaxial: the confining stress, MPa.
+    pub confining_mpa: f64,
+    /// The largest axial stress of the stage, MPa.
+    pub peak_stress_mpa: f64,
+    /// The strain there.
+    pub strain_at_peak: f64,
+    /// Cyclic: the modulus of the first 30 % of the unloading, MPa; triaxial: the loading
+    /// modulus below 30 % of the peak.
+    pub unloading_modulus_mpa: f64,
+    /// Cyclic: that modulus over the first cycle's (stiffness degradation).
+    pub stiffness_ratio: f64,
+    /// Cyclic: the strain left when the stress is gone after unloading.
+    pub residual_strain: f64,
+    /// Bonds broken since the start, at the end of the stage.
     pub broken: u64,
 }
 
@@ -239,6 +381,11 @@ pub struct LoadReport {
     pub max_deformation_mm: f64,
     /// Drop: whether that is below 1 % of d_min.
     pub keeps_shape: bool,
+    /// Cyclic: the residual strain after the last cycle.
+    pub residual_strain: f64,
+    /// Cyclic: one entry per cycle; triaxial: one per confining stress (peak stress against
+    /// confinement).
+    pub stages: Vec<StageReport>,
     /// Why the run ended.
     pub ended_by: String,
     /// Simulated time, ms.
@@ -327,6 +474,8 @@ pub fn run(
         Case::Compression(a) => axial(state, cure, area_mm2, a, true, progress),
         Case::Tension(a) => axial(state, cure, area_mm2, a, false, progress),
         Case::Drop(d) => drop(state, cure, area_mm2, d, progress),
+        Case::Cyclic(c) => cyclic(state, cure, area_mm2, c, progress),
+        Case::Triaxial(t) => triaxial(state, cure, area_mm2, t, progress),
     }
 }
 
@@ -374,12 +523,250 @@ fn empty_report(kind: &str, n: usize, h0: f64, area: f64, bonds: usize, dt: f64)
         fragments: 0,
         max_deformation_mm: f64::NAN,
         keeps_shape: false,
+        residual_strain: f64::NAN,
+        stages: Vec::new(),
         ended_by: String::new(),
         t_end_ms: 0.0,
         dt_ms: dt,
         steps: 0,
         wall_s: 0.0,
     }
+}
+
+/// A specimen between platens (or grips): the world, the load zones and the measurements.
+struct Rig {
+    world: World<VolumeLaw>,
+    compression: bool,
+    plates: bool,
+    lubricated: bool,
+    low: Vec<bool>,
+    high: Vec<bool>,
+    h0: f64,
+    area: f64,
+    /// Platen displacement in the loading direction, mm, and its speed, mm/ms.
+    disp: f64,
+    speed: f64,
+    t: f64,
+    mid: Vec<usize>,
+    axis: (f64, f64),
+    r0: f64,
+    stage: u32,
+}
+
+impl Rig {
+    fn new(
+        state: &State,
+        cure: &CureParams,
+        area: f64,
+        loading: Loading,
+        compression: bool,
+        a: &Axial,
+    ) -> Result<Self> {
+        let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
+        let top =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0).fold(f64::NEG_INFINITY, f64::max);
+        let bottom =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0).fold(f64::INFINITY, f64::min);
+        let h0 = top - bottom;
+        let mut world = world_of(state, cure)?;
+        // The load-application zones: one D_max at each end.
+        let low: Vec<bool> =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0 < bottom + d_max).collect();
+        let high: Vec<bool> =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0 > top - d_max).collect();
+        let plates = compression && loading == Loading::Plates;
+        if plates {
+            world.set_walls(&[
+                Wall::plane([0.0, 0.0, bottom], [0.0, 0.0, 1.0]),
+                Wall::plane([0.0, 0.0, top], [0.0, 0.0, -1.0]),
+            ])?;
+            let mu = a.mu_plate.unwrap_or(0.0);
+            world.set_wall_tangential(Tangential {
+                mu,
+                kt_n_per_mm: if mu > 0.0 { cure.kt_n_per_mm } else { 0.0 },
+                gamma_t_per_ms: cure.gamma_t_per_ms,
+                ..Default::default()
+            })?;
+        } else {
+            world.set_walls(&[])?;
+        }
+        // Lateral strain: the middle third's mean distance from the initial axis.
+        let mass: f64 = state.m_g.iter().sum();
+        let axis = state
+            .x_mm
+            .iter()
+            .zip(&state.m_g)
+            .fold((0.0, 0.0), |(a, b), (x, m)| (a + x[0] * m / mass, b + x[1] * m / mass));
+        let mid: Vec<usize> = (0..state.len())
+            .filter(|&k| {
+                (state.x_mm[k][2] - bottom - h0 / 3.0) * (state.x_mm[k][2] - bottom - 2.0 * h0 / 3.0) < 0.0
+            })
+            .collect();
+        let mut rig = Self {
+            world,
+            compression,
+            plates,
+            lubricated: loading == Loading::Lubricated,
+            low,
+            high,
+            h0,
+            area,
+            disp: 0.0,
+            speed: 0.0,
+            t: 0.0,
+            mid,
+            axis,
+            r0: 0.0,
+            stage: 0,
+        };
+        rig.r0 = rig.radius(&state.x_mm);
+        rig.set_speed(0.0)?;
+        Ok(rig)
+    }
+
+    fn radius(&self, x: &[Vec3]) -> f64 {
+        let (cx, cy) = self.axis;
+        self.mid.iter().map(|&k| (x[k][0] - cx).hypot(x[k][1] - cy)).sum::<f64>()
+            / self.mid.len().max(1) as f64
+    }
+
+    /// Sets the platen speed in the loading direction (negative: unloading), mm/ms.
+    fn set_speed(&mut self, speed: f64) -> Result<()> {
+        self.speed = speed;
+        let v = if self.compression { -speed } else { speed };
+        if self.plates {
+            self.world.set_wall_velocity(1, [0.0, 0.0, v])?;
+        } else if self.lubricated {
+            self.world.drive_axial(&self.low, 0.0);
+            self.world.drive_axial(&self.high, v);
+        } else {
+            self.world.drive(&self.low, [0.0; 3]);
+            self.world.drive(&self.high, [0.0, 0.0, v]);
+        }
+        Ok(())
+    }
+
+    fn step(&mut self) -> Result<()> {
+        self.world.step()?;
+        let dt = self.world.params.dt_ms;
+        self.t += dt;
+        self.disp += self.speed * dt;
+        Ok(())
+    }
+
+    fn dt(&self) -> f64 {
+        self.world.params.dt_ms
+    }
+
+    /// The axial stress in the loading direction, MPa.
+    fn stress(&self) -> f64 {
+        match (self.plates, self.compression) {
+            (true, _) => self.world.wall_forces()[1][2] / self.area,
+            (false, true) => self.world.force_on(&self.high)[2] / self.area,
+            (false, false) => -self.world.force_on(&self.high)[2] / self.area,
+        }
+    }
+
+    fn sample(&self) -> Sample {
+        let lateral = if self.mid.is_empty() {
+            0.0
+        } else {
+            let x: Vec<Vec3> = self.world.bodies().iter().map(|b| b.x).collect();
+            self.radius(&x) / self.r0 - 1.0
+        };
+        Sample {
+            t_ms: self.t,
+            strain: self.disp / self.h0,
+            stress_mpa: self.stress(),
+            lateral_strain: lateral,
+            broken: self.world.diagnostics().broken,
+            stage: self.stage,
+        }
+    }
+
+    fn sample_if(&self, yes: bool) -> Option<Sample> {
+        yes.then(|| self.sample())
+    }
+
+    fn loaded(&self) -> Vec<bool> {
+        self.low.iter().zip(&self.high).map(|(a, b)| *a || *b).collect()
+    }
+}
+
+/// Peak, modulus (below 30 % of the peak) and the strain ratio of a monotonic branch.
+struct Branch {
+    peak_k: usize,
+    e: f64,
+    r2: f64,
+    ratio: f64,
+}
+
+fn branch(series: &[Sample], compression: bool) -> Branch {
+    let peak_k = series
+        .iter()
+        .enumerate()
+        .fold(0, |best, (k, s)| if s.stress_mpa > series[best].stress_mpa { k } else { best });
+    let peak = series[peak_k].stress_mpa;
+    let pre = &series[..=peak_k];
+    let elastic: Vec<(f64, f64)> = pre
+        .iter()
+        .filter(|s| s.stress_mpa <= 0.3 * peak)
+        .map(|s| (s.strain - series[0].strain, s.stress_mpa))
+        .collect();
+    let (e, r2) = fit_line(&elastic);
+    let at = pre.iter().rev().find(|s| s.stress_mpa <= 0.3 * peak).copied().unwrap_or(series[peak_k]);
+    let de = at.strain - series[0].strain;
+    // Positive when the section widens in compression or narrows in tension.
+    let sign = if compression { 1.0 } else { -1.0 };
+    let ratio = if de > 0.0 { sign * (at.lateral_strain - series[0].lateral_strain) / de } else { f64::NAN };
+    Branch { peak_k, e, r2, ratio }
+}
+
+/// Loads `rig` at `speed` until the strain reaches `max_strain` or, past the peak and with
+/// bonds breaking, the stress falls to `stop` × peak; samples into `series`.
+#[allow(clippy::too_many_arguments)]
+fn monotonic(
+    rig: &mut Rig,
+    speed: f64,
+    max_strain: f64,
+    stop: f64,
+    series: &mut Vec<Sample>,
+    every: u64,
+    progress: &mut dyn FnMut(&Progress),
+    mut servo: impl FnMut(&mut Rig) -> Result<()>,
+) -> Result<&'static str> {
+    rig.set_speed(speed)?;
+    let first = series.len();
+    series.push(rig.sample());
+    let (mut peak, mut peak_k) = (0.0f64, first);
+    let mut step = 0u64;
+    let steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
+    while step < steps_max {
+        rig.step()?;
+        servo(rig)?;
+        step += 1;
+        if !step.is_multiple_of(every) && step != steps_max {
+            continue;
+        }
+        let s = rig.sample();
+        series.push(s);
+        if s.stress_mpa > peak {
+            peak = s.stress_mpa;
+            peak_k = series.len() - 1;
+        }
+        if step.is_multiple_of(every * 20) {
+            progress(&Progress { fraction: step as f64 / steps_max as f64, sample: s, peak_mpa: peak });
+        }
+        // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
+        if peak > 0.0
+            && series.len() - 1 > peak_k
+            && s.broken > series[peak_k].broken
+            && s.stress_mpa <= stop * peak
+        {
+            return Ok("stop_fraction");
+        }
+    }
+    Ok("max_strain")
 }
 
 fn axial(
@@ -391,151 +778,245 @@ fn axial(
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Loaded> {
     let start = Instant::now();
-    let n = state.len();
     let rate = a.strain_rate_per_ms.unwrap_or(f64::NAN);
     let max_strain = a.max_strain.unwrap_or(f64::NAN);
-    let stop = a.stop_fraction.unwrap_or(f64::NAN);
-    let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
-    let top =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0).fold(f64::NEG_INFINITY, f64::max);
-    let bottom =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0).fold(f64::INFINITY, f64::min);
-    let h0 = top - bottom;
-    let speed = rate * h0;
-    let mut world = world_of(state, cure)?;
-    let dt = world.params.dt_ms;
-    let bonds_before = state.bonds().len();
-    // The load-application zones: one D_max at each end.
-    let low: Vec<bool> =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0 < bottom + d_max).collect();
-    let high: Vec<bool> =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0 > top - d_max).collect();
-    let plates = compression && a.loading == Some(Loading::Plates);
-    if plates {
-        world.set_walls(&[
-            Wall::plane([0.0, 0.0, bottom], [0.0, 0.0, 1.0]),
-            Wall::plane([0.0, 0.0, top], [0.0, 0.0, -1.0]),
-        ])?;
-        let mu = a.mu_plate.unwrap_or(0.0);
-        world.set_wall_tangential(Tangential {
-            mu,
-            kt_n_per_mm: if mu > 0.0 { cure.kt_n_per_mm } else { 0.0 },
-            gamma_t_per_ms: cure.gamma_t_per_ms,
-            ..Default::default()
-        })?;
-        world.set_wall_velocity(1, [0.0, 0.0, -speed])?;
-    } else {
-        world.set_walls(&[])?;
-        let v = if compression { -speed } else { speed };
-        if a.loading == Some(Loading::Lubricated) {
-            world.drive_axial(&low, 0.0);
-            world.drive_axial(&high, v);
-        } else {
-            world.drive(&low, [0.0; 3]);
-            world.drive(&high, [0.0, 0.0, v]);
-        }
-    }
-    // Lateral strain: the middle third's mean distance from the initial axis.
-    let mass: f64 = state.m_g.iter().sum();
-    let (cx, cy) = state
-        .x_mm
-        .iter()
-        .zip(&state.m_g)
-        .fold((0.0, 0.0), |(a, b), (x, m)| (a + x[0] * m / mass, b + x[1] * m / mass));
-    let mid: Vec<usize> = (0..n)
-        .filter(|&k| {
-            (state.x_mm[k][2] - bottom - h0 / 3.0) * (state.x_mm[k][2] - bottom - 2.0 * h0 / 3.0) < 0.0
-        })
-        .collect();
-    let radius = |x: &[Vec3]| {
-        mid.iter().map(|&k| (x[k][0] - cx).hypot(x[k][1] - cy)).sum::<f64>() / mid.len().max(1) as f64
-    };
-    let r0 = radius(&state.x_mm);
+    let mut rig = Rig::new(state, cure, area, a.loading.unwrap_or(Loading::Lubricated), compression, a)?;
+    let speed = rate * rig.h0;
+    let every = ((max_strain / rate / rig.dt()) as u64 / 2000).max(1);
+    let mut series = Vec::new();
+    let ended_by = monotonic(
+        &mut rig,
+        speed,
+        max_strain,
+        a.stop_fraction.unwrap_or(f64::NAN),
+        &mut series,
+        every,
+        progress,
+        |_| Ok(()),
+    )?;
+    let kind = if compression { "compression" } else { "tension" };
+    finish_axial(state, rig, series, kind, ended_by, start, Vec::new())
+}
 
-    let steps_max = (max_strain / rate / dt).ceil() as u64;
-    let every = (steps_max / 2000).max(1);
-    let mut series = vec![Sample::default()];
-    let (mut peak, mut peak_k) = (0.0f64, 0usize);
-    let mut ended_by = "max_strain";
-    let mut step = 0u64;
-    while step < steps_max {
-        world.step()?;
-        step += 1;
-        if !step.is_multiple_of(every) && step != steps_max {
-            continue;
-        }
-        let t = step as f64 * dt;
-        let stress = match (plates, compression) {
-            (true, _) => world.wall_forces()[1][2] / area,
-            (false, true) => world.force_on(&high)[2] / area,
-            (false, false) => -world.force_on(&high)[2] / area,
-        };
-        let x: Vec<Vec3> =
-            if mid.is_empty() { Vec::new() } else { world.bodies().iter().map(|b| b.x).collect() };
-        let s = Sample {
-            t_ms: t,
-            strain: speed * t / h0,
-            stress_mpa: stress,
-            lateral_strain: if mid.is_empty() { 0.0 } else { radius(&x) / r0 - 1.0 },
-            broken: world.diagnostics().broken,
-        };
-        series.push(s);
-        if stress > peak {
-            peak = stress;
-            peak_k = series.len() - 1;
-        }
-        if step.is_multiple_of(every * 20) {
-            progress(&Progress { fraction: step as f64 / steps_max as f64, sample: s, peak_mpa: peak });
-        }
-        // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
-        if peak > 0.0
-            && series.len() - 1 > peak_k
-            && s.broken > series[peak_k].broken
-            && stress <= stop * peak
-        {
-            ended_by = "stop_fraction";
-            break;
-        }
-    }
-    let at_peak = series[peak_k];
-    let elastic: Vec<(f64, f64)> = series[..=peak_k]
-        .iter()
-        .filter(|s| s.stress_mpa <= 0.3 * peak)
-        .map(|s| (s.strain, s.stress_mpa))
-        .collect();
-    let (e, r2) = fit_line(&elastic);
-    let ratio_at =
-        series[..=peak_k].iter().rev().find(|s| s.stress_mpa <= 0.3 * peak).copied().unwrap_or(at_peak);
-    let rho = mass / (area * h0);
-    let c = (e / rho).sqrt();
-    let broken_pairs = broken_between(&state.bonds(), &world);
-    let loaded: Vec<bool> = low.iter().zip(&high).map(|(a, b)| *a || *b).collect();
+/// The report and outputs of an axial run.
+fn finish_axial(
+    state: &State,
+    rig: Rig,
+    series: Vec<Sample>,
+    kind: &str,
+    ended_by: &str,
+    start: Instant,
+    stages: Vec<StageReport>,
+) -> Result<Loaded> {
+    let b = branch(&series, rig.compression);
+    let at_peak = series[b.peak_k];
+    let mass: f64 = state.m_g.iter().sum();
+    let rho = mass / (rig.area * rig.h0);
+    let c = (b.e / rho).sqrt();
+    let broken_pairs = broken_between(&state.bonds(), &rig.world);
     let last = *series.last().unwrap_or(&at_peak);
+    let n = state.len();
     let report = LoadReport {
-        peak_stress_mpa: peak,
+        peak_stress_mpa: at_peak.stress_mpa,
         strain_at_peak: at_peak.strain,
-        e_mpa: e,
-        r2_linear: r2,
-        strain_ratio: if ratio_at.strain > 0.0 {
-            // Positive when the section widens in compression or narrows in tension.
-            let sign = if compression { 1.0 } else { -1.0 };
-            sign * ratio_at.lateral_strain / ratio_at.strain
-        } else {
-            f64::NAN
-        },
-        broken: world.diagnostics().broken,
+        e_mpa: b.e,
+        r2_linear: b.r2,
+        strain_ratio: b.ratio,
+        broken: rig.world.diagnostics().broken,
         broken_at_peak: at_peak.broken,
         rho_eff_g_per_mm3: rho,
         wave_speed_mm_per_ms: c,
-        transits_to_peak: at_peak.t_ms * c / h0,
+        transits_to_peak: at_peak.t_ms * c / rig.h0,
         ended_by: ended_by.to_string(),
         t_end_ms: last.t_ms,
-        steps: step,
+        steps: rig.world.diagnostics().steps,
         wall_s: start.elapsed().as_secs_f64(),
-        ..empty_report(if compression { "compression" } else { "tension" }, n, h0, area, bonds_before, dt)
+        stages,
+        ..empty_report(kind, n, rig.h0, rig.area, state.bonds().len(), rig.dt())
     };
-    let x_mm = world.bodies().iter().map(|b| b.x).collect();
-    Ok(Loaded { report, series, marks: marks(n, &broken_pairs, &loaded), broken_pairs, x_mm })
+    let x_mm = rig.world.bodies().iter().map(|b| b.x).collect();
+    Ok(Loaded { report, series, marks: marks(n, &broken_pairs, &rig.loaded()), broken_pairs, x_mm })
+}
+
+fn cyclic(
+    state: &State,
+    cure: &CureParams,
+    area: f64,
+    c: &Cyclic,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Loaded> {
+    let start = Instant::now();
+    let compression = c.direction != Some(Direction::Tension);
+    let rate = c.strain_rate_per_ms.unwrap_or(f64::NAN);
+    let amps = c.amplitudes.clone().unwrap_or_default();
+    let axial = Axial::default();
+    let mut rig = Rig::new(state, cure, area, c.loading.unwrap_or(Loading::Lubricated), compression, &axial)?;
+    let speed = rate * rig.h0;
+    let total: f64 = amps.iter().sum::<f64>() * 2.0;
+    let every = ((total / rate / rig.dt()) as u64 / 4000).max(1);
+    let mut series = vec![rig.sample()];
+    let mut stages = Vec::new();
+    let mut first_modulus = f64::NAN;
+    for (k, &amp) in amps.iter().enumerate() {
+        rig.stage = k as u32;
+        // Load to the amplitude.
+        rig.set_speed(speed)?;
+        let mut step = 0u64;
+        while rig.disp < amp * rig.h0 {
+            rig.step()?;
+            step += 1;
+            if step.is_multiple_of(every) {
+                let s = rig.sample();
+                series.push(s);
+                if step.is_multiple_of(every * 20) {
+                    let f = (series.len() as f64 * every as f64 * rig.dt() * rate / total).min(1.0);
+                    progress(&Progress { fraction: f, sample: s, peak_mpa: s.stress_mpa });
+                }
+            }
+        }
+        let top = rig.sample();
+        series.push(top);
+        let turn = series.len() - 1;
+        // Unload until the stress is gone (or the strain is back to zero).
+        rig.set_speed(-speed)?;
+        let residual = loop {
+            rig.step()?;
+            step += 1;
+            if let Some(s) = rig.sample_if(step.is_multiple_of(every)) {
+                series.push(s);
+            }
+            if rig.stress() <= 0.0 || rig.disp <= 0.0 {
+                series.push(rig.sample());
+                break rig.disp / rig.h0;
+            }
+        };
+        // The unloading modulus: a line through the first 30 % of the stress drop.
+        let pts: Vec<(f64, f64)> = series[turn..]
+            .iter()
+            .take_while(|s| s.stress_mpa >= 0.7 * top.stress_mpa)
+            .map(|s| (s.strain, s.stress_mpa))
+            .collect();
+        let (modulus, _) = fit_line(&pts);
+        if k == 0 {
+            first_modulus = modulus;
+        }
+        stages.push(StageReport {
+            stage: k as u32,
+            amplitude: amp,
+            confining_mpa: f64::NAN,
+            peak_stress_mpa: series[turn].stress_mpa.max(
+                series[..=turn]
+                    .iter()
+                    .rev()
+                    .take_while(|s| s.stage == k as u32)
+                    .map(|s| s.stress_mpa)
+                    .fold(f64::NEG_INFINITY, f64::max),
+            ),
+            strain_at_peak: amp,
+            unloading_modulus_mpa: modulus,
+            stiffness_ratio: modulus / first_modulus,
+            residual_strain: residual,
+            broken: rig.world.diagnostics().broken,
+        });
+    }
+    let mut out = finish_axial(state, rig, series, "cyclic", "amplitudes", start, stages)?;
+    out.report.residual_strain = out.report.stages.last().map_or(f64::NAN, |s| s.residual_strain);
+    Ok(out)
+}
+
+fn triaxial(
+    state: &State,
+    cure: &CureParams,
+    area: f64,
+    t: &Triaxial,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Loaded> {
+    let start = Instant::now();
+    let rate = t.strain_rate_per_ms.unwrap_or(f64::NAN);
+    let max_strain = t.max_strain.unwrap_or(f64::NAN);
+    let stop = t.stop_fraction.unwrap_or(f64::NAN);
+    let confine_ms = t.confine_ms.unwrap_or(f64::NAN);
+    // The lateral walls: the four faces of the specimen's bounding box.
+    let r = |k: usize| state.d_mm[k] / 2.0;
+    let lo = |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] - r(k)).fold(f64::INFINITY, f64::min);
+    let hi = |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] + r(k)).fold(f64::NEG_INFINITY, f64::max);
+    let (x0, x1, y0, y1) = (lo(0), hi(0), lo(1), hi(1));
+    let mut series = Vec::new();
+    let mut stages = Vec::new();
+    let mut last = None;
+    let axial = Axial::default();
+    for (k, &sigma3) in t.confining_mpa.clone().unwrap_or_default().iter().enumerate() {
+        let mut rig = Rig::new(state, cure, area, Loading::Lubricated, true, &axial)?;
+        rig.stage = k as u32;
+        let speed = rate * rig.h0;
+        let walls = [
+            Wall::plane([x0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+            Wall::plane([x1, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+            Wall::plane([0.0, y0, 0.0], [0.0, 1.0, 0.0]),
+            Wall::plane([0.0, y1, 0.0], [0.0, -1.0, 0.0]),
+        ];
+        if sigma3 > 0.0 {
+            rig.world.set_walls(&walls)?;
+            rig.world.set_wall_tangential(Tangential {
+                gamma_t_per_ms: cure.gamma_t_per_ms,
+                ..Default::default()
+            })?;
+        }
+        // Servo: each wall moves along its normal at up to v_max, in proportion to the
+        // pressure error; v_max is twice the axial platen speed.
+        let v_max = 2.0 * speed;
+        let mut servo = |rig: &mut Rig| -> Result<()> {
+            if sigma3 <= 0.0 {
+                return Ok(());
+            }
+            let h = rig.h0 - rig.disp;
+            for w in 0..4 {
+                let faces = rig.world.faces();
+                let (p, n) = match faces[w] {
+                    crate::dem::Face::Plane(p) => (p.point, p.normal),
+                    _ => continue,
+                };
+                let _ = p;
+                let width = if w < 2 { y1 - y0 } else { x1 - x0 };
+                let f = rig.world.wall_forces()[w];
+                let pressure = -(f[0] * n[0] + f[1] * n[1]) / (width * h);
+                let v = (v_max * (sigma3 - pressure) / sigma3).clamp(-v_max, v_max);
+                rig.world.set_wall_velocity(w, [n[0] * v, n[1] * v, 0.0])?;
+            }
+            Ok(())
+        };
+        // Confinement first, then axial compression with the servo running.
+        let n_conf = (confine_ms / rig.dt()).ceil() as u64;
+        for _ in 0..n_conf {
+            rig.step()?;
+            servo(&mut rig)?;
+        }
+        rig.t = 0.0;
+        let every = ((max_strain / rate / rig.dt()) as u64 / 1000).max(1);
+        let first = series.len();
+        let ended = monotonic(&mut rig, speed, max_strain, stop, &mut series, every, progress, &mut servo)?;
+        let b = branch(&series[first..], true);
+        let at = series[first + b.peak_k];
+        stages.push(StageReport {
+            stage: k as u32,
+            amplitude: f64::NAN,
+            confining_mpa: sigma3,
+            peak_stress_mpa: at.stress_mpa,
+            strain_at_peak: at.strain,
+            unloading_modulus_mpa: b.e,
+            stiffness_ratio: f64::NAN,
+            residual_strain: f64::NAN,
+            broken: rig.world.diagnostics().broken,
+        });
+        last = Some((rig, ended));
+    }
+    let (rig, ended) =
+        last.ok_or_else(|| Error::invalid("confining_mpa", "[]", "at least one confining stress"))?;
+    // The report's peak and modulus are those of the last run (its series is the last stage).
+    let tail: Vec<Sample> = series.iter().filter(|s| s.stage == rig.stage).copied().collect();
+    let mut out = finish_axial(state, rig, tail, "triaxial", ended, start, stages)?;
+    out.series = series;
+    Ok(out)
 }
 
 fn drop(
@@ -671,11 +1152,15 @@ mod tests {
     fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
         let p = Path::new("case.toml");
         let c = Case::parse("kind = \"compression\"\n", p).unwrap();
-        assert_eq!(c.fields()[0], ("strain_rate_per_ms", 2e-4));
-        assert_eq!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 2e-4\n", p).unwrap(), c);
+        assert_eq!(c.fields()[0], ("strain_rate_per_ms", RecipeValue::F64(1e-3)));
+        assert_eq!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 1e-3\n", p).unwrap(), c);
         let t = Case::parse("kind = \"tension\"\nmax_strain = 0.02\n", p).unwrap();
         assert_eq!(t.kind(), "tension");
-        assert_eq!(t.fields()[3], ("max_strain", 0.02));
+        assert_eq!(t.fields()[3], ("max_strain", RecipeValue::F64(0.02)));
+        let cy = Case::parse("kind = \"cyclic\"\namplitudes = [0.002, 0.004]\n", p).unwrap();
+        assert_eq!(cy.fields()[1], ("amplitudes", RecipeValue::F64s(vec![0.002, 0.004])));
+        let tri = Case::parse("kind = \"triaxial\"\n", p).unwrap();
+        assert_eq!(tri.fields()[0], ("confining_mpa", RecipeValue::F64s(vec![0.0, 0.05, 0.1])));
         let err = |text: &str| Case::parse(text, p).unwrap_err().to_string();
         assert!(err("kind = \"shear\"\n").contains("shear"));
         assert!(err("kind = \"compression\"\nrate = 1\n").contains("rate"));
@@ -683,6 +1168,10 @@ mod tests {
         assert!(err("kind = \"compression\"\nstrain_rate_per_ms = 0\n").contains("> 0"));
         assert!(err("kind = \"drop\"\nheight_mm = nan\n").contains("height_mm"));
         assert!(err("strain_rate_per_ms = 1e-4\n").contains("kind"));
+        assert!(err("kind = \"cyclic\"\namplitudes = []\n").contains("amplitudes"));
+        assert!(err("kind = \"cyclic\"\namplitudes = [0.01, -0.02]\n").contains("amplitudes[1]"));
+        assert!(err("kind = \"triaxial\"\nconfining_mpa = [0.1, -1]\n").contains("confining_mpa[1]"));
+        assert!(err("kind = \"tension\"\nloading = \"plates\"\n").contains("loading"));
     }
 
     #[test]

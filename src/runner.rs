@@ -377,7 +377,7 @@ pub const RESULT_LAYOUT: &str = "vspec/result/v1";
 pub fn case_recipe(case: &Case) -> Recipe {
     let mut r = Recipe::new("case", 1).with("kind", RecipeValue::Str(case.kind().into()));
     for (name, v) in case.fields() {
-        r = r.with(name, RecipeValue::F64(v));
+        r = r.with(name, v);
     }
     r
 }
@@ -417,7 +417,7 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case) -> Result<Loa
     let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
     case.validate()?;
     let case_key = case_recipe(case).key();
-    let recipe = Recipe::new("load", 2)
+    let recipe = Recipe::new("load", 3)
         .with("specimen", RecipeValue::Str(rec.id.clone()))
         .with("case", RecipeValue::Str(case_key.clone()));
     if let Some(id) = store.recipe_object(&recipe.key())? {
@@ -438,7 +438,7 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case) -> Result<Loa
     let state = State::read(store, &id)?;
     Ok(LoadPair::Todo(Box::new(LoadJob {
         specimen: rec,
-        case: *case,
+        case: case.clone(),
         case_key,
         recipe,
         state,
@@ -493,6 +493,7 @@ impl LoadJob {
                         ("stress_mpa", col(|s| s.stress_mpa)),
                         ("lateral_strain", col(|s| s.lateral_strain)),
                         ("broken", ColumnBuf::U32(s.iter().map(|s| s.broken as u32).collect())),
+                        ("stage", ColumnBuf::U32(s.iter().map(|s| s.stage).collect())),
                     ],
                 ),
                 (

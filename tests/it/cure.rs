@@ -108,6 +108,22 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let ratio = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa");
     assert!(ratio > 2.0, "compression/tension = {ratio}");
 
+    // Cyclic compression to growing amplitudes leaves growing residual strains; confinement
+    // raises the peak (triaxial, two runs to 1 % strain).
+    let cyc = d.join("cyclic.toml");
+    std::fs::write(&cyc, "kind = \"cyclic\"\namplitudes = [0.004, 0.008]\n").unwrap();
+    let cy = json_on(d, "1", &["load", &id, "--case", cyc.to_str().unwrap()]);
+    let st = cy["stages"].as_array().unwrap();
+    assert_eq!(st.len(), 2);
+    let (r0, r1) = (num(&st[0], "residual_strain"), num(&st[1], "residual_strain"));
+    assert!(r0 >= 0.0 && r1 > r0 && r1 < 0.008, "{cy}");
+    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa"));
+    let tri = d.join("triaxial.toml");
+    std::fs::write(&tri, "kind = \"triaxial\"\nconfining_mpa = [0.0, 0.05]\nmax_strain = 0.01\n").unwrap();
+    let tr = json_on(d, "1", &["load", &id, "--case", tri.to_str().unwrap()]);
+    let st = tr["stages"].as_array().unwrap();
+    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa") + 0.05, "{tr}");
+
     // A drop from 100 mm leaves one piece with at least 95 % of the mass.
     let drop = d.join("drop.toml");
     std::fs::write(&drop, "kind = \"drop\"\nheight_mm = 100\n").unwrap();
@@ -125,7 +141,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     assert!((rel - want.abs()).abs() < 1e-9, "{cmp}");
 
     let listed = vspec_json(d, &["results", "--specimen", &id]);
-    assert_eq!(listed.as_array().unwrap().len(), 3);
+    assert_eq!(listed.as_array().unwrap().len(), 5);
     assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);
 
     // Bad input: one line, non-zero exit, nothing stored.

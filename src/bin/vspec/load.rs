@@ -16,7 +16,8 @@ use vspec::store::Store;
 pub struct LoadArgs {
     /// The cured specimen (id or unique prefix)
     specimen: String,
-    /// The case: a TOML file with `kind` = compression, tension or drop and its parameters
+    /// The case: a TOML file with `kind` = compression, tension, drop, cyclic or triaxial and its
+    /// parameters
     #[arg(long, value_name = "FILE.toml")]
     case: PathBuf,
     /// Print JSON
@@ -118,6 +119,32 @@ pub fn print_result(store: &Store, s: &Stored) {
             f("transits_to_peak"),
             r["ended_by"].as_str().unwrap_or("")
         );
+    }
+    if let Some(stages) = r["stages"].as_array().filter(|s| !s.is_empty()) {
+        for st in stages {
+            let g = |k: &str| st[k].as_f64().unwrap_or(f64::NAN);
+            if r["kind"] == "cyclic" {
+                println!(
+                    "  cycle {} to {:.2} ‰: stress {:.4} MPa, unloading modulus {:.2} MPa ({:.3} of the first), residual strain {:.3} ‰, {} bonds broken",
+                    st["stage"],
+                    1000.0 * g("amplitude"),
+                    g("peak_stress_mpa"),
+                    g("unloading_modulus_mpa"),
+                    g("stiffness_ratio"),
+                    1000.0 * g("residual_strain"),
+                    st["broken"]
+                );
+            } else {
+                println!(
+                    "  confinement {:.4} MPa: peak {:.4} MPa at strain {:.3} ‰, modulus {:.2} MPa, {} bonds broken",
+                    g("confining_mpa"),
+                    g("peak_stress_mpa"),
+                    1000.0 * g("strain_at_peak"),
+                    g("unloading_modulus_mpa"),
+                    st["broken"]
+                );
+            }
+        }
     }
     println!("  {} steps of {:.3e} ms in {:.1} s wall", r["steps"], f("dt_ms"), f("wall_s"));
     println!("  pictures: {}", runner::picture_path(store, &s.id, "stress_strain").display());
