@@ -6,6 +6,7 @@ mod cure;
 mod grading;
 mod load;
 mod pack;
+mod plot;
 mod quickstart;
 mod spall1d;
 mod store;
@@ -62,6 +63,8 @@ enum Command {
     Campaign(load::CampaignArgs),
     /// List stored load results.
     Results(load::ResultsArgs),
+    /// Plot columns of a CSV table (a campaign's results, a parameter study) to a PNG.
+    Plot(plot::PlotArgs),
     /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
     Render(pack::RenderArgs),
     Catalog(store::CatalogArgs),
@@ -104,6 +107,7 @@ fn main() -> ExitCode {
         Command::Load(args) => load::load(&root, args),
         Command::Results(args) => load::results(&root, args),
         Command::Campaign(args) => load::campaign(&root, args),
+        Command::Plot(args) => plot::run(&root, args),
         Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),
