@@ -9,9 +9,11 @@
 //!
 //! [[cases]]
 //! kind = "compression"                  # inline, as in a case file
+//! name = "lubricated"                   # optional; default: the kind
 //!
 //! [[cases]]
-//! file = "tension.toml"                 # a case file, relative to the campaign file
+//! file = "tension.toml"                 # a case file, relative to the campaign file (its
+//!                                       # name: the file's stem)
 //! ```
 
 use std::path::{Path, PathBuf};
@@ -43,8 +45,9 @@ pub struct Campaign {
     pub specimens: Vec<String>,
     /// Aggregate ids or prefixes whose cured specimens join the campaign.
     pub clones_of: Vec<String>,
-    /// The cases, resolved, in order.
-    pub cases: Vec<Case>,
+    /// The cases, resolved, in order, with their names (a file's stem, an inline `name`, or
+    /// the kind).
+    pub cases: Vec<(String, Case)>,
 }
 
 impl Campaign {
@@ -55,9 +58,22 @@ impl Campaign {
         let raw: CampaignFile = toml::from_str(&text).map_err(|e| file_err(e.message().to_string()))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut cases = Vec::with_capacity(raw.cases.len());
-        for (k, table) in raw.cases.into_iter().enumerate() {
+        for (k, mut table) in raw.cases.into_iter().enumerate() {
+            let name = match table.remove("name") {
+                Some(toml::Value::String(n)) => Some(n),
+                Some(other) => {
+                    return Err(Error::invalid_at("cases", k, format!("name = {other}"), "a name in quotes"));
+                }
+                None => None,
+            };
             let case = match table.get("file") {
-                Some(toml::Value::String(f)) if table.len() == 1 => Case::read(&base.join(f))?,
+                Some(toml::Value::String(f)) if table.len() == 1 => {
+                    let path = base.join(f);
+                    let case = Case::read(&path)?;
+                    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
+                    cases.push((name.or(stem).unwrap_or_else(|| case.kind().into()), case));
+                    continue;
+                }
                 Some(_) => {
                     return Err(Error::invalid_at(
                         "cases",
@@ -68,7 +84,7 @@ impl Campaign {
                 }
                 None => Case::parse(&toml::to_string(&table).unwrap_or_default(), path)?,
             };
-            cases.push(case);
+            cases.push((name.unwrap_or_else(|| case.kind().into()), case));
         }
         if cases.is_empty() {
             return Err(file_err("cases: expected at least one [[cases]] table".into()));
@@ -144,8 +160,8 @@ pub fn run(
     let ids = campaign.specimen_ids(store)?;
     let mut pairs = Vec::new();
     for id in &ids {
-        for case in &campaign.cases {
-            pairs.push(runner::prepare_load(store, id, case)?);
+        for (name, case) in &campaign.cases {
+            pairs.push(runner::prepare_load(store, id, case, name)?);
         }
     }
     let total = pairs.len();

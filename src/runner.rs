@@ -395,6 +395,8 @@ pub struct LoadJob {
     pub specimen: ObjectRecord,
     /// The resolved case.
     pub case: Case,
+    /// The case's name (its file's stem, or its kind).
+    pub case_name: String,
     case_key: String,
     recipe: Recipe,
     state: State,
@@ -412,8 +414,9 @@ pub enum LoadPair {
 }
 
 /// Looks the pair up; if absent, reads what its simulation needs. Refuses a specimen that is
-/// not cured and an invalid case.
-pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case) -> Result<LoadPair> {
+/// not cured and an invalid case. `case_name` labels the result (it is not part of the recipe:
+/// the same case under another name is the same result).
+pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadPair> {
     let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
     case.validate()?;
     let case_key = case_recipe(case).key();
@@ -439,6 +442,7 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case) -> Result<Loa
     Ok(LoadPair::Todo(Box::new(LoadJob {
         specimen: rec,
         case: case.clone(),
+        case_name: case_name.to_string(),
         case_key,
         recipe,
         state,
@@ -510,7 +514,7 @@ impl LoadJob {
                 "shape": shape,
                 "aggregate": rec.meta["aggregate"],
                 "case": case,
-                "case_name": case.kind(),
+                "case_name": self.case_name,
                 "case_key": self.case_key,
                 "report": r,
             }),
@@ -528,9 +532,10 @@ pub fn store_loaded(
     store: &mut Store,
     specimen_id: &str,
     case: &Case,
+    case_name: &str,
     progress: &mut dyn FnMut(&load::Progress),
 ) -> Result<Stored> {
-    match prepare_load(store, specimen_id, case)? {
+    match prepare_load(store, specimen_id, case, case_name)? {
         LoadPair::Stored(s) => Ok(*s),
         LoadPair::Todo(job) => {
             let out = job.run(progress)?;

@@ -31,7 +31,7 @@ pub struct ResultsArgs {
     /// Only results of this specimen (id or prefix)
     #[arg(long, value_name = "ID")]
     pub specimen: Option<String>,
-    /// Only results of this case kind (compression, tension, drop)
+    /// Only results of this case: its name (the case file's stem) or its kind
     #[arg(long, value_name = "NAME")]
     pub case: Option<String>,
     /// Print JSON
@@ -40,7 +40,7 @@ pub struct ResultsArgs {
 }
 
 /// Runs a case with a progress line on stderr when it is a terminal.
-pub fn load_one(store: &mut Store, specimen: &str, case: &Case) -> Result<Stored> {
+pub fn load_one(store: &mut Store, specimen: &str, case: &Case, name: &str) -> Result<Stored> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
     let id = store.resolve(specimen)?;
@@ -60,7 +60,7 @@ pub fn load_one(store: &mut Store, specimen: &str, case: &Case) -> Result<Stored
     };
     let mut silent = |_: &Progress| {};
     let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
-    let stored = runner::store_loaded(store, &id, case, progress);
+    let stored = runner::store_loaded(store, &id, case, name, progress);
     if !quiet {
         eprintln!();
     }
@@ -76,6 +76,7 @@ pub fn result_json(store: &Store, s: &Stored) -> Value {
         "specimen": m["specimen"],
         "shape": m["shape"],
         "case": m["case"],
+        "case_name": m["case_name"],
         "stress_strain_png": runner::picture_path(store, &s.id, "stress_strain"),
         "cracks_png": runner::picture_path(store, &s.id, "cracks"),
     });
@@ -155,7 +156,9 @@ pub fn print_result(store: &Store, s: &Stored) {
 pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
     let case = Case::read(&args.case)?;
     let mut store = Store::open_existing(root)?;
-    let s = load_one(&mut store, &args.specimen, &case)?;
+    let name =
+        args.case.file_stem().map_or_else(|| case.kind().to_string(), |s| s.to_string_lossy().to_string());
+    let s = load_one(&mut store, &args.specimen, &case, &name)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&result_json(&store, &s))?);
     } else {
@@ -172,7 +175,7 @@ pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
     for rec in store.list(Some("result"))? {
         let m = &rec.meta;
         if specimen.as_deref().is_some_and(|s| m["specimen"] != s)
-            || args.case.as_deref().is_some_and(|c| m["case_name"] != c)
+            || args.case.as_deref().is_some_and(|c| m["case_name"] != c && m["case"]["kind"] != c)
         {
             continue;
         }

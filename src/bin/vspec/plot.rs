@@ -38,9 +38,13 @@ const COLORS: [[u8; 3]; 5] = [[30, 80, 180], [200, 60, 30], [40, 150, 60], [150,
 pub fn run(_root: &Path, args: PlotArgs) -> Result<ExitCode> {
     let text = std::fs::read_to_string(&args.csv).with_context(|| format!("csv = {}", args.csv.display()))?;
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().context("csv: expected a header line")?.split(',').map(str::trim).collect();
+    let header: Vec<&str> =
+        lines.next().context("csv: expected a header line")?.split(',').map(str::trim).collect();
     let col = |name: &str| {
-        header.iter().position(|h| *h == name).with_context(|| format!("column = {name}: expected one of {}", header.join(", ")))
+        header
+            .iter()
+            .position(|h| *h == name)
+            .with_context(|| format!("column = {name}: expected one of {}", header.join(", ")))
     };
     let xi = col(&args.x)?;
     let yi: Vec<usize> = args.y.iter().map(|y| col(y)).collect::<Result<_>>()?;
@@ -51,7 +55,10 @@ pub fn run(_root: &Path, args: PlotArgs) -> Result<ExitCode> {
     for (row, line) in lines.enumerate() {
         let cells: Vec<&str> = line.split(',').map(str::trim).collect();
         let get = |i: usize| -> Result<f64> {
-            cells.get(i).and_then(|c| c.parse::<f64>().ok()).with_context(|| format!("csv row {}: column {}: expected a number", row + 2, header[i]))
+            cells
+                .get(i)
+                .and_then(|c| c.parse::<f64>().ok())
+                .with_context(|| format!("csv row {}: column {}: expected a number", row + 2, header[i]))
         };
         let x = get(xi)?;
         for (s, &i) in series.iter_mut().zip(&yi) {
@@ -61,8 +68,12 @@ pub fn run(_root: &Path, args: PlotArgs) -> Result<ExitCode> {
     for s in &mut series {
         s.sort_by(|a, b| a.0.total_cmp(&b.0));
     }
-    let plot_lines: Vec<Line<'_>> =
-        series.iter().zip(&args.y).zip(COLORS).map(|((s, name), color)| Line { name, color, points: s }).collect();
+    let plot_lines: Vec<Line<'_>> = series
+        .iter()
+        .zip(&args.y)
+        .zip(COLORS)
+        .map(|((s, name), color)| Line { name, color, points: s })
+        .collect();
     let plot = Plot {
         title: &args.title,
         x_label: args.x_label.as_deref().unwrap_or(&args.x),

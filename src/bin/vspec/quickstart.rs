@@ -77,8 +77,8 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
         let png = args.out.join(format!("{shape}.png"));
         crate::pack::render_specimen(&store, &c.id, &png)?;
         pictures.push(png);
-        let lc = load::load_one(&mut store, &c.id, &compression)?;
-        let lt = load::load_one(&mut store, &c.id, &tension)?;
+        let lc = load::load_one(&mut store, &c.id, &compression, "compression")?;
+        let lt = load::load_one(&mut store, &c.id, &tension, "tension")?;
         for r in [&lc, &lt] {
             pictures.push(runner::picture_path(&store, &r.id, "stress_strain"));
             pictures.push(runner::picture_path(&store, &r.id, "cracks"));
