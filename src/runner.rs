@@ -382,6 +382,55 @@ pub fn case_recipe(case: &Case) -> Recipe {
     r
 }
 
+/// The layout tag of a stored load case.
+pub const CASE_LAYOUT: &str = "vspec/case/v1";
+
+/// Stores the resolved `case` as an object of kind `case` under its own recipe key (table
+/// `fields`: `kind`, `field` (list entries as `name[k]`) and `value`), or returns the stored one.
+pub fn store_case(store: &mut Store, case: &Case) -> Result<Stored> {
+    memo(store, &case_recipe(case), &[], |_| {
+        let (mut field, mut value) = (Vec::new(), Vec::new());
+        for (name, v) in case.fields() {
+            match v {
+                RecipeValue::F64(x) => {
+                    field.push(name.to_string());
+                    value.push(x);
+                }
+                RecipeValue::U64(x) => {
+                    field.push(name.to_string());
+                    value.push(x as f64);
+                }
+                RecipeValue::F64s(xs) => {
+                    for (k, x) in xs.iter().enumerate() {
+                        field.push(format!("{name}[{k}]"));
+                        value.push(*x);
+                    }
+                }
+                RecipeValue::Str(_) => {}
+            }
+        }
+        let summary = format!(
+            "case {}: {}",
+            case.kind(),
+            field.iter().zip(&value).map(|(f, v)| format!("{f} {v}")).collect::<Vec<_>>().join(", ")
+        );
+        Ok(NewObject {
+            kind: "case",
+            layout: CASE_LAYOUT,
+            tables: vec![(
+                "fields",
+                vec![
+                    ("kind", ColumnBuf::Str(vec![case.kind().to_string(); field.len()])),
+                    ("field", ColumnBuf::Str(field)),
+                    ("value", ColumnBuf::F64(value)),
+                ],
+            )],
+            summary,
+            meta: json!({"case": case}),
+        })
+    })
+}
+
 /// Where the pictures of result `id` are kept: `<store>/pictures/<id>.<what>.png`.
 pub fn picture_path(store: &Store, id: &str, what: &str) -> std::path::PathBuf {
     store.root().join("pictures").join(format!("{id}.{what}.png"))
@@ -519,7 +568,10 @@ impl LoadJob {
                 "report": r,
             }),
         };
-        let result_id = store.put(&object, &self.recipe, &[("specimen", &id)])?;
+        let case_id = store_case(store, case)?.id;
+        let mut object = object;
+        object.meta["case_id"] = json!(case_id);
+        let result_id = store.put(&object, &self.recipe, &[("specimen", &id), ("case", &case_id)])?;
         let record = store.object(&result_id)?;
         write_pictures(store, &result_id, case, out, &self.state.d_mm, &shape)?;
         Ok(Stored { id: result_id, recipe_key: self.recipe.key(), already_stored: false, record })

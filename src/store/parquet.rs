@@ -38,6 +38,8 @@ pub enum ColumnBuf {
     U32(Vec<u32>),
     /// Unsigned 16-bit integers.
     U16(Vec<u16>),
+    /// UTF-8 strings.
+    Str(Vec<String>),
 }
 
 impl ColumnBuf {
@@ -47,6 +49,7 @@ impl ColumnBuf {
             Self::F64(v) => ColumnData::F64(v),
             Self::U32(v) => ColumnData::U32(v),
             Self::U16(v) => ColumnData::U16(v),
+            Self::Str(v) => ColumnData::Str(v),
         }
     }
 }
@@ -179,6 +182,7 @@ pub fn read_table(path: &Path) -> Result<TableBuf> {
                 DataType::Float64 => Ok(ColumnBuf::F64(Vec::new())),
                 DataType::UInt32 => Ok(ColumnBuf::U32(Vec::new())),
                 DataType::UInt16 => Ok(ColumnBuf::U16(Vec::new())),
+                DataType::Utf8 => Ok(ColumnBuf::Str(Vec::new())),
                 other => Err(parquet_err(path, &format!("column {}: unsupported type {other}", f.name()))),
             }?;
             Ok((f.name().clone(), buf))
@@ -203,6 +207,9 @@ pub fn read_table(path: &Path) -> Result<TableBuf> {
                 ColumnBuf::U16(v) => {
                     any.downcast_ref::<UInt16Array>().map(|a| v.extend_from_slice(a.values()))
                 }
+                ColumnBuf::Str(v) => any
+                    .downcast_ref::<StringArray>()
+                    .map(|a| v.extend(a.iter().map(|s| s.unwrap_or("").to_string()))),
             };
             ok.ok_or_else(|| parquet_err(path, &format!("column {name}: unexpected array type")))?;
         }
@@ -221,22 +228,25 @@ mod tests {
         let d = [1.0, f64::MIN_POSITIVE, -0.0, 1e300, std::f64::consts::PI];
         let id = [0u32, 1, 2, 3, u32::MAX];
         let class = [1u16, 2, 3, 4, u16::MAX];
+        let labels: Vec<String> = ["a", "", "ü,\"x\"", "4", "fünf"].iter().map(|s| s.to_string()).collect();
         let cols = [
             Column { name: "id", data: ColumnData::U32(&id) },
             Column { name: "d_mm", data: ColumnData::F64(&d) },
             Column { name: "class", data: ColumnData::U16(&class) },
+            Column { name: "name", data: ColumnData::Str(&labels) },
         ];
         write_table(&path, &cols, &[("vspec.layout", "vspec/test/v1")]).unwrap();
         let t = read_table(&path).unwrap();
         assert_eq!(t.meta("vspec.layout"), Some("vspec/test/v1"));
         let names: Vec<&str> = t.columns.iter().map(|(n, _)| n.as_str()).collect();
-        assert_eq!(names, ["id", "d_mm", "class"]);
+        assert_eq!(names, ["id", "d_mm", "class", "name"]);
         match t.column("d_mm") {
             Some(ColumnBuf::F64(v)) => assert!(v.iter().zip(&d).all(|(a, b)| a.to_bits() == b.to_bits())),
             other => panic!("{other:?}"),
         }
         assert_eq!(t.column("id"), Some(&ColumnBuf::U32(id.to_vec())));
         assert_eq!(t.column("class"), Some(&ColumnBuf::U16(class.to_vec())));
+        assert_eq!(t.column("name"), Some(&ColumnBuf::Str(labels.clone())));
         assert!(!crate::files::temporary_for(&path).exists());
     }
 }

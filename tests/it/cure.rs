@@ -168,7 +168,19 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
         assert!(err.contains(expect), "{args:?}: {err}");
     }
     assert_eq!(catalog_len(d), n, "a refused command stored something");
-    let _ = vspec(d, &["verify"]);
+    // Each case is stored once under its own recipe key and is a parent of its results.
+    let cases = vspec_json(d, &["catalog", "--kind", "case"]);
+    assert_eq!(cases.as_array().unwrap().len(), 5, "{cases}");
+    let shown = vspec_json(d, &["show", t["id"].as_str().unwrap()]);
+    let parents = shown["parents"].as_array().unwrap();
+    assert!(
+        parents.iter().any(|p| p["role"] == "case" && p["id"] == shown["meta"]["case_id"]),
+        "{parents:?}"
+    );
+    assert!(parents.iter().any(|p| p["role"] == "specimen" && p["id"] == id.as_str()), "{parents:?}");
+    let v = vspec_json(d, &["verify"]);
+    assert_eq!(v["mismatch"].as_array().map(Vec::len), Some(0), "{v}");
+    assert_eq!(v["missing"].as_array().map(Vec::len), Some(0), "{v}");
 }
 
 #[test]
