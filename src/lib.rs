@@ -30,6 +30,7 @@ pub mod report;
 pub mod rng;
 pub mod runner;
 pub mod spall1d;
+pub mod spall3d;
 pub mod specimen;
 pub mod store;
 

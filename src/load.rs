@@ -15,6 +15,7 @@ use crate::cure::{CureParams, check};
 use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams};
 use crate::report::render::Mark;
+use crate::spall3d::{Spall, SpallReport, SpallRun};
 use crate::specimen::{State, fragments, rigid_fit};
 use crate::store::canonical::RecipeValue;
 use crate::{Error, Result};
@@ -123,6 +124,8 @@ pub enum Case {
     Cyclic(Cyclic),
     /// Servo-controlled lateral confinement, then axial compression (box sections).
     Triaxial(Triaxial),
+    /// A velocity-ramped plate at one end of a free specimen (paper Fig. 4).
+    Spall(Spall),
 }
 
 impl Case {
@@ -156,6 +159,7 @@ impl Case {
             Case::Drop(_) => "drop",
             Case::Cyclic(_) => "cyclic",
             Case::Triaxial(_) => "triaxial",
+            Case::Spall(_) => "spall",
         }
     }
 
@@ -185,6 +189,7 @@ impl Case {
                     loading: Some(c.loading.unwrap_or(Loading::Lubricated)),
                 })
             }
+            Case::Spall(c) => Case::Spall(c.resolved()),
             Case::Triaxial(t) => Case::Triaxial(Triaxial {
                 confining_mpa: Some(t.confining_mpa.unwrap_or_else(|| vec![0.0, 0.05, 0.1])),
                 strain_rate_per_ms: Some(t.strain_rate_per_ms.unwrap_or(1e-3)),
@@ -237,6 +242,7 @@ impl Case {
                     }
                 }
             }
+            Case::Spall(c) => c.validate()?,
             Case::Triaxial(t) => {
                 check("strain_rate_per_ms", get(t.strain_rate_per_ms), "1/ms", true)?;
                 check("confine_ms", get(t.confine_ms), "ms", true)?;
@@ -284,6 +290,14 @@ impl Case {
                 ("amplitudes", RecipeValue::F64s(c.amplitudes.clone().unwrap_or_default())),
                 ("strain_rate_per_ms", f(c.strain_rate_per_ms)),
                 ("loading", loading(c.loading)),
+            ],
+            Case::Spall(c) => vec![
+                ("ramp_ms", f(c.ramp_ms)),
+                ("v_mm_per_ms", f(c.v_mm_per_ms)),
+                ("release", RecipeValue::U64(c.release.unwrap_or(true).into())),
+                ("t_end_ms", f(c.t_end_ms)),
+                ("gauges_mm", RecipeValue::F64s(c.gauges_mm.clone().unwrap_or_default())),
+                ("min_fragment_particles", RecipeValue::U64(c.min_fragment_particles.unwrap_or(10).into())),
             ],
             Case::Triaxial(t) => vec![
                 ("confining_mpa", RecipeValue::F64s(t.confining_mpa.clone().unwrap_or_default())),
@@ -386,6 +400,8 @@ pub struct LoadReport {
     /// Cyclic: one entry per cycle; triaxial: one per confining stress (peak stress against
     /// confinement).
     pub stages: Vec<StageReport>,
+    /// Spall: gauges, wave speed, fragments and cracks.
+    pub spall: Option<SpallReport>,
     /// Why the run ended.
     pub ended_by: String,
     /// Simulated time, ms.
@@ -411,6 +427,8 @@ pub struct Loaded {
     pub x_mm: Vec<Vec3>,
     /// Each particle's mark for the crack picture.
     pub marks: Vec<Mark>,
+    /// The spall histories (gauges, stress profile, fragments), for a spall case.
+    pub spall: Option<SpallRun>,
 }
 
 /// Progress of a load case.
@@ -476,7 +494,52 @@ pub fn run(
         Case::Drop(d) => drop(state, cure, area_mm2, d, progress),
         Case::Cyclic(c) => cyclic(state, cure, area_mm2, c, progress),
         Case::Triaxial(t) => triaxial(state, cure, area_mm2, t, progress),
+        Case::Spall(c) => spall(state, cure, area_mm2, c, progress),
     }
+}
+
+fn spall(
+    state: &State,
+    cure: &CureParams,
+    area: f64,
+    c: &Spall,
+    progress: &mut dyn FnMut(&Progress),
+) -> Result<Loaded> {
+    let start = Instant::now();
+    let run = crate::spall3d::run(state, cure, area, c, world_of, &mut |f, broken| {
+        progress(&Progress { fraction: f, sample: Sample { broken, ..Default::default() }, peak_mpa: 0.0 })
+    })?;
+    let series: Vec<Sample> = run
+        .t_ms
+        .iter()
+        .zip(&run.gauge_mpa)
+        .zip(&run.broken)
+        .map(|((t, g), b)| Sample { t_ms: *t, stress_mpa: g[0], broken: *b, ..Default::default() })
+        .collect();
+    let r = &run.report;
+    let h0 = run.length_mm;
+    let mass: f64 = state.m_g.iter().sum();
+    let report = LoadReport {
+        broken: run.broken.last().copied().unwrap_or(0),
+        rho_eff_g_per_mm3: mass / (area * h0),
+        wave_speed_mm_per_ms: r.wave_speed_mm_per_ms,
+        fragments: r.fragments.len(),
+        largest_fragment_mass_share: r.fragments.first().map_or(0.0, |f| f.mass_g / mass),
+        spall: Some(r.clone()),
+        ended_by: "t_end_ms".into(),
+        t_end_ms: run.t_ms.last().copied().unwrap_or(0.0),
+        steps: run.steps,
+        wall_s: start.elapsed().as_secs_f64(),
+        ..empty_report("spall", state.len(), h0, area, state.bonds().len(), run.dt_ms)
+    };
+    Ok(Loaded {
+        report,
+        series,
+        broken_pairs: run.broken_pairs.clone(),
+        x_mm: run.x_mm.clone(),
+        marks: run.marks.clone(),
+        spall: Some(run),
+    })
 }
 
 /// Bonds at the start that are not intact at the end, and the particles they touch.
@@ -525,6 +588,7 @@ fn empty_report(kind: &str, n: usize, h0: f64, area: f64, bonds: usize, dt: f64)
         keeps_shape: false,
         residual_strain: f64::NAN,
         stages: Vec::new(),
+        spall: None,
         ended_by: String::new(),
         t_end_ms: 0.0,
         dt_ms: dt,
@@ -835,7 +899,14 @@ fn finish_axial(
         ..empty_report(kind, n, rig.h0, rig.area, state.bonds().len(), rig.dt())
     };
     let x_mm = rig.world.bodies().iter().map(|b| b.x).collect();
-    Ok(Loaded { report, series, marks: marks(n, &broken_pairs, &rig.loaded()), broken_pairs, x_mm })
+    Ok(Loaded {
+        report,
+        series,
+        marks: marks(n, &broken_pairs, &rig.loaded()),
+        broken_pairs,
+        x_mm,
+        spall: None,
+    })
 }
 
 fn cyclic(
@@ -1086,7 +1157,14 @@ fn drop(
         wall_s: start.elapsed().as_secs_f64(),
         ..empty_report("drop", n, top - bottom, area, state.bonds().len(), dt)
     };
-    Ok(Loaded { report, series, marks: marks(n, &broken_pairs, &touched), broken_pairs, x_mm: end.x_mm })
+    Ok(Loaded {
+        report,
+        series,
+        marks: marks(n, &broken_pairs, &touched),
+        broken_pairs,
+        x_mm: end.x_mm,
+        spall: None,
+    })
 }
 
 /// One result in a comparison of clones on strength and stiffness.

@@ -469,7 +469,7 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case, case_name: &s
     let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
     case.validate()?;
     let case_key = case_recipe(case).key();
-    let recipe = Recipe::new("load", 3)
+    let recipe = Recipe::new("load", 5)
         .with("specimen", RecipeValue::Str(rec.id.clone()))
         .with("case", RecipeValue::Str(case_key.clone()));
     if let Some(id) = store.recipe_object(&recipe.key())? {
@@ -570,6 +570,44 @@ impl LoadJob {
         };
         let case_id = store_case(store, case)?.id;
         let mut object = object;
+        if let Some(sp) = &out.spall {
+            let (mut t, mut g, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let gauges = &sp.gauges_mm;
+            for (ti, row) in sp.t_ms.iter().zip(&sp.gauge_mpa) {
+                for (k, sg) in row.iter().enumerate() {
+                    t.push(*ti);
+                    g.push(k as u32);
+                    z.push(gauges[k]);
+                    v.push(*sg);
+                }
+            }
+            object.tables.push((
+                "gauges",
+                vec![
+                    ("t_ms", ColumnBuf::F64(t)),
+                    ("gauge", ColumnBuf::U32(g)),
+                    ("z_mm", ColumnBuf::F64(z)),
+                    ("stress_mpa", ColumnBuf::F64(v)),
+                ],
+            ));
+            let (mut t, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new());
+            for (ti, row) in sp.t_ms.iter().zip(&sp.profile_mpa) {
+                for (zk, sk) in sp.profile_z_mm.iter().zip(row) {
+                    t.push(*ti);
+                    z.push(*zk);
+                    v.push(*sk);
+                }
+            }
+            object.tables.push((
+                "profile",
+                vec![
+                    ("t_ms", ColumnBuf::F64(t)),
+                    ("z_mm", ColumnBuf::F64(z)),
+                    ("stress_mpa", ColumnBuf::F64(v)),
+                ],
+            ));
+            object.tables.push(("fragments", vec![("fragment", ColumnBuf::U32(sp.fragment_of.clone()))]));
+        }
         object.meta["case_id"] = json!(case_id);
         let result_id = store.put(&object, &self.recipe, &[("specimen", &id), ("case", &case_id)])?;
         let record = store.object(&result_id)?;
@@ -596,6 +634,59 @@ pub fn store_loaded(
     }
 }
 
+/// The space–time picture of axial stress and the fragments picture of a spall result.
+fn spall_pictures(
+    store: &Store,
+    id: &str,
+    sp: &crate::spall3d::SpallRun,
+    d: &[f64],
+    shape: &str,
+) -> Result<()> {
+    use crate::report::render::{View, render_colors};
+    use crate::report::spacetime::{self, SpacetimeStyle};
+    let planes = sp.profile_z_mm.len();
+    let mut series = crate::spall1d::Series::default();
+    for (t, row) in sp.t_ms.iter().zip(&sp.profile_mpa) {
+        for (k, (z, s)) in sp.profile_z_mm.iter().zip(row).enumerate() {
+            series.t_ms.push(*t);
+            series.segment.push(k as u32);
+            series.x_mm.push(*z);
+            series.v_mm_per_ms.push(0.0);
+            series.strain.push(*s);
+        }
+    }
+    let full = sp.profile_mpa.iter().flatten().fold(0.0f64, |m, s| m.max(s.abs())).max(1e-12);
+    let style = SpacetimeStyle {
+        title: "spall: axial stress over position and time",
+        quantity: "stress, MPa",
+        width: 1000,
+        height: 800,
+        tension_full: 0.5 * full,
+        compression_full: full,
+    };
+    let dz = sp.profile_z_mm.get(1).map_or(1.0, |z1| z1 - sp.profile_z_mm[0]);
+    spacetime::draw(&picture_path(store, id, "spacetime"), &series, planes, dz, &[], &style)?;
+    let palette = [
+        [0.85, 0.2, 0.15],
+        [0.17, 0.42, 0.8],
+        [0.25, 0.65, 0.3],
+        [0.9, 0.7, 0.1],
+        [0.55, 0.3, 0.7],
+        [0.2, 0.7, 0.75],
+    ];
+    let colors: Vec<[f64; 3]> = sp
+        .fragment_of
+        .iter()
+        .map(|&f| if f == u32::MAX { [0.75, 0.75, 0.75] } else { palette[f as usize % palette.len()] })
+        .collect();
+    let legend = format!(
+        "{} spall of a {shape}: {} fragments (colours), debris grey",
+        &id[..12],
+        sp.report.fragments.len()
+    );
+    render_colors(&picture_path(store, id, "fragments"), &sp.x_mm, d, &colors, View::Side, &legend, 700)
+}
+
 /// The stress–strain (or plate-force) plot and the crack picture of a result.
 fn write_pictures(
     store: &Store,
@@ -614,12 +705,22 @@ fn write_pictures(
     let broken: Vec<(f64, f64)> = out
         .series
         .iter()
-        .map(|s| (if matches!(case, Case::Drop(_)) { s.t_ms } else { 1000.0 * s.strain }, s.broken as f64))
+        .map(|s| {
+            (
+                if matches!(case, Case::Drop(_) | Case::Spall(_)) { s.t_ms } else { 1000.0 * s.strain },
+                s.broken as f64,
+            )
+        })
         .collect();
     let (x_label, y_label, pts): (&str, &str, Vec<(f64, f64)>) = match case {
         Case::Drop(_) => (
             "time after impact, ms",
             "plate force / area, MPa",
+            out.series.iter().map(|s| (s.t_ms, s.stress_mpa)).collect(),
+        ),
+        Case::Spall(_) => (
+            "time, ms",
+            "stress at the first gauge, MPa (tension +)",
             out.series.iter().map(|s| (s.t_ms, s.stress_mpa)).collect(),
         ),
         _ => (
@@ -637,6 +738,9 @@ fn write_pictures(
         right: Some((Line { name: "broken bonds", color: [200, 60, 30], points: &broken }, "broken bonds")),
     };
     line_plot(&picture_path(store, id, "stress_strain"), &plot, 800, 500)?;
+    if let Some(sp) = &out.spall {
+        spall_pictures(store, id, sp, d, shape)?;
+    }
     let legend =
         format!("{} {} of a {shape}: {} bonds broken (red), load zone white", &id[..12], r.kind, r.broken);
     render_marked(&picture_path(store, id, "cracks"), &out.x_mm, d, &out.marks, View::Side, &legend, 700)

@@ -476,6 +476,52 @@ impl<L: NormalLaw> World<L> {
         }
     }
 
+    /// Frees driven particles with `group[id]` true again: they keep their velocity and move
+    /// under their forces from now on (rotating only with `rotations`).
+    pub fn release(&mut self, group: &[bool], rotations: bool) {
+        for k in 0..self.len() {
+            if group.get(self.id[k] as usize).copied().unwrap_or(false) {
+                let (m, r) = (self.mass[k][0], self.xr[k][3]);
+                self.mass[k][1] = 1.0 / m;
+                self.mass[k][2] = if rotations { 1.0 / (0.4 * m * r * r) } else { 0.0 };
+                if !self.axial.is_empty() {
+                    self.axial[k] = f64::NAN;
+                }
+            }
+        }
+    }
+
+    /// Calls `f` with the centre and radius of both particles of every pair that touches now
+    /// and the normal force of the law on the first (N, along the line of centres; tangential
+    /// forces left out), in internal order.
+    pub fn for_each_normal_force(&self, mut f: impl FnMut(&[f64; 4], &[f64; 4], Vec3)) {
+        let list = &self.list;
+        for (i, a) in self.xr.iter().enumerate() {
+            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                let j = list.partner[s] as usize;
+                let b = &self.xr[j];
+                if !touches(a, b) {
+                    continue;
+                }
+                let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+                let dist = norm2(d).sqrt();
+                let n = scale(d, 1.0 / dist);
+                let vrel = sub(self.vw[i][0], self.vw[j][0]);
+                let inv = self.mass[i][1] + self.mass[j][1];
+                let g = ContactGeom {
+                    h: a[3] + b[3] - dist,
+                    dist,
+                    ri: a[3],
+                    rj: b[3],
+                    m_eff: if inv > 0.0 { 1.0 / inv } else { 0.0 },
+                    vn: dot(vrel, n),
+                    kappa: if self.kappa.is_empty() { self.params.kappa_new } else { self.kappa[s] },
+                };
+                f(a, b, scale(n, self.law.force(&g)));
+            }
+        }
+    }
+
     /// The force the other particles and the walls exert on the particles with `group[id]`
     /// true at the last step (gravity excluded), N; summed in internal order.
     pub fn force_on(&self, group: &[bool]) -> Vec3 {

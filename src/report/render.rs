@@ -121,6 +121,19 @@ pub fn render_marked(
     draw(path, x, d, &colors, view, legend, "red: lost a bond during loading; white: load zone", false, width)
 }
 
+/// Draws spheres with given colours (linear RGB in [0, 1]) and a legend line.
+pub fn render_colors(
+    path: &Path,
+    x: &[[f64; 3]],
+    d: &[f64],
+    colors: &[[f64; 3]],
+    view: View,
+    legend: &str,
+    width: usize,
+) -> Result<()> {
+    draw(path, x, d, colors, view, legend, "", false, width)
+}
+
 #[allow(clippy::too_many_arguments)]
 fn draw(
     path: &Path,

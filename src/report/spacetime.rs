@@ -12,6 +12,10 @@ use crate::spall1d::{Crack, Series};
 /// Geometry and colour scale of the picture.
 #[derive(Debug, Clone, Copy)]
 pub struct SpacetimeStyle {
+    /// The title.
+    pub title: &'static str,
+    /// What the colour shows (legend).
+    pub quantity: &'static str,
     /// Image width, px. Default 1000.
     pub width: usize,
     /// Image height, px. Default 800.
@@ -106,7 +110,7 @@ pub fn render(
     }
     draw_axes(&mut c, (x_lo, x_hi), (t_lo, t_hi), plot_w, plot_h, &px, &py);
     draw_legend(&mut c, style, plot_h);
-    c.text(LEFT, 16, "spall1d: strain over position and time", 2, BLACK);
+    c.text(LEFT, 16, style.title, 2, BLACK);
     c
 }
 
@@ -160,7 +164,7 @@ fn draw_legend(c: &mut Canvas, style: &SpacetimeStyle, plot_h: i64) {
     c.text(x0 + 26, zero - 4, "0", 1, BLACK);
     c.text(x0 + 26, top + h - 20, "compression", 1, BLACK);
     c.text(x0 + 26, top + h - 6, &format!("{:+.2e}", -style.compression_full), 1, BLACK);
-    c.text(x0, top + h + 14, "strain", 1, BLACK);
+    c.text(x0, top + h + 14, style.quantity, 1, BLACK);
     c.fill_rect(x0, top + h + 34, x0 + 2, top + h + 50, BLACK);
     c.text(x0 + 8, top + h + 38, "crack", 1, BLACK);
 }
@@ -171,7 +175,14 @@ mod tests {
 
     #[test]
     fn tension_is_warm_and_compression_is_blue() {
-        let style = SpacetimeStyle { width: 100, height: 100, tension_full: 1e-4, compression_full: 2e-4 };
+        let style = SpacetimeStyle {
+            title: "t",
+            quantity: "strain",
+            width: 100,
+            height: 100,
+            tension_full: 1e-4,
+            compression_full: 2e-4,
+        };
         let [r, g, b] = strain_color(1e-4, &style);
         assert!(r > 200 && g > 150 && b < 50, "full tension is yellow: {r},{g},{b}");
         let [r, _, b] = strain_color(0.5e-4, &style);

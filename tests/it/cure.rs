@@ -140,8 +140,24 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let want = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa") - 1.0;
     assert!((rel - want.abs()).abs() < 1e-9, "{cmp}");
 
+    // Spall: the compressive front passes the gauges in order; the id repeats on two threads.
+    let sp = d.join("spall.toml");
+    std::fs::write(&sp, "kind = \"spall\"\nv_mm_per_ms = 1.0\nramp_ms = 0.05\nt_end_ms = 1.0\n").unwrap();
+    let s1 = json_on(d, "1", &["load", &id, "--case", sp.to_str().unwrap()]);
+    let arrivals: Vec<f64> =
+        s1["spall"]["arrival_ms"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    assert!(arrivals.windows(2).all(|w| w[1] > w[0]), "{arrivals:?}");
+    assert!(num(&s1["spall"], "wave_speed_mm_per_ms") > 0.0);
+    assert!(!s1["spall"]["fragments"].as_array().unwrap().is_empty());
+    for png in ["spacetime", "fragments"] {
+        let path = s1["cracks_png"].as_str().unwrap().replace("cracks", png);
+        assert!(d.join(&path).is_file(), "{path}");
+    }
+    let s2 = json_on(twin.path(), "2", &["load", &id, "--case", sp.to_str().unwrap()]);
+    assert_eq!(s2["id"], s1["id"]);
+
     let listed = vspec_json(d, &["results", "--specimen", &id]);
-    assert_eq!(listed.as_array().unwrap().len(), 5);
+    assert_eq!(listed.as_array().unwrap().len(), 6);
     assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);
 
     // Bad input: one line, non-zero exit, nothing stored.
@@ -170,7 +186,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     assert_eq!(catalog_len(d), n, "a refused command stored something");
     // Each case is stored once under its own recipe key and is a parent of its results.
     let cases = vspec_json(d, &["catalog", "--kind", "case"]);
-    assert_eq!(cases.as_array().unwrap().len(), 5, "{cases}");
+    assert_eq!(cases.as_array().unwrap().len(), 6, "{cases}");
     let shown = vspec_json(d, &["show", t["id"].as_str().unwrap()]);
     let parents = shown["parents"].as_array().unwrap();
     assert!(

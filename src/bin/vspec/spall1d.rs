@@ -182,8 +182,14 @@ fn write_outputs(dir: &Path, params: &Spall1dParams, r: &Spall1dResult) -> Resul
     )?;
     let png = dir.join("spacetime.png");
     let eps_max = params.sigma_max_mpa / params.e_mpa;
-    let style =
-        SpacetimeStyle { width: 1000, height: 800, tension_full: eps_max, compression_full: 2.0 * eps_max };
+    let style = SpacetimeStyle {
+        title: "spall1d: strain over position and time",
+        quantity: "strain",
+        width: 1000,
+        height: 800,
+        tension_full: eps_max,
+        compression_full: 2.0 * eps_max,
+    };
     spacetime::draw(&png, series, params.n, r.constants.a_mm, &r.cracks, &style)?;
     Ok([parquet, png])
 }
