@@ -210,14 +210,7 @@ impl Case {
                 }
                 check("strain_rate_per_ms", get(a.strain_rate_per_ms), "1/ms", true)?;
                 check("mu_plate", get(a.mu_plate), "", false)?;
-                let m = get(a.max_strain);
-                if !(m > 0.0 && m <= 0.5) {
-                    return Err(Error::invalid("max_strain", m, "a strain in (0, 0.5]"));
-                }
-                let s = get(a.stop_fraction);
-                if !(s > 0.0 && s < 1.0) {
-                    return Err(Error::invalid("stop_fraction", s, "a fraction in (0, 1)"));
-                }
+                check_end(get(a.max_strain), get(a.stop_fraction))?;
             }
             Case::Drop(d) => {
                 check("height_mm", get(d.height_mm), "mm", true)?;
@@ -246,14 +239,7 @@ impl Case {
             Case::Triaxial(t) => {
                 check("strain_rate_per_ms", get(t.strain_rate_per_ms), "1/ms", true)?;
                 check("confine_ms", get(t.confine_ms), "ms", true)?;
-                let m = get(t.max_strain);
-                if !(m > 0.0 && m <= 0.5) {
-                    return Err(Error::invalid("max_strain", m, "a strain in (0, 0.5]"));
-                }
-                let s = get(t.stop_fraction);
-                if !(s > 0.0 && s < 1.0) {
-                    return Err(Error::invalid("stop_fraction", s, "a fraction in (0, 1)"));
-                }
+                check_end(get(t.max_strain), get(t.stop_fraction))?;
                 let conf = t.confining_mpa.as_deref().unwrap_or(&[]);
                 if conf.is_empty() {
                     return Err(Error::invalid("confining_mpa", "[]", "at least one confining stress"));
@@ -308,6 +294,17 @@ impl Case {
             ],
         }
     }
+}
+
+/// Checks the end of a monotonic run: a strain in (0, 0.5] and a stop fraction in (0, 1).
+fn check_end(max_strain: f64, stop_fraction: f64) -> Result<()> {
+    if !(max_strain > 0.0 && max_strain <= 0.5) {
+        return Err(Error::invalid("max_strain", max_strain, "a strain in (0, 0.5]"));
+    }
+    if !(stop_fraction > 0.0 && stop_fraction < 1.0) {
+        return Err(Error::invalid("stop_fraction", stop_fraction, "a fraction in (0, 1)"));
+    }
+    Ok(())
 }
 
 /// One sample of a load history.
