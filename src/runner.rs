@@ -684,7 +684,14 @@ fn spall_pictures(
         &id[..12],
         sp.report.fragments.len()
     );
-    render_colors(&picture_path(store, id, "fragments"), &sp.x_mm, d, &colors, View::Side, &legend, 700)
+    render_colors(&picture_path(store, id, "fragments"), &sp.x_mm, d, &colors, View::Side, &legend, 700)?;
+    crate::report::vtk::write_series(
+        &store.root().join("pictures").join(format!("{id}.vtk")),
+        "spall",
+        &sp.frames,
+        d,
+    )?;
+    Ok(())
 }
 
 /// The stress–strain (or plate-force) plot and the crack picture of a result.

@@ -133,6 +133,8 @@ pub struct SpallRun {
     pub fragment_of: Vec<u32>,
     /// Marks for a crack picture.
     pub marks: Vec<Mark>,
+    /// Frames for a ParaView time series (every `t_end/20`): time, centres, lost-a-bond flags.
+    pub frames: Vec<crate::report::vtk::Frame>,
     /// Steps, time step.
     pub steps: u64,
     /// Time step, ms.
@@ -219,9 +221,11 @@ pub fn run(
         x_mm: Vec::new(),
         fragment_of: Vec::new(),
         marks: Vec::new(),
+        frames: Vec::new(),
         steps,
         dt_ms: dt,
     };
+    let frame_every = (steps / 20).max(1);
     let mut released = false;
     for step in 1..=steps {
         let t = step as f64 * dt;
@@ -251,6 +255,14 @@ pub fn run(
             if (step / every).is_multiple_of(20) {
                 progress(t / t_end, broken);
             }
+        }
+        if step % frame_every == 0 || step == steps {
+            let mut flag = vec![0u8; n];
+            for (i, j) in broken_bonds(&bonds0, &world) {
+                flag[i as usize] = 1;
+                flag[j as usize] = 1;
+            }
+            out.frames.push((t, world.bodies().iter().map(|b| b.x).collect(), flag));
         }
     }
     // Wave speed from the compressive front's arrival at the gauges.

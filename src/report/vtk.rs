@@ -34,9 +34,68 @@ pub fn write_spheres(path: &Path, title: &str, x: &[[f64; 3]], d: &[f64]) -> Res
     write_atomically(path, |f| f.write_all(text.as_bytes()).map_err(|e| Error::io(path, e)))
 }
 
+/// One frame of a time series: its time (ms), the centres (mm) and a per-particle flag (1: the
+/// particle has lost a bond).
+pub type Frame = (f64, Vec<[f64; 3]>, Vec<u8>);
+
+/// Writes a ParaView time series: one XML PolyData file per frame, `<stem>_NNNN.vtp` in `dir`,
+/// with point data `diameter_mm` and `broken`, and the index `<stem>.pvd` (open it in ParaView,
+/// then Glyph: sphere, scale by `diameter_mm`, factor 1; colour by `broken`). Returns the index.
+pub fn write_series(dir: &Path, stem: &str, frames: &[Frame], d: &[f64]) -> Result<std::path::PathBuf> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut index = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n <Collection>\n",
+    );
+    for (k, (t, x, broken)) in frames.iter().enumerate() {
+        let name = format!("{stem}_{k:04}.vtp");
+        let mut text = String::with_capacity(80 * x.len() + 512);
+        text.push_str(&format!(
+            "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n <PolyData>\n  <Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">\n   <Points>\n    <DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+            x.len()
+        ));
+        for p in x {
+            text.push_str(&format!("{:?} {:?} {:?}\n", p[0], p[1], p[2]));
+        }
+        text.push_str("    </DataArray>\n   </Points>\n   <PointData Scalars=\"diameter_mm\">\n    <DataArray type=\"Float64\" Name=\"diameter_mm\" format=\"ascii\">\n");
+        for v in d {
+            text.push_str(&format!("{v:?}\n"));
+        }
+        text.push_str("    </DataArray>\n    <DataArray type=\"UInt8\" Name=\"broken\" format=\"ascii\">\n");
+        for b in broken {
+            text.push_str(&format!("{b}\n"));
+        }
+        text.push_str("    </DataArray>\n   </PointData>\n  </Piece>\n </PolyData>\n</VTKFile>\n");
+        let path = dir.join(&name);
+        write_atomically(&path, |f| f.write_all(text.as_bytes()).map_err(|e| Error::io(&path, e)))?;
+        index.push_str(&format!("  <DataSet timestep=\"{t:?}\" group=\"\" part=\"0\" file=\"{name}\"/>\n"));
+    }
+    index.push_str(" </Collection>\n</VTKFile>\n");
+    let path = dir.join(format!("{stem}.pvd"));
+    write_atomically(&path, |f| f.write_all(index.as_bytes()).map_err(|e| Error::io(&path, e)))?;
+    Ok(path)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_series_has_one_file_per_frame_and_an_index_with_the_times() {
+        let dir = tempfile::tempdir().unwrap();
+        let x = vec![[0.0, 0.0, 1.0], [2.0, 0.0, 1.0]];
+        let frames = vec![(0.5, x.clone(), vec![0, 0]), (1.25, x, vec![0, 1])];
+        let index = write_series(dir.path(), "run", &frames, &[2.0, 2.0]).unwrap();
+        let pvd = std::fs::read_to_string(&index).unwrap();
+        assert!(
+            pvd.contains("timestep=\"0.5\"")
+                && pvd.contains("timestep=\"1.25\"")
+                && pvd.contains("run_0001.vtp")
+        );
+        let f1 = std::fs::read_to_string(dir.path().join("run_0001.vtp")).unwrap();
+        assert!(f1.contains("NumberOfPoints=\"2\"") && f1.contains("Name=\"broken\""));
+        let broken = f1.split("Name=\"broken\" format=\"ascii\">\n").nth(1).unwrap();
+        assert!(broken.starts_with("0\n1\n"));
+    }
 
     #[test]
     fn the_file_lists_every_point_with_its_diameter_and_reads_back() {

@@ -153,6 +153,9 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
         let path = s1["cracks_png"].as_str().unwrap().replace("cracks", png);
         assert!(d.join(&path).is_file(), "{path}");
     }
+    let pvd = d.join("specimens/pictures").join(format!("{}.vtk/spall.pvd", s1["id"].as_str().unwrap()));
+    let index = std::fs::read_to_string(&pvd).unwrap_or_else(|e| panic!("{}: {e}", pvd.display()));
+    assert!(index.matches("<DataSet").count() >= 20, "{index}");
     let s2 = json_on(twin.path(), "2", &["load", &id, "--case", sp.to_str().unwrap()]);
     assert_eq!(s2["id"], s1["id"]);
 
