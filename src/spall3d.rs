@@ -369,3 +369,88 @@ fn slope(points: &[(f64, f64)]) -> f64 {
         points.iter().fold((0.0, 0.0), |(a, b), p| (a + (p.0 - mx).powi(2), b + (p.0 - mx) * (p.1 - my)));
     sxy / sxx
 }
+
+/// The 1D model of paper §2 matched to a stored 3D spall result: the same length, diameter,
+/// effective density, loading and end time; E = ρ_eff c² from the measured 3D wave speed; σ_max
+/// from a tension result of the same specimen (the lowest result id if several), else
+/// `sigma_max_mpa`; the dashpot δ scaled from Table 1's 10 g/ms by √(Eρ/(E₁ρ₁)) so that its
+/// ratio to the bonds' critical damping stays Table 1's; Δt a quarter of the segment transit
+/// time a/c.
+#[derive(Debug, Clone)]
+pub struct Matched {
+    /// The 1D parameters.
+    pub params: crate::spall1d::Spall1dParams,
+    /// Where σ_max came from: a tension result's id, or `flag`.
+    pub sigma_source: String,
+    /// The 3D report's `spall` block.
+    pub spall: SpallReport,
+}
+
+/// Matches the 1D model to the stored spall result `result_id` (see [`Matched`]).
+pub fn match_1d(store: &crate::store::Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
+    use crate::spall1d::{AfterRamp, Spall1dParams};
+    let rec = store.object(result_id)?;
+    let m = &rec.meta;
+    if rec.kind != "result" || m["case"]["kind"] != "spall" {
+        return Err(Error::invalid(
+            "match",
+            &rec.id,
+            format!("the id of a spall result, not a {}", rec.kind),
+        ));
+    }
+    let r = &m["report"];
+    let spall: SpallReport = serde_json::from_value(r["spall"].clone())
+        .map_err(|e| Error::Store(format!("{}: meta report.spall: {e}", rec.id)))?;
+    let case = match serde_json::from_value::<crate::load::Case>(m["case"].clone()) {
+        Ok(crate::load::Case::Spall(c)) => c.resolved(),
+        Ok(_) => return Err(Error::invalid("match", &rec.id, "the id of a spall result")),
+        Err(e) => return Err(Error::Store(format!("{}: meta case: {e}", rec.id))),
+    };
+    let num =
+        |k: &str| r[k].as_f64().ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
+    let (length, area, rho, c) =
+        (num("h0_mm")?, num("area_mm2")?, num("rho_eff_g_per_mm3")?, spall.wave_speed_mm_per_ms);
+    if !(c.is_finite() && c > 0.0) {
+        return Err(Error::invalid("match", &rec.id, "a spall result with a measured wave speed"));
+    }
+    let specimen = m["specimen"].as_str().unwrap_or("");
+    let mut tension: Vec<(String, f64)> = store
+        .list(Some("result"))?
+        .into_iter()
+        .filter(|t| t.meta["specimen"] == specimen && t.meta["case"]["kind"] == "tension")
+        .filter_map(|t| t.meta["report"]["peak_stress_mpa"].as_f64().map(|p| (t.id.clone(), p)))
+        .collect();
+    tension.sort_by(|a, b| a.0.cmp(&b.0));
+    let (sigma, sigma_source) = match (tension.first(), sigma_max_mpa) {
+        (Some((id, p)), _) => (*p, id.clone()),
+        (None, Some(s)) => (s, "flag".to_string()),
+        (None, None) => {
+            return Err(Error::invalid(
+                "sigma-max-mpa",
+                "missing",
+                format!(
+                    "a tensile strength in MPa: specimen {} has no tension result",
+                    &specimen[..specimen.len().min(12)]
+                ),
+            ));
+        }
+    };
+    let d = Spall1dParams::default();
+    let e = rho * c * c;
+    let n = d.n;
+    let params = Spall1dParams {
+        length_mm: length,
+        diameter_mm: (4.0 * area / std::f64::consts::PI).sqrt(),
+        density_g_per_mm3: rho,
+        e_mpa: e,
+        sigma_max_mpa: sigma,
+        delta_g_per_ms: d.delta_g_per_ms * ((e * rho) / (d.e_mpa * d.density_g_per_mm3)).sqrt(),
+        dt_ms: 0.25 * (length / n as f64) / c,
+        t_end_ms: case.t_end_ms.unwrap_or(7.0),
+        ramp_ms: case.ramp_ms.unwrap_or(0.35),
+        v_mm_per_ms: case.v_mm_per_ms.unwrap_or(1.0),
+        after_ramp: if case.release.unwrap_or(true) { AfterRamp::Release } else { AfterRamp::Hold },
+        ..d
+    };
+    Ok(Matched { params, sigma_source, spall })
+}

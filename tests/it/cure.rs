@@ -156,6 +156,13 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let pvd = d.join("specimens/pictures").join(format!("{}.vtk/spall.pvd", s1["id"].as_str().unwrap()));
     let index = std::fs::read_to_string(&pvd).unwrap_or_else(|e| panic!("{}: {e}", pvd.display()));
     assert!(index.matches("<DataSet").count() >= 20, "{index}");
+    // The 1D model matched to it: E from the 3D wave speed, σ_max from the tension result.
+    let side = vspec_json(d, &["spall1d", "--match", s1["id"].as_str().unwrap()]);
+    assert_eq!(side["sigma_max_source"], t["id"], "{side}");
+    let (c3, c1) = (num(&side["wave_speed_mm_per_ms"], "3d"), num(&side["wave_speed_mm_per_ms"], "1d"));
+    assert!((c3 - c1).abs() < 1e-6 * c3, "{side}");
+    assert!((num(&side["params_1d"], "sigma_max_mpa") - num(&t, "peak_stress_mpa")).abs() < 1e-12);
+    assert!(vspec_fails(d, &["spall1d", "--match", t["id"].as_str().unwrap()]).contains("spall result"));
     let s2 = json_on(twin.path(), "2", &["load", &id, "--case", sp.to_str().unwrap()]);
     assert_eq!(s2["id"], s1["id"]);
 

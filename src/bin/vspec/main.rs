@@ -97,7 +97,7 @@ fn main() -> ExitCode {
     let root = cli.store;
     let result = match cli.command {
         Command::Quickstart(args) => quickstart::run(&root, args),
-        Command::Spall1d(args) => spall1d::run(args),
+        Command::Spall1d(args) => spall1d::run(&root, args),
         Command::Grading(cmd) => grading::run(cmd),
         Command::Aggregate(args) => aggregate::run(&root, args),
         Command::Pack(args) => pack::pack(&root, args),

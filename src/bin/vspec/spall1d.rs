@@ -25,6 +25,11 @@ pub struct Spall1dArgs {
     /// Print one JSON object instead of the readable summary.
     #[arg(long)]
     json: bool,
+    /// Match the model to a stored 3D spall result (E from its wave speed, σ_max from the
+    /// specimen's tension result or --sigma-max-mpa, the same length, loading and end time) and
+    /// print both side by side
+    #[arg(long = "match", value_name = "RESULT_ID")]
+    match_id: Option<String>,
 }
 
 /// The model's parameters as flags and as config-file keys. Unset means Table 1's default.
@@ -144,7 +149,10 @@ fn read_config(path: &Path) -> Result<Spall1dModel> {
 }
 
 /// Runs `vspec spall1d`.
-pub fn run(args: Spall1dArgs) -> Result<std::process::ExitCode> {
+pub fn run(root: &Path, args: Spall1dArgs) -> Result<std::process::ExitCode> {
+    if let Some(id) = &args.match_id {
+        return run_matched(root, id, &args);
+    }
     let model = match &args.config {
         Some(path) => args.model.or(read_config(path)?),
         None => args.model,
@@ -161,6 +169,67 @@ pub fn run(args: Spall1dArgs) -> Result<std::process::ExitCode> {
     } else {
         print_summary(&params, &result, written.as_ref());
     }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// `vspec spall1d --match RESULT_ID`: the 1D model beside a 3D spall result.
+fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::process::ExitCode> {
+    let store = vspec::store::Store::open_existing(root)?;
+    let id = store.resolve(given)?;
+    let m = vspec::spall3d::match_1d(&store, &id, args.model.sigma_max_mpa)?;
+    let r = spall1d::simulate(&m.params, None)?;
+    let (s3, p) = (&m.spall, &m.params);
+    let first1 = r.cracks.first();
+    let side = json!({
+        "result": id,
+        "sigma_max_source": m.sigma_source,
+        "params_1d": {
+            "length_mm": p.length_mm, "diameter_mm": p.diameter_mm, "density_g_per_mm3": p.density_g_per_mm3,
+            "e_mpa": p.e_mpa, "sigma_max_mpa": p.sigma_max_mpa, "delta_g_per_ms": p.delta_g_per_ms,
+            "n": p.n, "dt_ms": p.dt_ms, "t_end_ms": p.t_end_ms, "ramp_ms": p.ramp_ms, "v_mm_per_ms": p.v_mm_per_ms,
+        },
+        "wave_speed_mm_per_ms": {"3d": s3.wave_speed_mm_per_ms, "1d": r.constants.c_mm_per_ms},
+        "first_crack_mm": {"3d": s3.first_crack_mm, "1d": first1.map(|c| c.x_mm)},
+        "first_crack_ms": {"3d": s3.first_crack_ms, "1d": first1.map(|c| c.t_ms)},
+        "fragments": {"3d": s3.fragments.len(), "1d": r.large_fragments()},
+        "cracks_mm": {"3d": s3.crack_positions_mm, "1d": r.cracks.iter().map(|c| c.x_mm).collect::<Vec<_>>()},
+    });
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&side)?);
+        return Ok(std::process::ExitCode::SUCCESS);
+    }
+    println!("3D spall result {} beside the 1D model (paper §2) matched to it", &id[..12]);
+    println!(
+        "  1D: L0 {:.1} mm, d {:.1} mm, ρ {:.4e} g/mm³, E = ρc² {:.2} MPa, σ_max {:.4} MPa (from {}), δ {:.3} g/ms, N {}, Δt {:.3e} ms",
+        p.length_mm,
+        p.diameter_mm,
+        p.density_g_per_mm3,
+        p.e_mpa,
+        p.sigma_max_mpa,
+        m.sigma_source,
+        p.delta_g_per_ms,
+        p.n,
+        p.dt_ms
+    );
+    let opt = |v: Option<f64>, digits: usize| v.map_or("none".to_string(), |x| format!("{x:.digits$}"));
+    println!("  {:<28} {:>12} {:>12}", "", "3D", "1D");
+    println!(
+        "  {:<28} {:>12.1} {:>12.1}",
+        "wave speed, m/s", s3.wave_speed_mm_per_ms, r.constants.c_mm_per_ms
+    );
+    println!(
+        "  {:<28} {:>12} {:>12}",
+        "first crack, mm from the end",
+        opt(s3.first_crack_mm.is_finite().then_some(s3.first_crack_mm), 1),
+        opt(first1.map(|c| c.x_mm), 1)
+    );
+    println!(
+        "  {:<28} {:>12} {:>12}",
+        "first crack, ms",
+        opt(s3.first_crack_ms.is_finite().then_some(s3.first_crack_ms), 4),
+        opt(first1.map(|c| c.t_ms), 4)
+    );
+    println!("  {:<28} {:>12} {:>12}", "fragments", s3.fragments.len(), r.large_fragments());
     Ok(std::process::ExitCode::SUCCESS)
 }
 
