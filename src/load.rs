@@ -284,6 +284,7 @@ impl Case {
                 ("t_end_ms", f(c.t_end_ms)),
                 ("gauges_mm", RecipeValue::F64s(c.gauges_mm.clone().unwrap_or_default())),
                 ("min_fragment_particles", RecipeValue::U64(c.min_fragment_particles.unwrap_or(10).into())),
+                ("striker_mass_g", f(c.striker_mass_g)),
             ],
             Case::Triaxial(t) => vec![
                 ("confining_mpa", RecipeValue::F64s(t.confining_mpa.clone().unwrap_or_default())),

@@ -36,6 +36,10 @@ pub struct Spall {
     pub gauges_mm: Option<Vec<f64>>,
     /// Fragments with fewer particles are debris. Default 10.
     pub min_fragment_particles: Option<u32>,
+    /// Striker mode: a rigid plate of this mass (g) hits the bottom end at `v_mm_per_ms`,
+    /// starting 1 % of d_min below it, and is slowed by the specimen's reaction (no ramp, no
+    /// driven layer). Default: none (the ramped plate).
+    pub striker_mass_g: Option<f64>,
 }
 
 impl Spall {
@@ -48,6 +52,7 @@ impl Spall {
             t_end_ms: Some(self.t_end_ms.unwrap_or(7.0)),
             gauges_mm: self.gauges_mm.clone(),
             min_fragment_particles: Some(self.min_fragment_particles.unwrap_or(10)),
+            striker_mass_g: self.striker_mass_g,
         }
     }
 
@@ -57,6 +62,9 @@ impl Spall {
         crate::cure::check("ramp_ms", get(self.ramp_ms), "ms", false)?;
         crate::cure::check("v_mm_per_ms", get(self.v_mm_per_ms), "mm/ms", true)?;
         crate::cure::check("t_end_ms", get(self.t_end_ms), "ms", true)?;
+        if let Some(m) = self.striker_mass_g {
+            crate::cure::check("striker_mass_g", m, "g", true)?;
+        }
         let g = self.gauges_mm.as_deref().unwrap_or(&[1.0, 2.0]);
         if g.len() < 2 {
             return Err(Error::invalid("gauges_mm", format!("{g:?}"), "at least two gauge positions (mm)"));
@@ -100,6 +108,8 @@ pub struct SpallReport {
     pub crack_positions_mm: Vec<f64>,
     /// Bonds broken in each of those clusters.
     pub crack_bonds: Vec<usize>,
+    /// Striker mode: the plate's velocity at the end, mm/ms (NaN otherwise).
+    pub striker_v_end_mm_per_ms: f64,
     /// When the first bond broke, ms (NaN: none).
     pub first_crack_ms: f64,
     /// Where, from the loaded end, mm.
@@ -214,6 +224,7 @@ pub fn run(
             debris_particles: 0,
             crack_positions_mm: Vec::new(),
             crack_bonds: Vec::new(),
+            striker_v_end_mm_per_ms: f64::NAN,
             first_crack_ms: f64::NAN,
             first_crack_mm: f64::NAN,
         },
@@ -227,16 +238,29 @@ pub fn run(
     };
     let frame_every = (steps / 20).max(1);
     let mut released = false;
+    let d_min = state.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
+    let mut striker = c.striker_mass_g.map(|m| (m, v));
+    if striker.is_some() {
+        world.set_walls(&[crate::dem::Wall::plane([0.0, 0.0, bottom - 0.01 * d_min], [0.0, 0.0, 1.0])])?;
+        world.set_wall_velocity(0, [0.0, 0.0, v])?;
+    }
     for step in 1..=steps {
         let t = step as f64 * dt;
-        if t <= ramp || !release {
-            let vp = if ramp > 0.0 { v * (t / ramp).min(1.0) } else { v };
-            world.drive(&plate, [0.0, 0.0, vp]);
-        } else if !released {
-            world.release(&plate, cure.rotations);
-            released = true;
+        if striker.is_none() {
+            if t <= ramp || !release {
+                let vp = if ramp > 0.0 { v * (t / ramp).min(1.0) } else { v };
+                world.drive(&plate, [0.0, 0.0, vp]);
+            } else if !released {
+                world.release(&plate, cure.rotations);
+                released = true;
+            }
         }
         world.step()?;
+        if let Some((mass, vs)) = striker.as_mut() {
+            // The plate is pushed back by the particles (the wall force is their reaction).
+            *vs += world.wall_forces()[0][2] / *mass * dt;
+            world.set_wall_velocity(0, [0.0, 0.0, *vs])?;
+        }
         if step % every == 0 || step == steps {
             let broken = world.diagnostics().broken;
             if broken > 0 && out.report.first_crack_ms.is_nan() {
@@ -264,6 +288,9 @@ pub fn run(
             }
             out.frames.push((t, world.bodies().iter().map(|b| b.x).collect(), flag));
         }
+    }
+    if let Some((_, vs)) = striker {
+        out.report.striker_v_end_mm_per_ms = vs;
     }
     // Wave speed from the compressive front's arrival at the gauges.
     // The first time each gauge's stress reaches a quarter of its own largest compression.

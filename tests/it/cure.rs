@@ -156,6 +156,14 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let pvd = d.join("specimens/pictures").join(format!("{}.vtk/spall.pvd", s1["id"].as_str().unwrap()));
     let index = std::fs::read_to_string(&pvd).unwrap_or_else(|e| panic!("{}: {e}", pvd.display()));
     assert!(index.matches("<DataSet").count() >= 20, "{index}");
+    // Striker mode: a 100 g plate at 2 m/s is slowed by the specimen.
+    let st = d.join("striker.toml");
+    std::fs::write(&st, "kind = \"spall\"\nstriker_mass_g = 100\nv_mm_per_ms = 2.0\nt_end_ms = 0.5\n")
+        .unwrap();
+    let sk = json_on(d, "1", &["load", &id, "--case", st.to_str().unwrap()]);
+    let v_end = num(&sk["spall"], "striker_v_end_mm_per_ms");
+    assert!(v_end < 2.0 && v_end > -2.0, "{sk}");
+
     // The 1D model matched to it: E from the 3D wave speed, σ_max from the tension result.
     let side = vspec_json(d, &["spall1d", "--match", s1["id"].as_str().unwrap()]);
     assert_eq!(side["sigma_max_source"], t["id"], "{side}");
@@ -167,7 +175,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     assert_eq!(s2["id"], s1["id"]);
 
     let listed = vspec_json(d, &["results", "--specimen", &id]);
-    assert_eq!(listed.as_array().unwrap().len(), 6);
+    assert_eq!(listed.as_array().unwrap().len(), 7);
     assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);
 
     // Bad input: one line, non-zero exit, nothing stored.
@@ -196,7 +204,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     assert_eq!(catalog_len(d), n, "a refused command stored something");
     // Each case is stored once under its own recipe key and is a parent of its results.
     let cases = vspec_json(d, &["catalog", "--kind", "case"]);
-    assert_eq!(cases.as_array().unwrap().len(), 6, "{cases}");
+    assert_eq!(cases.as_array().unwrap().len(), 7, "{cases}");
     let shown = vspec_json(d, &["show", t["id"].as_str().unwrap()]);
     let parents = shown["parents"].as_array().unwrap();
     assert!(
