@@ -426,8 +426,27 @@ pub fn match_1d(store: &crate::store::Store, result_id: &str, sigma_max_mpa: Opt
         ));
     }
     let r = &m["report"];
-    let spall: SpallReport = serde_json::from_value(r["spall"].clone())
-        .map_err(|e| Error::Store(format!("{}: meta report.spall: {e}", rec.id)))?;
+    // Read field by field: NaN (no crack, no striker) is stored as JSON null.
+    let sp = &r["spall"];
+    let f = |k: &str| sp[k].as_f64().unwrap_or(f64::NAN);
+    let floats = |k: &str| -> Vec<f64> {
+        sp[k]
+            .as_array()
+            .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
+            .unwrap_or_default()
+    };
+    let spall = SpallReport {
+        arrival_ms: floats("arrival_ms"),
+        wave_speed_mm_per_ms: f("wave_speed_mm_per_ms"),
+        fragments: serde_json::from_value(sp["fragments"].clone())
+            .map_err(|e| Error::Store(format!("{}: meta report.spall.fragments: {e}", rec.id)))?,
+        debris_particles: sp["debris_particles"].as_u64().unwrap_or(0) as usize,
+        crack_positions_mm: floats("crack_positions_mm"),
+        crack_bonds: floats("crack_bonds").iter().map(|&b| b as usize).collect(),
+        striker_v_end_mm_per_ms: f("striker_v_end_mm_per_ms"),
+        first_crack_ms: f("first_crack_ms"),
+        first_crack_mm: f("first_crack_mm"),
+    };
     let case = match serde_json::from_value::<crate::load::Case>(m["case"].clone()) {
         Ok(crate::load::Case::Spall(c)) => c.resolved(),
         Ok(_) => return Err(Error::invalid("match", &rec.id, "the id of a spall result")),
