@@ -440,10 +440,10 @@ pub struct Progress {
     pub peak_mpa: f64,
 }
 
-/// Least-squares line y = a + b x: (b, R²).
-fn fit_line(points: &[(f64, f64)]) -> (f64, f64) {
+/// Least-squares line y = a + b x through at least `min` points: (b, R²); NaN with fewer.
+pub(crate) fn fit_line(points: &[(f64, f64)], min: usize) -> (f64, f64) {
     let n = points.len() as f64;
-    if points.len() < 3 {
+    if points.len() < min.max(2) {
         return (f64::NAN, f64::NAN);
     }
     let (mx, my) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
@@ -541,14 +541,14 @@ fn spall(
 }
 
 /// Bonds at the start that are not intact at the end, and the particles they touch.
-fn broken_between(before: &[(u32, u32)], world: &World<VolumeLaw>) -> Vec<(u32, u32)> {
-    let mut after: Vec<(u32, u32)> =
+pub(crate) fn broken_between(before: &[(u32, u32)], world: &World<VolumeLaw>) -> Vec<(u32, u32)> {
+    // Contact states come sorted by ids.
+    let after: Vec<(u32, u32)> =
         world.contact_states().iter().filter(|c| c.kappa > 0.0).map(|c| (c.i, c.j)).collect();
-    after.sort_unstable();
     before.iter().copied().filter(|b| after.binary_search(b).is_err()).collect()
 }
 
-fn marks(n: usize, broken: &[(u32, u32)], loaded: &[bool]) -> Vec<Mark> {
+pub(crate) fn marks(n: usize, broken: &[(u32, u32)], loaded: &[bool]) -> Vec<Mark> {
     let mut m = vec![Mark::Intact; n];
     for &(i, j) in broken {
         m[i as usize] = Mark::Cracked;
@@ -562,7 +562,6 @@ fn marks(n: usize, broken: &[(u32, u32)], loaded: &[bool]) -> Vec<Mark> {
     m
 }
 
-#[allow(clippy::too_many_arguments)]
 fn empty_report(kind: &str, n: usize, h0: f64, area: f64, bonds: usize, dt: f64) -> LoadReport {
     LoadReport {
         kind: kind.to_string(),
@@ -775,7 +774,7 @@ fn branch(series: &[Sample], compression: bool) -> Branch {
         .filter(|s| s.stress_mpa <= 0.3 * peak)
         .map(|s| (s.strain - series[0].strain, s.stress_mpa))
         .collect();
-    let (e, r2) = fit_line(&elastic);
+    let (e, r2) = fit_line(&elastic, 3);
     let at = pre.iter().rev().find(|s| s.stress_mpa <= 0.3 * peak).copied().unwrap_or(series[peak_k]);
     let de = at.strain - series[0].strain;
     // Positive when the section widens in compression or narrows in tension.
@@ -965,7 +964,7 @@ fn cyclic(
             .take_while(|s| s.stress_mpa >= 0.7 * top.stress_mpa)
             .map(|s| (s.strain, s.stress_mpa))
             .collect();
-        let (modulus, _) = fit_line(&pts);
+        let (modulus, _) = fit_line(&pts, 3);
         if k == 0 {
             first_modulus = modulus;
         }
@@ -973,14 +972,13 @@ fn cyclic(
             stage: k as u32,
             amplitude: amp,
             confining_mpa: f64::NAN,
-            peak_stress_mpa: series[turn].stress_mpa.max(
-                series[..=turn]
-                    .iter()
-                    .rev()
-                    .take_while(|s| s.stage == k as u32)
-                    .map(|s| s.stress_mpa)
-                    .fold(f64::NEG_INFINITY, f64::max),
-            ),
+            // The largest stress of this cycle's loading branch (which ends at `turn`).
+            peak_stress_mpa: series[..=turn]
+                .iter()
+                .rev()
+                .take_while(|s| s.stage == k as u32)
+                .map(|s| s.stress_mpa)
+                .fold(f64::NEG_INFINITY, f64::max),
             strain_at_peak: amp,
             unloading_modulus_mpa: modulus,
             stiffness_ratio: modulus / first_modulus,
@@ -1272,10 +1270,11 @@ mod tests {
     #[test]
     fn a_line_fits_exactly_and_noise_lowers_r2() {
         let pts: Vec<(f64, f64)> = (0..10).map(|k| (k as f64, 3.0 + 2.0 * k as f64)).collect();
-        let (b, r2) = fit_line(&pts);
+        let (b, r2) = fit_line(&pts, 3);
         assert!((b - 2.0).abs() < 1e-12 && (r2 - 1.0).abs() < 1e-12);
         let noisy: Vec<(f64, f64)> =
             pts.iter().enumerate().map(|(k, p)| (p.0, p.1 + if k % 2 == 0 { 3.0 } else { -3.0 })).collect();
-        assert!(fit_line(&noisy).1 < 0.95);
+        assert!(fit_line(&noisy, 3).1 < 0.95);
+        assert!(fit_line(&pts[..2], 3).0.is_nan() && (fit_line(&pts[..2], 2).0 - 2.0).abs() < 1e-12);
     }
 }

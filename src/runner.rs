@@ -272,7 +272,11 @@ pub fn store_packed(
 
 /// Centres (mm) and diameters (mm) of a stored specimen, in particle id order.
 pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f64>)> {
-    let t = store.read(id, "particles")?;
+    sphere_columns(&store.read(id, "particles")?, id)
+}
+
+/// Centres and diameters from a specimen's `particles` table (`id` names it in errors).
+fn sphere_columns(t: &crate::store::parquet::TableBuf, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f64>)> {
     match (t.column("x_mm"), t.column("y_mm"), t.column("z_mm"), t.column("d_mm")) {
         (
             Some(ColumnBuf::F64(x)),
@@ -335,8 +339,9 @@ pub fn store_cured(
         let pack_k = rec.meta["params"]["k_mpa"]
             .as_f64()
             .ok_or_else(|| Error::Store(format!("{id}: meta lacks params.k_mpa")))?;
-        let (x, d) = specimen_spheres(store, &id)?;
-        let m = match store.read(&id, "particles")?.column("m_g") {
+        let table = store.read(&id, "particles")?;
+        let (x, d) = sphere_columns(&table, &id)?;
+        let m = match table.column("m_g") {
             Some(ColumnBuf::F64(m)) => m.clone(),
             _ => return Err(Error::Store(format!("{id}: particles table lacks m_g"))),
         };

@@ -264,7 +264,7 @@ pub fn run(
         if step % every == 0 || step == steps {
             let broken = world.diagnostics().broken;
             if broken > 0 && out.report.first_crack_ms.is_nan() {
-                let first = broken_bonds(&bonds0, &world);
+                let first = crate::load::broken_between(&bonds0, &world);
                 let x = world.bodies();
                 let z: f64 =
                     first.iter().map(|&(i, j)| 0.5 * (x[i as usize].x[2] + x[j as usize].x[2])).sum::<f64>()
@@ -282,7 +282,7 @@ pub fn run(
         }
         if step % frame_every == 0 || step == steps {
             let mut flag = vec![0u8; n];
-            for (i, j) in broken_bonds(&bonds0, &world) {
+            for (i, j) in crate::load::broken_between(&bonds0, &world) {
                 flag[i as usize] = 1;
                 flag[j as usize] = 1;
             }
@@ -315,7 +315,7 @@ pub fn run(
         .filter(|(t, _)| t.is_finite())
         .map(|(t, z)| (*t, *z))
         .collect();
-    out.report.wave_speed_mm_per_ms = slope(&pts);
+    out.report.wave_speed_mm_per_ms = crate::load::fit_line(&pts, 2).0;
 
     // Fragments and cracks at the end.
     let end = State::of_world(&world);
@@ -342,7 +342,7 @@ pub fn run(
             v_axial_mm_per_ms: mv / f.mass_g,
         });
     }
-    let broken_pairs = broken_bonds(&bonds0, &world);
+    let broken_pairs = crate::load::broken_between(&bonds0, &world);
     // Crack planes: broken bonds by their initial axial position, clustered.
     let mut zs: Vec<f64> = broken_pairs
         .iter()
@@ -361,40 +361,12 @@ pub fn run(
         out.report.crack_positions_mm.push(c.iter().sum::<f64>() / c.len() as f64);
         out.report.crack_bonds.push(c.len());
     }
-    let mut marks = vec![Mark::Intact; n];
-    for &(i, j) in &broken_pairs {
-        marks[i as usize] = Mark::Cracked;
-        marks[j as usize] = Mark::Cracked;
-    }
-    for (k, &p) in plate.iter().enumerate() {
-        if p {
-            marks[k] = Mark::Loaded;
-        }
-    }
+    let marks = crate::load::marks(n, &broken_pairs, &plate);
     out.broken_pairs = broken_pairs;
     out.x_mm = end.x_mm;
     out.fragment_of = fragment_of;
     out.marks = marks;
     Ok(out)
-}
-
-fn broken_bonds(before: &[(u32, u32)], world: &World<VolumeLaw>) -> Vec<(u32, u32)> {
-    let mut after: Vec<(u32, u32)> =
-        world.contact_states().iter().filter(|c| c.kappa > 0.0).map(|c| (c.i, c.j)).collect();
-    after.sort_unstable();
-    before.iter().copied().filter(|b| after.binary_search(b).is_err()).collect()
-}
-
-/// The least-squares slope of y against x.
-fn slope(points: &[(f64, f64)]) -> f64 {
-    let n = points.len() as f64;
-    if points.len() < 2 {
-        return f64::NAN;
-    }
-    let (mx, my) = points.iter().fold((0.0, 0.0), |(a, b), p| (a + p.0 / n, b + p.1 / n));
-    let (sxx, sxy) =
-        points.iter().fold((0.0, 0.0), |(a, b), p| (a + (p.0 - mx).powi(2), b + (p.0 - mx) * (p.1 - my)));
-    sxy / sxx
 }
 
 /// The 1D model of paper §2 matched to a stored 3D spall result: the same length, diameter,

@@ -191,14 +191,7 @@ impl<L: NormalLaw> World<L> {
         if !(params.skin_mm.is_finite() && params.skin_mm >= 0.0) {
             return Err(Error::invalid("skin-mm", format!("{} mm", params.skin_mm), "a skin ≥ 0"));
         }
-        let mut faces = Vec::new();
-        let mut face_wall = Vec::new();
-        for (w, wall) in walls.iter().enumerate() {
-            for f in wall.faces()? {
-                faces.push(f);
-                face_wall.push(w);
-            }
-        }
+        let (faces, face_wall) = faces_of(walls)?;
         let n = bodies.len();
         let track_history = tang.kt_n_per_mm > 0.0;
         let r_min = bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
@@ -395,14 +388,7 @@ impl<L: NormalLaw> World<L> {
     /// dropped; the forces of the last step are kept for the next half kick, so the change acts
     /// between two steps.
     pub fn set_walls(&mut self, walls: &[Wall]) -> Result<()> {
-        let mut faces = Vec::new();
-        let mut face_wall = Vec::new();
-        for (w, wall) in walls.iter().enumerate() {
-            for f in wall.faces()? {
-                faces.push(f);
-                face_wall.push(w);
-            }
-        }
+        let (faces, face_wall) = faces_of(walls)?;
         self.faces = faces;
         self.face_wall = face_wall;
         self.walls = walls.len();
@@ -418,9 +404,10 @@ impl<L: NormalLaw> World<L> {
     /// Sets the velocity of a moving plane wall (load plates), mm/ms. Refuses a wall that is
     /// not a plane.
     pub fn set_wall_velocity(&mut self, wall: usize, velocity: Vec3) -> Result<()> {
-        let mut found = false;
+        let (mut found, mut was_moving) = (false, false);
         for (f, &w) in self.faces.iter_mut().zip(&self.face_wall) {
             if let (true, Face::Plane(p)) = (w == wall, f) {
+                was_moving |= p.velocity != [0.0; 3];
                 p.velocity = velocity;
                 found = true;
             }
@@ -428,9 +415,12 @@ impl<L: NormalLaw> World<L> {
         if !found {
             return Err(Error::invalid("wall", wall, "the index of a plane wall"));
         }
-        // A plane that starts moving must be in every particle's wall list.
-        let same: Vec<u32> = (0..self.len() as u32).collect();
-        self.rebuild_wall_list(&same);
+        // A plane that starts moving must be in every particle's wall list; one that moved
+        // already is (a servo changes the speed every step without a rebuild).
+        if !was_moving && velocity != [0.0; 3] {
+            let same: Vec<u32> = (0..self.len() as u32).collect();
+            self.rebuild_wall_list(&same);
+        }
         Ok(())
     }
 
@@ -1038,6 +1028,19 @@ impl<L: NormalLaw> World<L> {
         }
         Ok(())
     }
+}
+
+/// The faces of `walls` and the wall each belongs to; checks the geometry.
+fn faces_of(walls: &[Wall]) -> Result<(Vec<Face>, Vec<usize>)> {
+    let mut faces = Vec::new();
+    let mut face_wall = Vec::new();
+    for (w, wall) in walls.iter().enumerate() {
+        for f in wall.faces()? {
+            faces.push(f);
+            face_wall.push(w);
+        }
+    }
+    Ok((faces, face_wall))
 }
 
 /// Refuses particles without a positive finite radius and mass or with a non-finite state.
