@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Deserialize;
 
-use crate::load::{self, Case};
+use crate::load::Case;
 use crate::runner::{self, LoadPair, Stored};
 use crate::store::Store;
 use crate::store::parquet::{Column, ColumnData, write_table};
@@ -169,31 +169,25 @@ pub fn run(
         pairs.iter().filter(|p| matches!(p, LoadPair::Stored(_))).count(),
     );
     progress(done.load(std::sync::atomic::Ordering::Relaxed), total);
-    // Simulations in parallel; each is deterministic whatever the thread count.
-    let computed: Vec<Option<Result<load::Loaded>>> = pairs
-        .par_iter()
+    // Simulations in parallel; each is deterministic whatever the thread count, and each is
+    // stored as soon as it is done, so an interrupted campaign keeps its finished pairs.
+    let shared = std::sync::Mutex::new(&mut *store);
+    let stored: Vec<Result<Stored>> = pairs
+        .into_par_iter()
         .map(|p| match p {
-            LoadPair::Stored(_) => None,
+            LoadPair::Stored(s) => Ok(*s),
             LoadPair::Todo(job) => {
-                let r = job.run(&mut |_| {});
+                let out = job.run(&mut |_| {})?;
+                let mut store = shared.lock().map_err(|_| Error::Store("a campaign worker failed".into()))?;
+                let s = job.finish(&mut store, &out)?;
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 progress(n, total);
-                Some(r)
+                Ok(s)
             }
         })
         .collect();
-    let mut results = Vec::with_capacity(total);
-    let mut fresh = 0;
-    for (pair, out) in pairs.into_iter().zip(computed) {
-        match (pair, out) {
-            (LoadPair::Stored(s), _) => results.push(*s),
-            (LoadPair::Todo(job), Some(out)) => {
-                results.push(job.finish(store, &out?)?);
-                fresh += 1;
-            }
-            (LoadPair::Todo(_), None) => unreachable!("every job ran"),
-        }
-    }
+    let results: Vec<Stored> = stored.into_iter().collect::<Result<_>>()?;
+    let fresh = results.iter().filter(|s| !s.already_stored).count();
     let tables = write_results(&results, out)?;
     Ok(Outcome { results, computed: fresh, tables })
 }

@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::Checkpointer;
 use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams, stable_dt};
 use crate::geometry::formwork::Formwork;
@@ -206,6 +207,24 @@ fn moments(x: &[Vec3], m: &[f64]) -> (f64, f64) {
     (z, r2.sqrt())
 }
 
+/// The cure's whole state at the top of its loop, as checkpoints keep it.
+#[derive(Serialize, Deserialize)]
+struct Curing {
+    world: World<VolumeLaw>,
+    /// Steps taken.
+    t: u64,
+    contacts_before: usize,
+    z_before: f64,
+    r_before: f64,
+    /// Centres at the end of the hold (empty before).
+    held_x: Vec<Vec3>,
+    z_after: f64,
+    r_after: f64,
+    lost_before_strip: u64,
+    /// Wall time spent before this process, s.
+    spent_s: f64,
+}
+
 /// Cures the packed specimen `packed` (positions at rest, `pack_k_mpa` its packing stiffness)
 /// in its `formwork`, strips it and lets it stand. Returns the cured state (the world's last
 /// state, particles in the packed specimen's id order) and the report.
@@ -216,96 +235,136 @@ pub fn cure(
     p: &CureParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(State, CureReport)> {
+    cure_with(packed, pack_k_mpa, formwork, p, progress, &mut Checkpointer::none())
+}
+
+/// [`cure`], writing checkpoints through `ckpt` and resuming from its last one.
+pub fn cure_with(
+    packed: &State,
+    pack_k_mpa: f64,
+    formwork: &Formwork,
+    p: &CureParams,
+    progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
+) -> Result<(State, CureReport)> {
     p.validate()?;
     check("pack k", pack_k_mpa, "MPa", true)?;
     let start = Instant::now();
     let n = packed.len();
     let d_min = packed.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
     let dt = p.dt_ms(&packed.d_mm, &packed.m_g);
-    let params = WorldParams {
-        dt_ms: dt,
-        gravity: [0.0, 0.0, -p.gravity_mm_per_ms2],
-        skin_mm: p.skin_dmin * d_min,
-        kappa_new: 0.0,
-    };
     let material = p.law();
     let law_at = |k_mpa: f64| VolumeLaw { k_mpa, ..material };
-    let mut world =
-        World::new(packed.bodies(), &formwork.walls(), law_at(pack_k_mpa), p.tangential(), params)?;
-    // The formwork is oiled (frictionless), as in packing.
-    world.set_wall_tangential(Tangential { gamma_t_per_ms: p.gamma_t_per_ms, ..Default::default() })?;
-    if !p.rotations {
-        world.freeze_rotations();
-    }
     let steps_of = |ms: f64| (ms / dt).round() as u64;
     let (n_stiffen, n_ramp, n_hold, n_relax) =
         (steps_of(p.stiffen_ms), steps_of(p.ramp_ms), steps_of(p.hold_ms), steps_of(p.relax_ms));
+    // Phase ends, in steps: stiffen | ramp | hold | strip and stand.
+    let (ramp_at, hold_at, strip_at) = (n_stiffen, n_stiffen + n_ramp, n_stiffen + n_ramp + n_hold);
+    let end = strip_at + n_relax;
     let total_ms = p.stiffen_ms + p.ramp_ms + p.hold_ms + p.relax_ms;
-    let mut t = 0u64;
-    let every = 200;
-    let mut tick = |world: &World<VolumeLaw>, phase: &'static str, t: u64| {
-        if t.is_multiple_of(every) {
-            progress(&Progress { phase, t_ms: t as f64 * dt, total_ms, bonds: world.bonds() });
+    let mut run = match ckpt.resume::<Curing>() {
+        Some(run) => run,
+        None => {
+            let params = WorldParams {
+                dt_ms: dt,
+                gravity: [0.0, 0.0, -p.gravity_mm_per_ms2],
+                skin_mm: p.skin_dmin * d_min,
+                kappa_new: 0.0,
+            };
+            let mut world =
+                World::new(packed.bodies(), &formwork.walls(), law_at(pack_k_mpa), p.tangential(), params)?;
+            // The formwork is oiled (frictionless), as in packing.
+            world
+                .set_wall_tangential(Tangential { gamma_t_per_ms: p.gamma_t_per_ms, ..Default::default() })?;
+            if !p.rotations {
+                world.freeze_rotations();
+            }
+            Curing {
+                world,
+                t: 0,
+                contacts_before: 0,
+                z_before: 0.0,
+                r_before: 0.0,
+                held_x: Vec::new(),
+                z_after: 0.0,
+                r_after: 0.0,
+                lost_before_strip: 0,
+                spent_s: 0.0,
+            }
         }
     };
-
-    for s in 1..=n_stiffen {
-        let k = pack_k_mpa + (p.k_mpa - pack_k_mpa) * s as f64 / n_stiffen as f64;
-        world.set_law(law_at(k))?;
+    let every = 200;
+    loop {
+        let t = run.t;
+        if ckpt.due(t) {
+            run.spent_s += start.elapsed().as_secs_f64();
+            ckpt.save(t, &run)?;
+            run.spent_s -= start.elapsed().as_secs_f64();
+        }
+        // What happens at the phase ends (they may coincide), then one step of the phase.
+        let world = &mut run.world;
+        if t == ramp_at {
+            world.set_law(material)?;
+            let before = State::of_world(world);
+            run.contacts_before = before.contacts.len();
+            (run.z_before, run.r_before) = moments(&before.x_mm, &before.m_g);
+            if n_ramp == 0 {
+                world.set_kappa_all(p.kappa);
+            }
+        }
+        if t == hold_at {
+            // From here on a contact that forms is not bonded.
+            world.params.kappa_new = 0.0;
+        }
+        if t == strip_at {
+            let held = State::of_world(world);
+            (run.z_after, run.r_after) = moments(&held.x_mm, &held.m_g);
+            run.held_x = held.x_mm;
+            run.lost_before_strip = world.diagnostics().broken;
+            // Strip: only the base plate stays.
+            world.set_walls(&[Wall::plane([0.0; 3], [0.0, 0.0, 1.0])])?;
+        }
+        if t == end {
+            break;
+        }
+        let phase = if t < ramp_at {
+            let s = t + 1;
+            world.set_law(law_at(pack_k_mpa + (p.k_mpa - pack_k_mpa) * s as f64 / n_stiffen as f64))?;
+            "stiffen"
+        } else if t < hold_at {
+            world.set_kappa_all(p.kappa * (t + 1 - ramp_at) as f64 / n_ramp as f64);
+            "ramp"
+        } else if t < strip_at {
+            "hold"
+        } else {
+            "stand"
+        };
         world.step()?;
-        t += 1;
-        tick(&world, "stiffen", t);
+        run.t += 1;
+        if run.t.is_multiple_of(every) {
+            progress(&Progress { phase, t_ms: run.t as f64 * dt, total_ms, bonds: world.bonds() });
+        }
     }
-    world.set_law(material)?;
-
-    let before = State::of_world(&world);
-    let contacts_before = before.contacts.len();
-    let (z_before, r_before) = moments(&before.x_mm, &before.m_g);
-    if n_ramp == 0 {
-        world.set_kappa_all(p.kappa);
-    }
-    for s in 1..=n_ramp {
-        world.set_kappa_all(p.kappa * s as f64 / n_ramp as f64);
-        world.step()?;
-        t += 1;
-        tick(&world, "ramp", t);
-    }
-    // From here on a contact that forms is not bonded.
-    world.params.kappa_new = 0.0;
-    for _ in 0..n_hold {
-        world.step()?;
-        t += 1;
-        tick(&world, "hold", t);
-    }
-    let held = State::of_world(&world);
-    let (z_after, r_after) = moments(&held.x_mm, &held.m_g);
-    let lost_before_strip = world.diagnostics().broken;
-
-    // Strip: only the base plate stays.
-    world.set_walls(&[Wall::plane([0.0; 3], [0.0, 0.0, 1.0])])?;
-    for _ in 0..n_relax {
-        world.step()?;
-        t += 1;
-        tick(&world, "stand", t);
-    }
-    let cured = State::of_world(&world);
-    let RigidFit { max_displacement_mm, max_deformation_mm } = rigid_fit(&held.x_mm, &cured.x_mm, &cured.m_g);
+    let world = &run.world;
+    let cured = State::of_world(world);
+    let RigidFit { max_displacement_mm, max_deformation_mm } =
+        rigid_fit(&run.held_x, &cured.x_mm, &cured.m_g);
     let broken = world.diagnostics().broken;
     let report = CureReport {
         count: n,
-        contacts_before,
+        contacts_before: run.contacts_before,
         contacts_after: world.bonds(),
         contacts_lost: broken,
-        lost_after_strip: broken - lost_before_strip,
-        shrinkage_axial: 1.0 - z_after / z_before,
-        shrinkage_lateral: 1.0 - r_after / r_before,
+        lost_after_strip: broken - run.lost_before_strip,
+        shrinkage_axial: 1.0 - run.z_after / run.z_before,
+        shrinkage_lateral: 1.0 - run.r_after / run.r_before,
         max_displacement_mm,
         max_deformation_mm,
         d_min_mm: d_min,
         keeps_shape: max_deformation_mm < 0.01 * d_min,
         dt_ms: dt,
         steps: world.diagnostics().steps,
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s: run.spent_s + start.elapsed().as_secs_f64(),
     };
     Ok((cured, report))
 }

@@ -89,6 +89,24 @@ impl Error {
         Self::invalid(format!("{name}[{index}]"), value, expected)
     }
 
+    /// This error, met while storing object `id`, as one line that says nothing was stored
+    /// (and that the disk is full, when it is).
+    pub(crate) fn on_write(self, id: &str) -> Self {
+        let full = match &self {
+            Self::Io { source, .. } => {
+                source.kind() == std::io::ErrorKind::StorageFull || source.raw_os_error() == Some(28)
+            }
+            Self::Sqlite(e) => e.sqlite_error_code() == Some(rusqlite::ErrorCode::DiskFull),
+            Self::Parquet { message, .. } => message.contains("No space left"),
+            _ => false,
+        };
+        let why = if full { " because the disk is full" } else { "" };
+        Self::Store(format!(
+            "storing object {} failed{why}: {self}; nothing was stored",
+            &id[..id.len().min(12)]
+        ))
+    }
+
     /// An [`Error::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io { path: path.into(), source }

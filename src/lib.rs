@@ -18,6 +18,7 @@ pub mod aggregate;
 pub mod bench;
 pub mod campaign;
 pub mod cavalieri;
+pub mod checkpoint;
 pub mod cure;
 pub mod dem;
 pub mod error;

@@ -11,6 +11,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::Checkpointer;
 use crate::cure::{CureParams, check};
 use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams};
@@ -309,7 +310,7 @@ fn check_end(max_strain: f64, stop_fraction: f64) -> Result<()> {
 }
 
 /// One sample of a load history.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Sample {
     /// Time since the start of loading, ms.
     pub t_ms: f64,
@@ -427,6 +428,8 @@ pub struct Loaded {
     pub marks: Vec<Mark>,
     /// The spall histories (gauges, stress profile, fragments), for a spall case.
     pub spall: Option<SpallRun>,
+    /// The step of the checkpoint the run resumed from, if it did (set by the runner).
+    pub resumed_at_step: Option<u64>,
 }
 
 /// Progress of a load case.
@@ -481,18 +484,31 @@ pub fn run(
     case: &Case,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Loaded> {
+    run_with(state, cure, area_mm2, case, progress, &mut Checkpointer::none())
+}
+
+/// [`run`], writing checkpoints through `ckpt` and resuming from its last one (compression,
+/// tension and spall; the cyclic, triaxial and drop cases run start to end).
+pub fn run_with(
+    state: &State,
+    cure: &CureParams,
+    area_mm2: f64,
+    case: &Case,
+    progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
+) -> Result<Loaded> {
     case.validate()?;
     check("area", area_mm2, "mm²", true)?;
     if state.bonds().is_empty() {
         return Err(Error::invalid("specimen", "no bonds", "a cured specimen (one with bonds)"));
     }
     match case {
-        Case::Compression(a) => axial(state, cure, area_mm2, a, true, progress),
-        Case::Tension(a) => axial(state, cure, area_mm2, a, false, progress),
+        Case::Compression(a) => axial(state, cure, area_mm2, a, true, progress, ckpt),
+        Case::Tension(a) => axial(state, cure, area_mm2, a, false, progress, ckpt),
         Case::Drop(d) => drop(state, cure, area_mm2, d, progress),
         Case::Cyclic(c) => cyclic(state, cure, area_mm2, c, progress),
         Case::Triaxial(t) => triaxial(state, cure, area_mm2, t, progress),
-        Case::Spall(c) => spall(state, cure, area_mm2, c, progress),
+        Case::Spall(c) => spall(state, cure, area_mm2, c, progress, ckpt),
     }
 }
 
@@ -502,11 +518,24 @@ fn spall(
     area: f64,
     c: &Spall,
     progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
-    let run = crate::spall3d::run(state, cure, area, c, world_of, &mut |f, broken| {
-        progress(&Progress { fraction: f, sample: Sample { broken, ..Default::default() }, peak_mpa: 0.0 })
-    })?;
+    let run = crate::spall3d::run(
+        state,
+        cure,
+        area,
+        c,
+        world_of,
+        &mut |f, broken| {
+            progress(&Progress {
+                fraction: f,
+                sample: Sample { broken, ..Default::default() },
+                peak_mpa: 0.0,
+            })
+        },
+        ckpt,
+    )?;
     let series: Vec<Sample> = run
         .t_ms
         .iter()
@@ -537,6 +566,7 @@ fn spall(
         x_mm: run.x_mm.clone(),
         marks: run.marks.clone(),
         spall: Some(run),
+        resumed_at_step: None,
     })
 }
 
@@ -595,6 +625,7 @@ fn empty_report(kind: &str, n: usize, h0: f64, area: f64, bonds: usize, dt: f64)
 }
 
 /// A specimen between platens (or grips): the world, the load zones and the measurements.
+#[derive(Serialize, Deserialize)]
 struct Rig {
     world: World<VolumeLaw>,
     compression: bool,
@@ -795,14 +826,25 @@ fn monotonic(
     every: u64,
     progress: &mut dyn FnMut(&Progress),
     mut servo: impl FnMut(&mut Rig) -> Result<()>,
+    ckpt: &mut Checkpointer,
 ) -> Result<&'static str> {
-    rig.set_speed(speed)?;
-    let first = series.len();
-    series.push(rig.sample());
-    let (mut peak, mut peak_k) = (0.0f64, first);
-    let mut step = 0u64;
-    let steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
+    /// The branch's whole state at the top of a step, as checkpoints keep it: the rig, the
+    /// series, the peak and its index, the step and the number of steps.
+    type Branching = (Rig, Vec<Sample>, f64, usize, u64, u64);
+    let (mut peak, mut peak_k, mut step, steps_max);
+    if let Some(saved) = ckpt.resume::<Branching>() {
+        (*rig, *series, peak, peak_k, step, steps_max) = saved;
+    } else {
+        rig.set_speed(speed)?;
+        peak_k = series.len();
+        series.push(rig.sample());
+        (peak, step) = (0.0f64, 0u64);
+        steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
+    }
     while step < steps_max {
+        if ckpt.due(step) {
+            ckpt.save(step, &(&*rig, &*series, peak, peak_k, step, steps_max))?;
+        }
         rig.step()?;
         servo(rig)?;
         step += 1;
@@ -837,6 +879,7 @@ fn axial(
     a: &Axial,
     compression: bool,
     progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
     let rate = a.strain_rate_per_ms.unwrap_or(f64::NAN);
@@ -854,6 +897,7 @@ fn axial(
         every,
         progress,
         |_| Ok(()),
+        ckpt,
     )?;
     let kind = if compression { "compression" } else { "tension" };
     finish_axial(state, rig, series, kind, ended_by, start, Vec::new())
@@ -903,6 +947,7 @@ fn finish_axial(
         broken_pairs,
         x_mm,
         spall: None,
+        resumed_at_step: None,
     })
 }
 
@@ -1061,7 +1106,17 @@ fn triaxial(
         rig.t = 0.0;
         let every = ((max_strain / rate / rig.dt()) as u64 / 1000).max(1);
         let first = series.len();
-        let ended = monotonic(&mut rig, speed, max_strain, stop, &mut series, every, progress, &mut servo)?;
+        let ended = monotonic(
+            &mut rig,
+            speed,
+            max_strain,
+            stop,
+            &mut series,
+            every,
+            progress,
+            &mut servo,
+            &mut Checkpointer::none(),
+        )?;
         let b = branch(&series[first..], true);
         let at = series[first + b.peak_k];
         stages.push(StageReport {
@@ -1160,6 +1215,7 @@ fn drop(
         broken_pairs,
         x_mm: end.x_mm,
         spall: None,
+        resumed_at_step: None,
     })
 }
 

@@ -30,6 +30,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checkpoint::Checkpointer;
 use crate::dem::{Body, Internal, Tangential, VolumeLaw, World, WorldParams, stable_dt};
 use crate::geometry::formwork::{Formwork, Section};
 use crate::geometry::{ball_volume, sphere_slab_volume};
@@ -421,6 +422,24 @@ pub fn pack(
     p: &PackParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Packed> {
+    pack_with(d_mm, m_g, formwork, p, progress, &mut Checkpointer::none())
+}
+
+/// The pour's whole state at the top of its loop, as checkpoints keep it: the world, the
+/// feeder's next index, deferred particles and random stream, the world-to-aggregate order,
+/// layers, the first id of the last layer, particle-steps, the insertion height and the wall
+/// time spent so far (s).
+type Pour = (World<VolumeLaw>, usize, Vec<u32>, Stream, Vec<u32>, usize, u32, u64, f64, f64);
+
+/// [`pack`], writing checkpoints through `ckpt` and resuming from its last one.
+pub fn pack_with(
+    d_mm: &[f64],
+    m_g: &[f64],
+    formwork: &Formwork,
+    p: &PackParams,
+    progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
+) -> Result<Packed> {
     p.validate()?;
     let n = d_mm.len();
     if n == 0 {
@@ -485,22 +504,49 @@ pub fn pack(
         layer_volume: p.layer_phi * area * layer_h,
         rng: Stream::new(p.seed, "placement"),
     };
-    let mut world_order: Vec<u32> = Vec::with_capacity(n); // world id → aggregate index
-    let first = feeder.layer(z_ins);
-    if first.is_empty() {
-        return Err(Error::invalid("formwork", &formwork.spec, "room for at least one particle in a layer"));
-    }
-    world_order.extend(first.iter().map(|e| e.0));
-    let mut world = World::new(bodies_of(&first), &formwork.walls(), law, tang, params)?;
-    world.set_wall_tangential(Tangential {
-        mu: p.wall_mu,
-        kt_n_per_mm: if p.wall_mu > 0.0 { p.kt_n_per_mm } else { 0.0 },
-        ..tang
-    })?;
-    let (mut layers, mut layer_first, mut particle_steps) = (1usize, 0u32, 0u64);
+    let (mut world, mut world_order, mut layers, mut layer_first, mut particle_steps, spent) =
+        if let Some(pour) = ckpt.resume::<Pour>() {
+            let (world, next, deferred, rng, order, layers, layer_first, particle_steps, z, spent) = pour;
+            (feeder.next, feeder.deferred, feeder.rng, z_ins) = (next, deferred, rng, z);
+            (world, order, layers, layer_first, particle_steps, spent)
+        } else {
+            let first = feeder.layer(z_ins);
+            if first.is_empty() {
+                return Err(Error::invalid(
+                    "formwork",
+                    &formwork.spec,
+                    "room for at least one particle in a layer",
+                ));
+            }
+            let world_order: Vec<u32> = first.iter().map(|e| e.0).collect(); // world id → aggregate index
+            let mut world = World::new(bodies_of(&first), &formwork.walls(), law, tang, params)?;
+            world.set_wall_tangential(Tangential {
+                mu: p.wall_mu,
+                kt_n_per_mm: if p.wall_mu > 0.0 { p.kt_n_per_mm } else { 0.0 },
+                ..tang
+            })?;
+            (world, world_order, 1usize, 0u32, 0u64, 0.0)
+        };
     let max_steps = (p.max_ms / dt).ceil() as u64;
     let report_every = (500 / CHECK_EVERY).max(1) * CHECK_EVERY;
     loop {
+        let step = world.diagnostics().steps;
+        if ckpt.due(step) {
+            let elapsed = spent + start.elapsed().as_secs_f64();
+            let pour = (
+                &world,
+                feeder.next,
+                &feeder.deferred,
+                &feeder.rng,
+                &world_order,
+                layers,
+                layer_first,
+                particle_steps,
+                z_ins,
+                elapsed,
+            );
+            ckpt.save(step, &pour)?;
+        }
         world.step()?;
         particle_steps += world.len() as u64;
         let steps = world.diagnostics().steps;
@@ -561,7 +607,7 @@ pub fn pack(
             )));
         }
     }
-    let wall_s = start.elapsed().as_secs_f64();
+    let wall_s = spent + start.elapsed().as_secs_f64();
     let steps = world.diagnostics().steps;
 
     // Back to aggregate order.

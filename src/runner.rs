@@ -4,6 +4,7 @@
 use serde_json::{Value, json};
 
 use crate::aggregate::{self, Aggregate, AggregateParams, Particles};
+use crate::checkpoint::Checkpointer;
 use crate::cure::{self, CureParams};
 use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
@@ -27,26 +28,31 @@ pub struct Stored {
     pub recipe_key: String,
     /// True if the work had been done before and nothing was computed.
     pub already_stored: bool,
+    /// The step of the checkpoint the run resumed from, if it did.
+    pub resumed_at_step: Option<u64>,
     /// Its catalog row.
     pub record: ObjectRecord,
 }
 
-/// Looks `recipe` up; if absent, runs `make` and stores its object with `parents`.
+/// Looks `recipe` up; if absent, runs `make` (with the run's checkpointer, for long stages)
+/// and stores its object with `parents`, then drops the run's checkpoint.
 pub fn memo(
     store: &mut Store,
     recipe: &Recipe,
     parents: &[(&str, &str)],
-    make: impl FnOnce(&Store) -> Result<NewObject>,
+    make: impl FnOnce(&Store, &mut Checkpointer) -> Result<NewObject>,
 ) -> Result<Stored> {
     let key = recipe.key();
     if let Some(id) = store.recipe_object(&key)? {
         let record = store.object(&id)?;
-        return Ok(Stored { id, recipe_key: key, already_stored: true, record });
+        return Ok(Stored { id, recipe_key: key, already_stored: true, resumed_at_step: None, record });
     }
-    let object = make(store)?;
+    let mut ckpt = store.checkpointer(&key, recipe.stage)?;
+    let object = make(store, &mut ckpt)?;
     let id = store.put(&object, recipe, parents)?;
+    ckpt.finish();
     let record = store.object(&id)?;
-    Ok(Stored { id, recipe_key: key, already_stored: false, record })
+    Ok(Stored { id, recipe_key: key, already_stored: false, resumed_at_step: ckpt.resumed_at(), record })
 }
 
 /// The recipe of a draw: every input that changes the particles.
@@ -116,7 +122,7 @@ fn aggregate_object(
 /// was given (e.g. `cube:150`), for the summary.
 pub fn store_aggregate(store: &mut Store, params: &AggregateParams, fill: &str) -> Result<Stored> {
     params.validate()?;
-    memo(store, &aggregate_recipe(params), &[], |_| {
+    memo(store, &aggregate_recipe(params), &[], |_, _| {
         let a = aggregate::draw(params)?;
         Ok(aggregate_object(params, &a, fill, None))
     })
@@ -153,7 +159,7 @@ pub fn store_perturbed(store: &mut Store, parent_id: &str, pct: f64, seed: u64) 
         .with("pct", RecipeValue::F64(pct))
         .with("seed", RecipeValue::U64(seed));
     let fill = parent.meta["fill"].as_str().unwrap_or("").to_string();
-    memo(store, &recipe, &[("source", parent_id)], |store| {
+    memo(store, &recipe, &[("source", parent_id)], |store, _| {
         let particles = aggregate_particles(store, parent_id)?;
         let a = aggregate::perturb(&particles, &params, pct, seed)?;
         Ok(aggregate_object(&params, &a, &fill, Some(json!({"pct": pct, "seed": seed, "source": parent_id}))))
@@ -222,9 +228,9 @@ pub fn store_packed(
     p.validate()?;
     let recipe = pack_recipe(&parent.id, formwork, p);
     let agg_id = parent.id.clone();
-    memo(store, &recipe, &[("aggregate", &agg_id)], |store| {
+    memo(store, &recipe, &[("aggregate", &agg_id)], |store, ckpt| {
         let particles = aggregate_particles(store, &agg_id)?;
-        let packed = pack::pack(&particles.d_mm, &particles.m_g, formwork, p, progress)?;
+        let packed = pack::pack_with(&particles.d_mm, &particles.m_g, formwork, p, progress, ckpt)?;
         let n = packed.x_mm.len();
         let r = &packed.report;
         let summary = format!(
@@ -334,7 +340,7 @@ pub fn store_cured(
     p.validate()?;
     let recipe = cure_recipe(&rec.id, p);
     let id = rec.id.clone();
-    memo(store, &recipe, &[("packed", &id)], |store| {
+    memo(store, &recipe, &[("packed", &id)], |store, ckpt| {
         let formwork = Formwork::parse(rec.meta["formwork"]["spec"].as_str().unwrap_or(""))?;
         let pack_k = rec.meta["params"]["k_mpa"]
             .as_f64()
@@ -354,7 +360,7 @@ pub fn store_cured(
             w: vec![[0.0; 3]; n],
             contacts: Vec::new(),
         };
-        let (cured, report) = cure::cure(&packed, pack_k, &formwork, p, progress)?;
+        let (cured, report) = cure::cure_with(&packed, pack_k, &formwork, p, progress, ckpt)?;
         let summary = format!(
             "cured {} ({}) k {} MPa κ {} ramp {} ms: {n} spheres, {} bonds, {} lost, keeps shape: {}",
             formwork.spec,
@@ -393,7 +399,7 @@ pub const CASE_LAYOUT: &str = "vspec/case/v1";
 /// Stores the resolved `case` as an object of kind `case` under its own recipe key (table
 /// `fields`: `kind`, `field` (list entries as `name[k]`) and `value`), or returns the stored one.
 pub fn store_case(store: &mut Store, case: &Case) -> Result<Stored> {
-    memo(store, &case_recipe(case), &[], |_| {
+    memo(store, &case_recipe(case), &[], |_, _| {
         let (mut field, mut value) = (Vec::new(), Vec::new());
         for (name, v) in case.fields() {
             match v {
@@ -453,6 +459,8 @@ pub struct LoadJob {
     pub case_name: String,
     case_key: String,
     recipe: Recipe,
+    checkpoint: std::path::PathBuf,
+    policy: crate::checkpoint::Policy,
     state: State,
     cure: CureParams,
     area_mm2: f64,
@@ -483,6 +491,7 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case, case_name: &s
             id,
             recipe_key: recipe.key(),
             already_stored: true,
+            resumed_at_step: None,
             record,
         })));
     }
@@ -498,6 +507,8 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case, case_name: &s
         case: case.clone(),
         case_name: case_name.to_string(),
         case_key,
+        checkpoint: store.checkpoint_path(&recipe.key())?,
+        policy: store.checkpoints().clone(),
         recipe,
         state,
         cure,
@@ -508,7 +519,12 @@ pub fn prepare_load(store: &Store, specimen_id: &str, case: &Case, case_name: &s
 impl LoadJob {
     /// Runs the simulation.
     pub fn run(&self, progress: &mut dyn FnMut(&load::Progress)) -> Result<load::Loaded> {
-        load::run(&self.state, &self.cure, self.area_mm2, &self.case, progress)
+        let mut ckpt =
+            Checkpointer::new(self.checkpoint.clone(), &self.recipe.key(), "load", self.policy.clone());
+        let mut out =
+            load::run_with(&self.state, &self.cure, self.area_mm2, &self.case, progress, &mut ckpt)?;
+        out.resumed_at_step = ckpt.resumed_at();
+        Ok(out)
     }
 
     /// Stores the outcome `out` of [`LoadJob::run`] as a `result` (tables `series`: `t_ms`,
@@ -617,7 +633,14 @@ impl LoadJob {
         let result_id = store.put(&object, &self.recipe, &[("specimen", &id), ("case", &case_id)])?;
         let record = store.object(&result_id)?;
         write_pictures(store, &result_id, case, out, &self.state.d_mm, &shape)?;
-        Ok(Stored { id: result_id, recipe_key: self.recipe.key(), already_stored: false, record })
+        let _ = std::fs::remove_file(&self.checkpoint);
+        Ok(Stored {
+            id: result_id,
+            recipe_key: self.recipe.key(),
+            already_stored: false,
+            resumed_at_step: out.resumed_at_step,
+            record,
+        })
     }
 }
 

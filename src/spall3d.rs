@@ -117,7 +117,7 @@ pub struct SpallReport {
 }
 
 /// The histories and results of a spall run.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize, Deserialize)]
 pub struct SpallRun {
     /// Sample times, ms.
     pub t_ms: Vec<f64>,
@@ -174,6 +174,7 @@ pub fn run(
     c: &Spall,
     world_of: impl Fn(&State, &CureParams) -> Result<World<VolumeLaw>>,
     progress: &mut dyn FnMut(f64, u64),
+    ckpt: &mut crate::checkpoint::Checkpointer,
 ) -> Result<SpallRun> {
     c.validate()?;
     let n = state.len();
@@ -244,7 +245,16 @@ pub fn run(
         world.set_walls(&[crate::dem::Wall::plane([0.0, 0.0, bottom - 0.01 * d_min], [0.0, 0.0, 1.0])])?;
         world.set_wall_velocity(0, [0.0, 0.0, v])?;
     }
-    for step in 1..=steps {
+    // The run's whole state at the top of a step, as checkpoints keep it.
+    type Spalling = (World<VolumeLaw>, SpallRun, bool, Option<(f64, f64)>, u64);
+    let mut first = 1;
+    if let Some(saved) = ckpt.resume::<Spalling>() {
+        (world, out, released, striker, first) = saved;
+    }
+    for step in first..=steps {
+        if ckpt.due(step) {
+            ckpt.save(step, &(&world, &out, released, striker, step))?;
+        }
         let t = step as f64 * dt;
         if striker.is_none() {
             if t <= ramp || !release {

@@ -5,7 +5,7 @@ use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 
 /// Per-slot pair outputs: the force on the row owner and n × F.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Slot {
     pub(crate) f: Vec3,
     pub(crate) nxf: Vec3,

@@ -50,7 +50,7 @@ pub trait NormalLaw: Sync + Send {
 /// The paper's volume law (eq 20): f⊥ = (k/d)(V_rel − κ)V_min − γ⊥ m_eff v⊥, with V_rel the
 /// contact volume (lens or wall cap) over the smaller particle's volume V_min and
 /// 1/d = 1/d_i + 1/d_j (d = d_i for a wall).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VolumeLaw {
     /// Force scale k, MPa (N/mm²).
     pub k_mpa: f64,
@@ -99,7 +99,7 @@ impl NormalLaw for VolumeLaw {
 
 /// A linear spring–dashpot: f = k_n h − c_n v_n with absolute damping c_n, never attractive
 /// (as LIGGGHTS `hooke/stiffness absolute_damping on limitForce on`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HookeLaw {
     /// Normal stiffness k_n, N/mm.
     pub kn_n_per_mm: f64,
@@ -129,7 +129,7 @@ impl NormalLaw for HookeLaw {
 /// The tangential part: a spring k_t with history and a Coulomb limit μ|f⊥| (static friction),
 /// viscous damping γ∥ m_eff v∥ (eq 21) and the relative damping γ m_eff (v_i − v_j) of eq 22.
 /// With k_t = 0 and μ = 0 it is the paper's purely viscous law.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Tangential {
     /// Tangential spring k_t, N/mm (0: none). Default 0.
     pub kt_n_per_mm: f64,

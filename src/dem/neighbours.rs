@@ -21,7 +21,7 @@ const MAX_LEVELS: usize = 8;
 const BLOCK: usize = 2048;
 
 /// A half neighbour list in CSR form plus the transposed index.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct NeighbourList {
     /// Row i is `partner[row_start[i]..row_start[i+1]]` (length n + 1).
     pub row_start: Vec<u32>,

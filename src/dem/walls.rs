@@ -7,7 +7,7 @@ use crate::{Error, Result};
 
 /// An infinite plane through `point` with unit `normal` pointing into the domain, moving with
 /// `velocity`.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Plane {
     /// A point of the plane, mm.
     pub point: Vec3,
@@ -18,7 +18,7 @@ pub struct Plane {
 }
 
 /// The inside of the vertical cylinder with axis through (`cx`, `cy`).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Cylinder {
     /// Axis x, mm.
     pub cx: f64,
@@ -43,7 +43,7 @@ pub enum Wall {
 }
 
 /// One contact surface of a wall.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum Face {
     /// A plane: distance = (x − point)·normal.
     Plane(Plane),

@@ -60,7 +60,7 @@ impl Body {
 }
 
 /// Engine parameters.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct WorldParams {
     /// Time step Δt, ms. Must not exceed [`World::dt_max`].
     pub dt_ms: f64,
@@ -74,7 +74,7 @@ pub struct WorldParams {
 }
 
 /// Running diagnostics.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Diagnostics {
     /// Steps taken.
     pub steps: u64,
@@ -127,7 +127,9 @@ struct Carried {
     hist: Vec3,
 }
 
-/// The world.
+/// The world. It serialises whole, bit for bit (checkpoints).
+#[derive(serde::Serialize, serde::Deserialize)]
+#[serde(bound = "L: serde::Serialize + serde::de::DeserializeOwned")]
 pub struct World<L: NormalLaw> {
     /// Parameters.
     pub params: WorldParams,

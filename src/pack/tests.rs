@@ -4,6 +4,7 @@
 use std::f64::consts::PI;
 
 use super::*;
+use crate::checkpoint::Policy;
 use crate::geometry::formwork::Formwork;
 
 /// A simple cubic lattice of spheres of diameter `a` touching, `nx` × `nx` columns from −nx·a/2,
@@ -161,8 +162,27 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
     assert!((0.5..0.7).contains(&r.measures.phi_slab), "φ_slab {}", r.measures.phi_slab);
     assert!(r.coordination > 3.0, "a settled pack is connected: {}", r.coordination);
     assert!(r.layers >= 2);
-    let b = pack(&d, &m, &f, &p, &mut |_| {}).unwrap();
+    // Again, with checkpoints at 1/3 and 2/3 of the steps: they change nothing, and a run that
+    // resumes from the last one ends in the same bits.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("pour.ckpt");
+    let every = r.steps / 3;
+    let policy = Policy { every_steps: every, ..Default::default() };
+    let b = pack_with(
+        &d,
+        &m,
+        &f,
+        &p,
+        &mut |_| {},
+        &mut Checkpointer::new(path.clone(), "00", "pack", policy.clone()),
+    )
+    .unwrap();
     assert_eq!(a.x_mm, b.x_mm);
+    assert_eq!(crate::checkpoint::header(&path).unwrap().step, 2 * every);
+    let mut resumed = Checkpointer::new(path, "00", "pack", policy);
+    let b = pack_with(&d, &m, &f, &p, &mut |_| {}, &mut resumed).unwrap();
+    assert_eq!(resumed.resumed_at(), Some(2 * every));
+    assert_eq!((a.x_mm.clone(), a.report.steps, a.report.layers), (b.x_mm, b.report.steps, b.report.layers));
     let c = pack(&d, &m, &f, &PackParams { seed: 6, ..p }, &mut |_| {}).unwrap();
     assert_ne!(a.x_mm, c.x_mm);
 }

@@ -89,7 +89,7 @@ pub fn render(
 }
 
 /// What a particle of a crack picture is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum Mark {
     /// Intact material.
     Intact,

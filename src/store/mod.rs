@@ -16,7 +16,7 @@ pub mod parquet;
 use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 
-use rusqlite::{Connection, OptionalExtension, params};
+use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use serde::Serialize;
 use serde_json::Value;
 
@@ -25,10 +25,23 @@ use self::parquet::{ColumnBuf, ColumnData, TableBuf, read_table, write_table};
 use crate::{Error, Result};
 
 /// The catalog's migrations, in order: (name, SQL). Never edit a landed one; add the next.
-const MIGRATIONS: [(&str, &str); 1] = [("01-init", include_str!("../../migrations/01-init/up.sql"))];
+const MIGRATIONS: [(&str, &str); 2] = [
+    ("01-init", include_str!("../../migrations/01-init/up.sql")),
+    ("02-file-hash", include_str!("../../migrations/02-file-hash/up.sql")),
+];
 
 /// The file name of the catalog inside the store root.
 pub const CATALOG: &str = "catalog.sqlite";
+
+/// The folder, inside the root, of checkpoints (`<recipe key>.ckpt`) and other scratch files.
+pub const TMP: &str = "tmp";
+
+/// How long a writer waits for another one's lock on the catalog before it gives up.
+pub const BUSY_TIMEOUT: std::time::Duration = std::time::Duration::from_secs(120);
+
+/// A checkpoint's temporary file younger than this may belong to a running writer, so
+/// [`Store::gc`] leaves it.
+pub const GC_GRACE: std::time::Duration = std::time::Duration::from_secs(3600);
 
 /// The default store root, relative to the working directory.
 pub const DEFAULT_ROOT: &str = "specimens";
@@ -95,6 +108,8 @@ pub struct TableFile {
     pub file: String,
     /// Number of rows.
     pub rows: u64,
+    /// SHA-256 of the file's bytes (absent for files stored before migration 02).
+    pub sha256: Option<String>,
 }
 
 /// A recipe that maps to an object.
@@ -158,10 +173,7 @@ impl VerifyReport {
 pub struct Store {
     root: PathBuf,
     conn: Connection,
-}
-
-fn now_sql() -> &'static str {
-    "strftime('%Y-%m-%dT%H:%M:%fZ', 'now')"
+    checkpoints: crate::checkpoint::Policy,
 }
 
 impl Store {
@@ -181,17 +193,61 @@ impl Store {
 
     fn connect(root: &Path) -> Result<Self> {
         let mut conn = Connection::open(root.join(CATALOG))?;
+        // Several processes may write one store: wait for each other's locks (WAL lets readers
+        // go on while one writes).
+        conn.busy_timeout(BUSY_TIMEOUT)?;
         conn.execute_batch(
             "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;",
         )?;
-        let version: i64 = conn.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+        // Migrations under the write lock, so that two processes opening a new store at once
+        // do not both apply them.
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let version: i64 = tx.query_row("PRAGMA user_version", [], |r| r.get(0))?;
+        if version > MIGRATIONS.len() as i64 {
+            return Err(Error::Store(format!(
+                "{}: the catalog is at schema version {version}, newer than this vspec knows ({}); use a newer vspec",
+                root.display(),
+                MIGRATIONS.len()
+            )));
+        }
         for (i, (_, sql)) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
-            let tx = conn.transaction()?;
             tx.execute_batch(sql)?;
             tx.execute_batch(&format!("PRAGMA user_version = {}", i + 1))?;
-            tx.commit()?;
         }
-        Ok(Self { root: root.to_path_buf(), conn })
+        tx.commit()?;
+        Ok(Self { root: root.to_path_buf(), conn, checkpoints: Default::default() })
+    }
+
+    /// Sets when the runs of this store write checkpoints and whether they resume from them
+    /// (default: [`crate::checkpoint::Policy::default`]).
+    pub fn set_checkpoints(&mut self, policy: crate::checkpoint::Policy) {
+        self.checkpoints = policy;
+    }
+
+    /// The checkpointer of the run of `stage` with recipe key `key`.
+    pub fn checkpointer(&self, key: &str, stage: &'static str) -> Result<crate::checkpoint::Checkpointer> {
+        Ok(crate::checkpoint::Checkpointer::new(
+            self.checkpoint_path(key)?,
+            key,
+            stage,
+            self.checkpoints.clone(),
+        ))
+    }
+
+    /// The checkpoint policy of this store's runs.
+    pub fn checkpoints(&self) -> &crate::checkpoint::Policy {
+        &self.checkpoints
+    }
+
+    /// Where the checkpoint of the run with recipe key `key` lives: `ROOT/tmp/<key>.ckpt`.
+    /// Only a hexadecimal key becomes a path.
+    pub fn checkpoint_path(&self, key: &str) -> Result<PathBuf> {
+        if key.is_empty() || key.len() > 64 || !key.chars().all(|c| c.is_ascii_hexdigit()) {
+            return Err(Error::invalid("recipe key", key, "a hexadecimal SHA-256"));
+        }
+        let dir = self.root.join(TMP);
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        Ok(dir.join(format!("{key}.ckpt")))
     }
 
     /// The store's root directory.
@@ -211,11 +267,16 @@ impl Store {
     /// object with the same content exists, only the recipe and lineage rows are added.
     pub fn put(&mut self, object: &NewObject, recipe: &Recipe, parents: &[(&str, &str)]) -> Result<String> {
         let id = object.id();
+        // The whole write holds the catalog's write lock: concurrent writers queue here, and
+        // `gc` (which takes the same lock) never sees a file that is about to get its row.
+        let tx = self.conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
         let exists: bool =
-            self.conn
-                .query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [&id], |r| r.get(0))?;
+            tx.query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [&id], |r| r.get(0))?;
         let mut files = Vec::new();
-        if !exists {
+        let written = (|| -> Result<()> {
+            if exists {
+                return Ok(());
+            }
             let dir = self.root.join("objects").join(&id[..2]);
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
             for (name, columns) in &object.tables {
@@ -223,53 +284,56 @@ impl Store {
                 let cols: Vec<parquet::Column<'_>> =
                     columns.iter().map(|(n, b)| parquet::Column { name: n, data: b.as_data() }).collect();
                 let rows = cols.first().map_or(0, |c| c.data.len());
-                write_table(
-                    &self.root.join(&rel),
-                    &cols,
-                    &[("vspec.layout", object.layout), ("vspec.id", &id)],
-                )?;
-                files.push((*name, rel, rows));
+                files.push((*name, rel.clone(), rows, String::new()));
+                let path = self.root.join(&rel);
+                write_table(&path, &cols, &[("vspec.layout", object.layout), ("vspec.id", &id)])?;
+                if let Some(f) = files.last_mut() {
+                    f.3 = file_sha256(&path)?;
+                }
             }
             // The renames must be durable before the catalog names the files.
             if let Ok(d) = std::fs::File::open(&dir) {
-                let _ = d.sync_all();
+                d.sync_all().map_err(|e| Error::io(&dir, e))?;
             }
             if std::env::var(TEST_ABORT_ENV).is_ok_and(|v| v == "after-rename") {
                 std::process::abort();
             }
-        }
-        let tx = self.conn.transaction()?;
-        if !exists {
             tx.execute(
-                &format!(
-                    "INSERT INTO objects (id, kind, layout, created_utc, summary, meta_json) \
-                     VALUES (?1, ?2, ?3, {}, ?4, ?5)",
-                    now_sql()
-                ),
+                "INSERT INTO objects (id, kind, layout, created_utc, summary, meta_json) \
+                 VALUES (?1, ?2, ?3, strftime('%Y-%m-%dT%H:%M:%fZ', 'now'), ?4, ?5)",
                 params![id, object.kind, object.layout, object.summary, object.meta.to_string()],
             )?;
-            for (name, file, rows) in &files {
+            for (name, file, rows, sha) in &files {
                 tx.execute(
-                    "INSERT INTO object_tables (object_id, name, file, rows) VALUES (?1, ?2, ?3, ?4)",
-                    params![id, name, file, *rows as i64],
+                    "INSERT INTO object_tables (object_id, name, file, rows, sha256) VALUES (?1, ?2, ?3, ?4, ?5)",
+                    params![id, name, file, *rows as i64, sha],
                 )?;
             }
-        }
-        tx.execute(
-            &format!(
-                "INSERT OR IGNORE INTO recipes (key, object_id, stage, recipe_json, created_utc) \
-                 VALUES (?1, ?2, ?3, ?4, {})",
-                now_sql()
-            ),
-            params![recipe.key(), id, recipe.stage, recipe.to_json().to_string()],
-        )?;
-        for (role, parent) in parents {
+            Ok(())
+        })()
+        .and_then(|()| {
             tx.execute(
-                "INSERT OR IGNORE INTO lineage (child_id, parent_id, role) VALUES (?1, ?2, ?3)",
-                params![id, parent, role],
+                "INSERT OR IGNORE INTO recipes (key, object_id, stage, recipe_json, created_utc) \
+                 VALUES (?1, ?2, ?3, ?4, strftime('%Y-%m-%dT%H:%M:%fZ', 'now'))",
+                params![recipe.key(), id, recipe.stage, recipe.to_json().to_string()],
             )?;
+            for (role, parent) in parents {
+                tx.execute(
+                    "INSERT OR IGNORE INTO lineage (child_id, parent_id, role) VALUES (?1, ?2, ?3)",
+                    params![id, parent, role],
+                )?;
+            }
+            Ok(tx.commit()?)
+        });
+        if let Err(e) = written {
+            // Nothing names the new files: take them back, so the store is as it was.
+            for (_, rel, _, _) in &files {
+                let path = self.root.join(rel);
+                let _ = std::fs::remove_file(crate::files::temporary_for(&path));
+                let _ = std::fs::remove_file(path);
+            }
+            return Err(e.on_write(&id));
         }
-        tx.commit()?;
         Ok(id)
     }
 
@@ -308,12 +372,17 @@ impl Store {
             .optional()?
             .ok_or_else(|| Error::NotFound(id.to_string()))?;
         let meta = serde_json::from_str(&meta).map_err(|e| Error::Store(format!("{id}: meta_json: {e}")))?;
-        let mut stmt = self
-            .conn
-            .prepare("SELECT name, file, rows FROM object_tables WHERE object_id = ?1 ORDER BY name")?;
+        let mut stmt = self.conn.prepare(
+            "SELECT name, file, rows, sha256 FROM object_tables WHERE object_id = ?1 ORDER BY name",
+        )?;
         let tables = stmt
             .query_map([id], |r| {
-                Ok(TableFile { name: r.get(0)?, file: r.get(1)?, rows: r.get::<_, i64>(2)? as u64 })
+                Ok(TableFile {
+                    name: r.get(0)?,
+                    file: r.get(1)?,
+                    rows: r.get::<_, i64>(2)? as u64,
+                    sha256: r.get(3)?,
+                })
             })?
             .collect::<rusqlite::Result<_>>()?;
         let mut stmt = self
@@ -376,11 +445,36 @@ impl Store {
             let mut problem = None;
             for t in &rec.tables {
                 known.insert(t.file.clone());
+                if t.file
+                    != format!("objects/{}/{}.{}.parquet", &rec.id[..2.min(rec.id.len())], rec.id, t.name)
+                {
+                    problem =
+                        Some(format!("table {} is in {}, a file named for another object", t.name, t.file));
+                    continue;
+                }
                 let path = self.root.join(&t.file);
                 if !path.exists() {
                     report.missing.push(Missing { id: rec.id.clone(), file: t.file.clone() });
                     problem = Some(String::new());
                     continue;
+                }
+                if let Some(want) = &t.sha256 {
+                    match file_sha256(&path) {
+                        Ok(have) if &have == want => {}
+                        Ok(have) => {
+                            problem = Some(format!(
+                                "{}: bytes changed (SHA-256 {}…, stored {}…)",
+                                t.file,
+                                &have[..12],
+                                &want[..want.len().min(12)]
+                            ));
+                            continue;
+                        }
+                        Err(e) => {
+                            problem = Some(e.to_string());
+                            continue;
+                        }
+                    }
                 }
                 match read_table(&path) {
                     Ok(buf) => tables.push((t.name.clone(), buf)),
@@ -412,6 +506,84 @@ impl Store {
         report.orphan.sort();
         Ok(report)
     }
+}
+
+/// What [`Store::gc`] removed (or, with `dry_run`, would remove).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct GcReport {
+    /// Orphan files under objects/ (no catalog row names them), relative to the root.
+    pub orphans: Vec<String>,
+    /// Stale checkpoints under tmp/: of runs whose result is stored, unreadable ones, and
+    /// (with `all_checkpoints`) every one. Relative to the root.
+    pub checkpoints: Vec<String>,
+    /// Bytes freed.
+    pub bytes: u64,
+}
+
+impl Store {
+    /// Removes orphan files and stale checkpoints. Holds the catalog's write lock meanwhile, so
+    /// no object is half-written under it. A checkpoint is stale when its run's object is
+    /// stored, or when it is not a readable checkpoint and older than [`GC_GRACE`];
+    /// `all_checkpoints` removes the resumable ones too.
+    pub fn gc(&mut self, dry_run: bool, all_checkpoints: bool) -> Result<GcReport> {
+        let tx = self.conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
+        let known: BTreeSet<String> = {
+            let mut stmt = tx.prepare("SELECT file FROM object_tables")?;
+            stmt.query_map([], |r| r.get(0))?.collect::<rusqlite::Result<_>>()?
+        };
+        let mut report = GcReport::default();
+        let mut doomed = Vec::new();
+        let objects = self.root.join("objects");
+        let mut files = Vec::new();
+        walk(&objects, &mut files).map_err(|e| Error::io(&objects, e))?;
+        for f in files {
+            let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
+            if !known.contains(&rel) {
+                report.orphans.push(rel);
+                doomed.push(f);
+            }
+        }
+        let tmp = self.root.join(TMP);
+        let mut files = Vec::new();
+        walk(&tmp, &mut files).map_err(|e| Error::io(&tmp, e))?;
+        for f in files {
+            let name = f.file_name().unwrap_or_default().to_string_lossy().to_string();
+            let key = name.strip_suffix(".ckpt").filter(|k| k.len() == 64);
+            let old = std::fs::metadata(&f)
+                .and_then(|m| m.modified())
+                .map(|t| t.elapsed().unwrap_or_default() > GC_GRACE)
+                .unwrap_or(true);
+            let done = match key {
+                Some(k) => {
+                    tx.query_row("SELECT EXISTS (SELECT 1 FROM recipes WHERE key = ?1)", [k], |r| {
+                        r.get::<_, bool>(0)
+                    })?
+                }
+                None => false,
+            };
+            let readable = key.is_some() && crate::checkpoint::header(&f).is_ok();
+            if all_checkpoints || done || (!readable && old) {
+                let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
+                report.checkpoints.push(rel);
+                doomed.push(f);
+            }
+        }
+        for f in &doomed {
+            report.bytes += std::fs::metadata(f).map(|m| m.len()).unwrap_or(0);
+            if !dry_run {
+                std::fs::remove_file(f).map_err(|e| Error::io(f, e))?;
+            }
+        }
+        tx.commit()?;
+        Ok(report)
+    }
+}
+
+/// SHA-256 of a file's bytes, hex.
+fn file_sha256(path: &Path) -> Result<String> {
+    use sha2::{Digest, Sha256};
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
 }
 
 /// The id the tables give, in the catalog's table order (by name).

@@ -116,3 +116,93 @@ fn verify_finds_tampered_missing_and_orphan_files() {
     assert_eq!(r.orphan, vec!["objects/ab.particles.parquet.tmp".to_string()]);
     assert!(!r.is_clean());
 }
+
+#[test]
+fn verify_finds_a_flipped_byte_anywhere_and_a_row_naming_another_objects_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let a = store.put(&object(&[1.0, 2.0, 3.0]), &recipe(1), &[]).unwrap();
+    let b = store.put(&object(&[4.0, 5.0]), &recipe(2), &[]).unwrap();
+    let file = dir.path().join(&store.object(&a).unwrap().tables[0].file);
+    let good = std::fs::read(&file).unwrap();
+    // Every byte of the file, flipped one at a time (in steps, to keep the test short).
+    for k in (0..good.len()).step_by(7) {
+        let mut bad = good.clone();
+        bad[k] ^= 0x20;
+        std::fs::write(&file, &bad).unwrap();
+        let r = store.verify().unwrap();
+        assert_eq!(r.mismatch.len(), 1, "byte {k} of {} flipped: {r:?}", good.len());
+        assert_eq!(r.mismatch[0].id, a);
+    }
+    std::fs::write(&file, &good).unwrap();
+    assert!(store.verify().unwrap().is_clean());
+    // a's row names b's file.
+    let fb = store.object(&b).unwrap().tables[0].file.clone();
+    store
+        .conn
+        .execute("UPDATE object_tables SET file = ?1 WHERE object_id = ?2", params![fb, a])
+        .unwrap_err();
+    store.conn.execute("DELETE FROM object_tables WHERE object_id = ?1", [&b]).unwrap();
+    store.conn.execute("UPDATE object_tables SET file = ?1 WHERE object_id = ?2", params![fb, a]).unwrap();
+    let r = store.verify().unwrap();
+    assert!(r.mismatch.iter().any(|m| m.id == a && m.found.contains("named for another object")), "{r:?}");
+    // (b, left without table rows, no longer gives its id either; a's own file is an orphan.)
+    assert!(r.mismatch.iter().any(|m| m.id == b), "{r:?}");
+}
+
+#[test]
+fn gc_removes_orphans_and_stale_checkpoints_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    let a = store.put(&object(&[1.0]), &recipe(1), &[]).unwrap();
+    std::fs::write(dir.path().join("objects/ab/half.particles.parquet.tmp"), b"half").unwrap_or_else(|_| {
+        std::fs::create_dir_all(dir.path().join("objects/ab")).unwrap();
+        std::fs::write(dir.path().join("objects/ab/half.particles.parquet.tmp"), b"half").unwrap();
+    });
+    // A checkpoint of finished work (stale), one of a run still to resume (kept), and junk that
+    // is not a checkpoint (stale once older than the grace time; young here, so kept).
+    let done = recipe(1).key();
+    let open = recipe(9).key();
+    let policy = crate::checkpoint::Policy::default();
+    for key in [&done, &open] {
+        crate::checkpoint::Checkpointer::new(
+            store.checkpoint_path(key).unwrap(),
+            key,
+            "test",
+            policy.clone(),
+        )
+        .save(1, &vec![1.0f64])
+        .unwrap();
+    }
+    std::fs::write(dir.path().join("tmp/junk"), b"x").unwrap();
+    let dry = store.gc(true, false).unwrap();
+    assert_eq!(dry.orphans, vec!["objects/ab/half.particles.parquet.tmp".to_string()]);
+    assert_eq!(dry.checkpoints, vec![format!("tmp/{done}.ckpt")]);
+    assert!(dir.path().join("objects/ab/half.particles.parquet.tmp").exists(), "a dry run removes nothing");
+    let r = store.gc(false, false).unwrap();
+    assert_eq!(r, dry);
+    assert!(r.bytes > 4);
+    assert!(store.verify().unwrap().is_clean());
+    assert!(store.checkpoint_path(&open).unwrap().exists());
+    assert!(dir.path().join("tmp/junk").exists());
+    assert_eq!(store.verify().unwrap().ok, vec![a]);
+    let all = store.gc(false, true).unwrap();
+    assert_eq!(all.checkpoints.len(), 2, "{all:?}");
+    assert!(!store.checkpoint_path(&open).unwrap().exists());
+}
+
+#[test]
+fn a_failed_write_leaves_the_store_as_it_was() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut store = Store::open(dir.path()).unwrap();
+    store.put(&object(&[1.0]), &recipe(1), &[]).unwrap();
+    // A parent that does not exist breaks the lineage's foreign key inside the transaction,
+    // after the files were written: they must go again.
+    let obj = object(&[2.0, 3.0]);
+    let err = store.put(&obj, &recipe(2), &[("source", "ff00")]).unwrap_err();
+    assert!(err.to_string().contains("nothing was stored"), "{err}");
+    let r = store.verify().unwrap();
+    assert!(r.is_clean(), "{r:?}");
+    assert_eq!(r.ok.len(), 1);
+    assert!(store.recipe_object(&recipe(2).key()).unwrap().is_none());
+}

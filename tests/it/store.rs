@@ -107,16 +107,17 @@ fn a_crash_between_file_and_catalog_leaves_only_an_orphan() {
         .output()
         .unwrap();
     assert!(!out.status.success(), "the process must have died");
-    let (r, clean) = verify_report(dir.path());
-    assert!(!clean);
+    let (r, consistent) = verify_report(dir.path());
+    assert!(consistent, "an orphan alone is harmless: {r}");
+    assert_eq!(r["clean"], false);
     assert_eq!(r["orphan"].as_array().unwrap().len(), 1, "{r}");
     assert!(r["mismatch"].as_array().unwrap().is_empty() && r["missing"].as_array().unwrap().is_empty());
     assert_eq!(vspec_json(dir.path(), &["catalog"]).as_array().unwrap().len(), 1);
     // The same command again completes the write over the orphan.
     let v = draw(dir.path(), "5");
     assert_eq!(v["already_stored"], false);
-    let (r, clean) = verify_report(dir.path());
-    assert!(clean, "{r}");
+    let (r, _) = verify_report(dir.path());
+    assert_eq!(r["clean"], true, "{r}");
 }
 
 #[test]

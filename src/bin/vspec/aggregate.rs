@@ -9,7 +9,6 @@ use serde_json::{Value, json};
 use vspec::aggregate::{AggregateParams, Convention, Fill};
 use vspec::grading::{GradingCurve, Within};
 use vspec::runner::{self, Stored};
-use vspec::store::Store;
 
 /// Arguments of `vspec aggregate`.
 #[derive(Args)]
@@ -183,13 +182,13 @@ pub fn run(root: &Path, args: AggregateArgs) -> Result<ExitCode> {
     let stored = match (&args.from, args.perturb) {
         (Some(from), Some(pct)) => {
             vspec::aggregate::check_perturb(pct)?;
-            let mut store = Store::open_existing(root)?;
+            let mut store = crate::open_existing_store(root)?;
             let id = store.resolve(from)?;
             runner::store_perturbed(&mut store, &id, pct, args.seed)?
         }
         _ => {
             let (p, fill) = params(&args)?;
-            let mut store = Store::open(root)?;
+            let mut store = crate::open_store(root)?;
             runner::store_aggregate(&mut store, &p, &fill)?
         }
     };

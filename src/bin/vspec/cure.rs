@@ -112,7 +112,7 @@ pub fn cure_json(s: &runner::Stored) -> serde_json::Value {
 pub fn run(root: &Path, args: CureArgs) -> Result<ExitCode> {
     let p = args.params();
     p.validate()?;
-    let mut store = Store::open_existing(root)?;
+    let mut store = crate::open_existing_store(root)?;
     let s = cure_one(&mut store, &args.id, &p)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&cure_json(&s))?);

@@ -155,7 +155,7 @@ pub fn print_result(store: &Store, s: &Stored) {
 /// Runs `vspec load`.
 pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
     let case = Case::read(&args.case)?;
-    let mut store = Store::open_existing(root)?;
+    let mut store = crate::open_existing_store(root)?;
     let name =
         args.case.file_stem().map_or_else(|| case.kind().to_string(), |s| s.to_string_lossy().to_string());
     let s = load_one(&mut store, &args.specimen, &case, &name)?;
@@ -169,7 +169,7 @@ pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
 
 /// Runs `vspec results`.
 pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
-    let store = Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let specimen = args.specimen.as_deref().map(|s| store.resolve(s)).transpose()?;
     let mut rows = Vec::new();
     for rec in store.list(Some("result"))? {
@@ -240,7 +240,7 @@ pub struct CampaignArgs {
 pub fn campaign(root: &Path, args: CampaignArgs) -> Result<ExitCode> {
     use std::io::IsTerminal;
     let c = vspec::campaign::Campaign::read(&args.file)?;
-    let mut store = Store::open_existing(root)?;
+    let mut store = crate::open_existing_store(root)?;
     let out = args.out.clone().unwrap_or_else(|| args.file.with_extension("results"));
     let quiet = !std::io::stderr().is_terminal();
     let progress = |done: usize, total: usize| {

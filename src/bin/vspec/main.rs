@@ -23,8 +23,32 @@ struct Cli {
     /// The store's root directory.
     #[arg(long, global = true, env = "VSPEC_STORE", default_value = vspec::store::DEFAULT_ROOT, value_name = "DIR")]
     store: PathBuf,
+    /// Long runs (pack, cure, load, campaign) write a checkpoint every this many simulated
+    /// steps, and at least once a minute; rerunning the same command resumes from it.
+    #[arg(long, global = true, default_value_t = 20_000, value_name = "STEPS")]
+    checkpoint_every: u64,
+    /// Ignore any checkpoint and start the run afresh.
+    #[arg(long, global = true)]
+    fresh: bool,
     #[command(subcommand)]
     command: Command,
+}
+
+/// The checkpoint policy from the command line, for every store the command opens.
+static CHECKPOINTS: std::sync::OnceLock<vspec::checkpoint::Policy> = std::sync::OnceLock::new();
+
+/// Opens (creating) the store at `root` with the command line's checkpoint policy.
+pub fn open_store(root: &std::path::Path) -> vspec::Result<vspec::store::Store> {
+    let mut s = vspec::store::Store::open(root)?;
+    s.set_checkpoints(CHECKPOINTS.get().cloned().unwrap_or_default());
+    Ok(s)
+}
+
+/// Opens the existing store at `root` with the command line's checkpoint policy.
+pub fn open_existing_store(root: &std::path::Path) -> vspec::Result<vspec::store::Store> {
+    let mut s = vspec::store::Store::open_existing(root)?;
+    s.set_checkpoints(CHECKPOINTS.get().cloned().unwrap_or_default());
+    Ok(s)
 }
 
 #[derive(Subcommand)]
@@ -72,6 +96,8 @@ enum Command {
     Show(store::ShowArgs),
     /// Recompute every object's id from its files; report mismatches, missing and orphan files.
     Verify(store::VerifyArgs),
+    /// Remove orphan files (left by interrupted writes) and stale checkpoints.
+    Gc(store::GcArgs),
     /// Export an object's table as CSV, or a specimen as VTK points for ParaView.
     Export(store::ExportArgs),
     /// Benchmarks of whole workloads.
@@ -95,6 +121,12 @@ fn main() -> ExitCode {
         }
     };
     let root = cli.store;
+    let _ = CHECKPOINTS.set(vspec::checkpoint::Policy {
+        every_steps: cli.checkpoint_every,
+        fresh: cli.fresh,
+        notice: Some(std::sync::Arc::new(|s: &str| eprintln!("{s}"))),
+        ..Default::default()
+    });
     let result = match cli.command {
         Command::Quickstart(args) => quickstart::run(&root, args),
         Command::Spall1d(args) => spall1d::run(&root, args),
@@ -112,6 +144,7 @@ fn main() -> ExitCode {
         Command::Catalog(args) => store::catalog(&root, args),
         Command::Show(args) => store::show(&root, args),
         Command::Verify(args) => store::verify(&root, args),
+        Command::Gc(args) => store::gc(&root, args),
         Command::Export(args) => store::export(&root, args),
         Command::Bench(cmd) => bench::run(cmd),
     };

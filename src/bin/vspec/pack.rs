@@ -185,7 +185,7 @@ pub fn render(root: &Path, args: RenderArgs) -> Result<ExitCode> {
     if !(200..=8000).contains(&args.width) {
         bail!("width = {}: expected 200 to 8000 pixels", args.width);
     }
-    let store = Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let id = store.resolve(&args.id)?;
     let view = match args.view {
         ViewArg::Side => View::Side,
@@ -299,7 +299,7 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
     let formwork = Formwork::parse(&args.formwork)?;
     let p = args.protocol.params();
     p.validate()?;
-    let mut store = Store::open_existing(root)?;
+    let mut store = crate::open_existing_store(root)?;
     let s = pack_one(&mut store, &args.aggregate, &formwork, &p)?;
     if args.protocol.json {
         println!("{}", serde_json::to_string_pretty(&pack_json(&s))?);
@@ -340,7 +340,7 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
         let spec = clone_spec(shape.trim(), &args.prism, args.area_mm2)?;
         specs.push((shape.trim().to_string(), Formwork::parse(&spec)?));
     }
-    let mut store = Store::open_existing(root)?;
+    let mut store = crate::open_existing_store(root)?;
     let agg = store.resolve(&args.aggregate)?;
     // Check every formwork before packing any, so that a bad one stores nothing.
     let d = runner::aggregate_particles(&store, &agg)?.d_mm;
@@ -423,7 +423,7 @@ fn compare_results(store: &Store, args: &CompareArgs) -> Result<ExitCode> {
 
 /// Runs `vspec compare`.
 pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
-    let store = Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let first = store.resolve(&args.ids[0])?;
     if store.object(&first)?.kind == "result" {
         return compare_results(&store, &args);

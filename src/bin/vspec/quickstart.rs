@@ -14,7 +14,6 @@ use vspec::grading::{GradingCurve, Within};
 use vspec::load::{Axial, Case};
 use vspec::pack::PackParams;
 use vspec::runner;
-use vspec::store::Store;
 
 use crate::{cure, load, pack, store};
 
@@ -39,7 +38,7 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
             println!("{text}");
         }
     };
-    let mut store = Store::open(root)?;
+    let mut store = crate::open_store(root)?;
     let fill = "box:50x50x60";
     let params = AggregateParams {
         grading: GradingCurve::resolve("B8")?,

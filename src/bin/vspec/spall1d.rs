@@ -174,7 +174,7 @@ pub fn run(root: &Path, args: Spall1dArgs) -> Result<std::process::ExitCode> {
 
 /// `vspec spall1d --match RESULT_ID`: the 1D model beside a 3D spall result.
 fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::process::ExitCode> {
-    let store = vspec::store::Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let id = store.resolve(given)?;
     let m = vspec::spall3d::match_1d(&store, &id, args.model.sigma_max_mpa)?;
     let r = spall1d::simulate(&m.params, None)?;

@@ -7,7 +7,6 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use serde_json::json;
-use vspec::store::Store;
 use vspec::store::parquet::ColumnData;
 
 /// Arguments of `vspec catalog`.
@@ -84,7 +83,7 @@ fn short(id: &str) -> &str {
 /// Runs `vspec catalog`.
 pub fn catalog(root: &Path, args: CatalogArgs) -> Result<ExitCode> {
     let rows = if root.join(vspec::store::CATALOG).is_file() {
-        Store::open_existing(root)?.list(args.kind.map(Kind::name))?
+        crate::open_existing_store(root)?.list(args.kind.map(Kind::name))?
     } else {
         Vec::new()
     };
@@ -110,7 +109,7 @@ pub fn catalog(root: &Path, args: CatalogArgs) -> Result<ExitCode> {
 
 /// Runs `vspec show`.
 pub fn show(root: &Path, args: ShowArgs) -> Result<ExitCode> {
-    let store = Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let rec = store.object(&store.resolve(&args.id)?)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&rec)?);
@@ -134,12 +133,15 @@ pub fn show(root: &Path, args: ShowArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// Runs `vspec verify`; exits with 1 if anything is wrong (orphans included).
+/// Runs `vspec verify`; exits with 1 if an object's files are wrong or missing (orphans alone
+/// are harmless leftovers of interrupted writes: reported, exit 0).
 pub fn verify(root: &Path, args: VerifyArgs) -> Result<ExitCode> {
-    let r = Store::open_existing(root)?.verify()?;
+    let r = crate::open_existing_store(root)?.verify()?;
+    let consistent = r.mismatch.is_empty() && r.missing.is_empty();
     if args.json {
         let mut v = serde_json::to_value(&r)?;
         v["clean"] = json!(r.is_clean());
+        v["consistent"] = json!(consistent);
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         println!("ok: {} objects", r.ok.len());
@@ -150,18 +152,57 @@ pub fn verify(root: &Path, args: VerifyArgs) -> Result<ExitCode> {
             println!("MISSING {}: {}", m.id, m.file);
         }
         for o in &r.orphan {
-            println!("ORPHAN {o} (no catalog row; left by an interrupted write, safe to delete)");
+            println!("ORPHAN {o} (no catalog row; left by an interrupted write; `vspec gc` removes it)");
         }
-        if r.is_clean() {
+        if consistent {
             println!("store {} is consistent", root.display());
         }
     }
-    Ok(if r.is_clean() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+    Ok(if consistent { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+}
+
+/// Arguments of `vspec gc`.
+#[derive(Args)]
+pub struct GcArgs {
+    /// Only say what would be removed.
+    #[arg(long)]
+    dry_run: bool,
+    /// Remove every checkpoint, the resumable ones of interrupted runs too.
+    #[arg(long)]
+    all_checkpoints: bool,
+    /// Print JSON: {orphans, checkpoints, bytes, dry_run}.
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `vspec gc`.
+pub fn gc(root: &Path, args: GcArgs) -> Result<ExitCode> {
+    let r = crate::open_existing_store(root)?.gc(args.dry_run, args.all_checkpoints)?;
+    if args.json {
+        let mut v = serde_json::to_value(&r)?;
+        v["dry_run"] = json!(args.dry_run);
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let verb = if args.dry_run { "would remove" } else { "removed" };
+    for o in &r.orphans {
+        println!("{verb} orphan {o}");
+    }
+    for c in &r.checkpoints {
+        println!("{verb} stale checkpoint {c}");
+    }
+    println!(
+        "{verb} {} orphan file(s) and {} checkpoint(s), {:.1} kB",
+        r.orphans.len(),
+        r.checkpoints.len(),
+        r.bytes as f64 / 1e3
+    );
+    Ok(ExitCode::SUCCESS)
 }
 
 /// Runs `vspec export`.
 pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
-    let store = Store::open_existing(root)?;
+    let store = crate::open_existing_store(root)?;
     let id = store.resolve(&args.id)?;
     let rec = store.object(&id)?;
     let name = match &args.table {
