@@ -48,7 +48,8 @@ pub fn memo(
         return Ok(Stored { id, recipe_key: key, already_stored: true, resumed_at_step: None, record });
     }
     let mut ckpt = store.checkpointer(&key, recipe.stage)?;
-    let object = make(store, &mut ckpt)?;
+    // A run that fails fails again from its checkpoint: drop it. (A failure to store keeps it.)
+    let object = make(store, &mut ckpt).inspect_err(|_| ckpt.finish())?;
     let id = store.put(&object, recipe, parents)?;
     ckpt.finish();
     let record = store.object(&id)?;

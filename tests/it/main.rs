@@ -4,6 +4,7 @@ mod aggregate;
 mod bench;
 mod cure;
 mod pack;
+mod safety;
 mod spall1d;
 mod store;
 

@@ -1,0 +1,232 @@
+//! "Your data is safe": runs killed with SIGKILL resume from their checkpoints to the same bytes;
+//! writers killed at random leave a store that verifies; four writers at once lose nothing; a
+//! full disk fails cleanly.
+
+use std::path::Path;
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::Value;
+
+use crate::{tempdir, vspec, vspec_json};
+
+/// The newest checkpoint step in `store/tmp`, if any.
+fn checkpoint_step(store: &Path) -> Option<u64> {
+    let dir = store.join("tmp");
+    std::fs::read_dir(dir)
+        .ok()?
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".ckpt"))
+        .filter_map(|e| vspec::checkpoint::header(&e.path()).ok())
+        .map(|h| h.step)
+        .max()
+}
+
+/// Runs `vspec args` in `dir`, killing it with SIGKILL `kills` times, each once a checkpoint
+/// newer than the last kill's has appeared; then lets it finish. Returns the final JSON and
+/// how many of the reruns said they resumed.
+fn run_with_kills(dir: &Path, args: &[&str], kills: usize, env: &[(&str, &str)]) -> (Value, usize) {
+    let (mut killed_at, mut resumed) = (None::<u64>, 0);
+    for _ in 0..kills {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
+            .args(args)
+            .arg("--json")
+            .envs(env.iter().copied())
+            .current_dir(dir)
+            .env_remove("VSPEC_STORE")
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let start = Instant::now();
+        loop {
+            if let Some(s) = checkpoint_step(&dir.join("specimens"))
+                && killed_at.is_none_or(|k| s > k)
+            {
+                let _ = child.kill(); // SIGKILL
+                killed_at = Some(s);
+                break;
+            }
+            if child.try_wait().unwrap().is_some() || start.elapsed() > Duration::from_secs(120) {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        let out = child.wait_with_output().unwrap();
+        resumed += String::from_utf8_lossy(&out.stderr).contains("resuming") as usize;
+    }
+    let mut all = args.to_vec();
+    all.push("--json");
+    let out = Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(&all)
+        .envs(env.iter().copied())
+        .current_dir(dir)
+        .env_remove("VSPEC_STORE")
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{all:?}: {}", String::from_utf8_lossy(&out.stderr));
+    resumed += String::from_utf8_lossy(&out.stderr).contains("resuming") as usize;
+    (serde_json::from_slice(&out.stdout).unwrap(), resumed)
+}
+
+#[test]
+fn runs_killed_with_sigkill_resume_to_the_same_bytes() {
+    // 756 spheres (B8 cut 2) in a 30 mm cube: pack, cure, compression and a two-case campaign,
+    // once straight through and once killed three times per stage.
+    let (plain, killed) = (tempdir(), tempdir());
+    let mut ids = Vec::new();
+    for (dir, kills) in [(plain.path(), 0), (killed.path(), 3)] {
+        let every = ["--checkpoint-every", "300"];
+        let agg =
+            vspec_json(dir, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
+        let agg = agg["id"].as_str().unwrap().to_string();
+        let mut pack = vec!["pack", "--aggregate", &agg, "--formwork", "cube:30"];
+        pack.extend(every);
+        let (p, rp) = run_with_kills(dir, &pack, kills, &[]);
+        let packed = p["id"].as_str().unwrap().to_string();
+        let mut cure = vec!["cure", &packed];
+        cure.extend(every);
+        let (c, rc) = run_with_kills(dir, &cure, kills, &[]);
+        let cured = c["id"].as_str().unwrap().to_string();
+        std::fs::write(dir.join("comp.toml"), "kind = \"compression\"\n").unwrap();
+        let mut load = vec!["load", &cured, "--case", "comp.toml"];
+        load.extend(every);
+        let (l, rl) = run_with_kills(dir, &load, kills, &[]);
+        // The campaign adds tension and a spall to the stored compression; one thread, so that
+        // the kills land in one pair after another has been stored.
+        std::fs::write(
+            dir.join("camp.toml"),
+            format!(
+                "specimens = [\"{cured}\"]\n[[cases]]\nkind = \"compression\"\n[[cases]]\nkind = \"tension\"\nmax_strain = 0.004\n[[cases]]\nkind = \"spall\"\nt_end_ms = 1\n"
+            ),
+        )
+        .unwrap();
+        let mut camp = vec!["campaign", "camp.toml"];
+        camp.extend(every);
+        let (k, rk) = run_with_kills(dir, &camp, kills, &[("RAYON_NUM_THREADS", "1")]);
+        let results: Vec<String> =
+            k["results"].as_array().unwrap().iter().map(|r| r["id"].as_str().unwrap().to_string()).collect();
+        assert_eq!(results.len(), 3);
+        assert_eq!(results[0], l["id"].as_str().unwrap(), "the stored compression is reused");
+        if kills > 0 {
+            for (stage, r) in [("pack", rp), ("cure", rc), ("load", rl), ("campaign", rk)] {
+                assert!(r >= 2, "{stage}: only {r} of {} runs resumed from a checkpoint", kills + 1);
+            }
+        }
+        // Nothing half-written: the store verifies and no checkpoint is left.
+        let v = vspec_json(dir, &["verify"]);
+        assert_eq!(v["consistent"], true, "{v}");
+        assert_eq!(checkpoint_step(&dir.join("specimens")), None, "checkpoints are removed once stored");
+        ids.push((packed, cured, results));
+    }
+    assert_eq!(ids[0], ids[1], "killed and resumed runs give the uninterrupted runs' ids");
+}
+
+#[test]
+fn writers_killed_at_fifty_random_moments_leave_a_store_that_verifies() {
+    let dir = tempdir();
+    let mut rng = vspec::rng::Stream::new(7, "kills");
+    let mut stored_before = 0;
+    for i in 0..50 {
+        // Alternately a small set (often finishes) and a large one (killed while drawing or
+        // writing), killed after 0–250 ms.
+        let fill = if i % 2 == 0 { "cube:100" } else { "cube:250" };
+        let cut = if i % 2 == 0 { "4" } else { "1" };
+        let delay = (rng.uniform_open() * 250.0) as u64;
+        let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
+            .args([
+                "aggregate",
+                "--grading",
+                "B16",
+                "--cut-mm",
+                cut,
+                "--fill",
+                fill,
+                "--seed",
+                &i.to_string(),
+            ])
+            .current_dir(dir.path())
+            .env_remove("VSPEC_STORE")
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(delay));
+        let _ = child.kill();
+        let _ = child.wait();
+        if !dir.path().join("specimens/catalog.sqlite").exists() {
+            continue;
+        }
+        let out = vspec(dir.path(), &["verify", "--json"]);
+        let r: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(out.status.success(), "kill {i} after {delay} ms: {r}");
+        assert!(r["mismatch"].as_array().unwrap().is_empty() && r["missing"].as_array().unwrap().is_empty());
+        let n = r["ok"].as_array().unwrap().len();
+        assert!(n >= stored_before, "kill {i}: objects were lost");
+        stored_before = n;
+    }
+    assert!(stored_before > 5, "some writes completed: {stored_before}");
+    // gc takes the orphans away, and the store is clean.
+    let g = vspec_json(dir.path(), &["gc"]);
+    let v = vspec_json(dir.path(), &["verify"]);
+    assert_eq!(v["clean"], true, "{v} after gc {g}");
+    assert_eq!(v["ok"].as_array().unwrap().len(), stored_before);
+}
+
+#[test]
+fn four_writers_at_once_lose_no_row_and_never_see_a_locked_database() {
+    let dir = tempdir();
+    for round in 0..3 {
+        let children: Vec<_> = (0..4)
+            .map(|w| {
+                Command::new(env!("CARGO_BIN_EXE_vspec"))
+                    .args(["aggregate", "--grading", "B16", "--cut-mm", "4", "--fill", "cube:100"])
+                    .args(["--seed", &(100 + 4 * round + w).to_string()])
+                    .current_dir(dir.path())
+                    .env_remove("VSPEC_STORE")
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for c in children {
+            let out = c.wait_with_output().unwrap();
+            assert!(out.status.success(), "a writer failed: {}", String::from_utf8_lossy(&out.stderr));
+        }
+    }
+    assert_eq!(vspec_json(dir.path(), &["catalog"]).as_array().unwrap().len(), 12);
+    assert_eq!(vspec_json(dir.path(), &["verify"])["clean"], true);
+}
+
+#[test]
+fn a_full_disk_gives_one_clear_line_and_leaves_the_store_as_it_was() {
+    // A 200 kB tmpfs in a private mount namespace (root, or an unprivileged user namespace).
+    let dir = tempdir();
+    let ok = Command::new("unshare").args(["-rm", "true"]).status().is_ok_and(|s| s.success());
+    if !ok {
+        eprintln!("SKIPPED: cannot mount a tmpfs here (unshare -rm failed)");
+        return;
+    }
+    let bin = env!("CARGO_BIN_EXE_vspec");
+    let script = format!(
+        "set -e; mkdir -p disk; mount -t tmpfs -o size=200k tmpfs disk; cd disk
+         {bin} aggregate --grading B16 --cut-mm 4 --fill cube:100 --seed 1 --json > ../small.json
+         {bin} catalog --json > ../before.json
+         set +e; {bin} aggregate --grading B16 --cut-mm 1 --fill cube:150 --seed 2 > ../big.out 2> ../big.err; echo $? > ../big.rc; set -e
+         {bin} catalog --json > ../after.json
+         {bin} verify --json > ../verify.json
+         find specimens -type f | sort > ../files.txt"
+    );
+    let out =
+        Command::new("unshare").args(["-rm", "sh", "-c", &script]).current_dir(dir.path()).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
+    assert_ne!(read("big.rc").trim(), "0", "the big write must fail");
+    let err = read("big.err");
+    assert_eq!(err.trim_end().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("disk is full") && err.contains("nothing was stored"), "{err}");
+    assert_eq!(read("before.json"), read("after.json"), "the catalog is unchanged");
+    let v: Value = serde_json::from_str(&read("verify.json")).unwrap();
+    assert_eq!(v["clean"], true, "no orphan, no temporary file: {v}\n{}", read("files.txt"));
+}
