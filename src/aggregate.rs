@@ -230,7 +230,17 @@ impl AggregateParams {
                 "a cut below which not all mass lies",
             ));
         }
-        Ok(())
+        crate::resources::check_fits(
+            "fill",
+            self.expected_count(),
+            crate::resources::AGGREGATE_BYTES_PER_PARTICLE,
+        )
+    }
+
+    /// About how many particles the draw gives: each class's volume over the volume of a
+    /// sphere of its geometric-mean diameter.
+    pub fn expected_count(&self) -> f64 {
+        self.classes().iter().map(|&(_, lo, hi, v)| v / sphere_volume((lo * hi).sqrt())).sum()
     }
 
     /// The modelled classes, largest first: (class index, lo mm, hi mm, target sphere volume mm³).

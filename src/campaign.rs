@@ -55,7 +55,8 @@ impl Campaign {
     pub fn read(path: &Path) -> Result<Self> {
         let text = read_bounded(path)?;
         let file_err = |message: String| Error::File { path: path.to_path_buf(), line: 0, message };
-        let raw: CampaignFile = toml::from_str(&text).map_err(|e| file_err(e.message().to_string()))?;
+        let raw: CampaignFile =
+            toml::from_str(&text).map_err(|e| crate::files::toml_error(path, &text, &e))?;
         let base = path.parent().unwrap_or(Path::new("."));
         let mut cases = Vec::with_capacity(raw.cases.len());
         for (k, mut table) in raw.cases.into_iter().enumerate() {
@@ -134,7 +135,7 @@ fn read_bounded(path: &Path) -> Result<String> {
     if len > 1 << 20 {
         return Err(Error::invalid("campaign", path.display(), "a TOML file of at most 1 MiB"));
     }
-    std::fs::read_to_string(path).map_err(|e| Error::io(path, e))
+    crate::files::read_text(path, "campaign")
 }
 
 /// What a campaign did.

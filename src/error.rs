@@ -29,12 +29,13 @@ pub enum Error {
         message: String,
     },
     /// Reading or writing a file failed.
-    #[error("{}: {source}", path.display())]
+    #[error("{}: {cause}", path.display())]
     Io {
         /// The file involved.
         path: PathBuf,
         /// The underlying error.
-        source: std::io::Error,
+        /// (Not a `source`: the message already says it, and error chains would repeat it.)
+        cause: std::io::Error,
     },
     /// Reading or writing a Parquet table failed.
     #[error("{}: parquet: {message}", path.display())]
@@ -93,8 +94,8 @@ impl Error {
     /// (and that the disk is full, when it is).
     pub(crate) fn on_write(self, id: &str) -> Self {
         let full = match &self {
-            Self::Io { source, .. } => {
-                source.kind() == std::io::ErrorKind::StorageFull || source.raw_os_error() == Some(28)
+            Self::Io { cause, .. } => {
+                cause.kind() == std::io::ErrorKind::StorageFull || cause.raw_os_error() == Some(28)
             }
             Self::Sqlite(e) => e.sqlite_error_code() == Some(rusqlite::ErrorCode::DiskFull),
             Self::Parquet { message, .. } => message.contains("No space left"),
@@ -109,6 +110,6 @@ impl Error {
 
     /// An [`Error::Io`] for `path`.
     pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
-        Self::Io { path: path.into(), source }
+        Self::Io { path: path.into(), cause: source }
     }
 }

@@ -7,6 +7,54 @@ use std::path::{Path, PathBuf};
 
 use crate::{Error, Result};
 
+/// The largest input file (a curve, a case, a campaign, a config) vspec reads: 16 MiB.
+pub const MAX_INPUT_BYTES: u64 = 16 << 20;
+
+/// Reads the text file `path` given as `field`, refusing one larger than [`MAX_INPUT_BYTES`]
+/// (or not UTF-8) before reading it whole.
+pub fn read_text(path: &Path, field: &str) -> Result<String> {
+    use std::io::Read;
+    let file = File::open(path).map_err(|e| Error::io(path, e))?;
+    let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+    if len > MAX_INPUT_BYTES {
+        return Err(Error::invalid(
+            field,
+            format!("{} ({len} bytes)", path.display()),
+            format!("a file of at most {MAX_INPUT_BYTES} bytes"),
+        ));
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    String::from_utf8(bytes).map_err(|e| {
+        Error::invalid(
+            field,
+            path.display(),
+            format!("a UTF-8 text file (byte {} is not)", e.utf8_error().valid_up_to()),
+        )
+    })
+}
+
+/// A TOML error in the file `path` (content `text`) as one line: the file, the line, the key
+/// written on that line and the parser's message.
+pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
+    let (line, key) = match e.span() {
+        Some(span) => {
+            let start = span.start.min(text.len());
+            let line = text[..start].matches('\n').count() + 1;
+            let src = text.lines().nth(line - 1).unwrap_or("");
+            let key =
+                src.split_once('=').map(|(k, _)| k.trim()).filter(|k| !k.is_empty() && !k.starts_with('['));
+            (line, key.map(|k| format!("{k}: ")).unwrap_or_default())
+        }
+        None => (0, String::new()),
+    };
+    Error::File {
+        path: path.to_path_buf(),
+        line,
+        message: format!("{key}{}", e.message().trim().replace('\n', " ")),
+    }
+}
+
 /// The temporary file `write_atomically` uses for `path`.
 pub fn temporary_for(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();

@@ -28,6 +28,7 @@ pub mod grading;
 pub mod load;
 pub mod pack;
 pub mod report;
+pub mod resources;
 pub mod rng;
 pub mod runner;
 pub mod spall1d;

@@ -132,14 +132,45 @@ pub enum Case {
 impl Case {
     /// Parses a case from TOML text (`source` names it in errors).
     pub fn parse(text: &str, source: &Path) -> Result<Self> {
-        let case: Case = toml::from_str(text).map_err(|e| Error::File {
-            path: source.to_path_buf(),
-            line: 0,
-            message: e.message().to_string(),
+        let case: Case = toml::from_str(text).map_err(|e| match e.span() {
+            Some(_) => crate::files::toml_error(source, text, &e),
+            // The tagged enum loses the position of a bad value: read the table again as the
+            // kind's own parameter record, which keeps it.
+            None => Self::locate(text, source).unwrap_or_else(|| crate::files::toml_error(source, text, &e)),
         })?;
         let case = case.resolved();
         case.validate()?;
         Ok(case)
+    }
+
+    /// The error of `text` read as its kind's parameter record, with the key that is wrong.
+    fn locate(text: &str, source: &Path) -> Option<Error> {
+        fn probe<T: serde::de::DeserializeOwned>(body: &str, source: &Path) -> Option<Error> {
+            toml::from_str::<T>(body).err().map(|e| crate::files::toml_error(source, body, &e))
+        }
+        let mut table: toml::Table = toml::from_str(text).ok()?;
+        let kind = table.remove("kind")?;
+        let body = toml::to_string(&table).ok()?;
+        let err = match kind.as_str()? {
+            "compression" | "tension" => probe::<Axial>(&body, source),
+            "drop" => probe::<DropCase>(&body, source),
+            "cyclic" => probe::<Cyclic>(&body, source),
+            "triaxial" => probe::<Triaxial>(&body, source),
+            "spall" => probe::<Spall>(&body, source),
+            _ => None,
+        }?;
+        // Point at the key's line in the original text.
+        match err {
+            Error::File { path, message, .. } => {
+                let key = message.split(':').next().unwrap_or("").trim().to_string();
+                let line = text
+                    .lines()
+                    .position(|l| l.split_once('=').is_some_and(|(k, _)| k.trim() == key))
+                    .map_or(0, |i| i + 1);
+                Some(Error::File { path, line, message })
+            }
+            other => Some(other),
+        }
     }
 
     /// Reads a case file (at most 1 MiB).
@@ -148,7 +179,7 @@ impl Case {
         if len > 1 << 20 {
             return Err(Error::invalid("case", path.display(), "a TOML file of at most 1 MiB"));
         }
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let text = crate::files::read_text(path, "case")?;
         Self::parse(&text, path)
     }
 

@@ -445,6 +445,7 @@ pub fn pack_with(
     if n == 0 {
         return Err(Error::invalid("aggregate", 0, "at least one particle"));
     }
+    crate::resources::check_fits("aggregate", n as f64, crate::resources::ENGINE_BYTES_PER_PARTICLE)?;
     let d_max = d_mm.iter().copied().fold(0.0, f64::max);
     let d_min = d_mm.iter().copied().fold(f64::INFINITY, f64::min);
     check_formwork(formwork, d_mm)?;

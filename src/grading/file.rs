@@ -19,22 +19,21 @@ struct CurveFile {
 
 /// Reads a curve from a `.toml` or `.csv` file.
 pub fn read(path: &Path) -> Result<GradingCurve> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let text = crate::files::read_text(path, "grading")?;
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let bad = |line: usize, message: String| Error::File { path: path.to_path_buf(), line, message };
     if path.extension().is_some_and(|e| e == "toml") {
-        let f: CurveFile = toml::from_str(&text).map_err(|e| {
-            let line = e.span().map(|s| text[..s.start].matches('\n').count() + 1).unwrap_or(0);
-            bad(line, e.message().trim().to_string())
-        })?;
+        let f: CurveFile = toml::from_str(&text).map_err(|e| crate::files::toml_error(path, &text, &e))?;
         return GradingCurve::new(f.name.unwrap_or(stem), f.sieves_mm, f.passing_pct);
     }
     let (mut sieves, mut passing) = (Vec::new(), Vec::new());
+    let mut first = true;
     for (i, raw) in text.lines().enumerate() {
         let line = raw.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
         }
+        let header_allowed = std::mem::replace(&mut first, false);
         let cells: Vec<&str> = line.split([',', ';', '\t']).map(str::trim).collect();
         let parsed: Option<Vec<f64>> = cells.iter().map(|c| c.parse::<f64>().ok()).collect();
         match parsed {
@@ -42,7 +41,7 @@ pub fn read(path: &Path) -> Result<GradingCurve> {
                 sieves.push(v[0]);
                 passing.push(v[1]);
             }
-            None if sieves.is_empty() && cells.len() == 2 => {} // a header line
+            None if header_allowed && cells.len() == 2 => {} // a header line
             _ => {
                 return Err(bad(i + 1, format!("expected two numbers `sieve_mm,passing_pct`, got `{line}`")));
             }

@@ -1,6 +1,7 @@
 //! Integration tests: they drive the real `vspec` binary in temporary directories.
 
 mod aggregate;
+mod bad_input;
 mod bench;
 mod cure;
 mod pack;

@@ -36,7 +36,7 @@ const COLORS: [[u8; 3]; 5] = [[30, 80, 180], [200, 60, 30], [40, 150, 60], [150,
 
 /// Runs `vspec plot`.
 pub fn run(_root: &Path, args: PlotArgs) -> Result<ExitCode> {
-    let text = std::fs::read_to_string(&args.csv).with_context(|| format!("csv = {}", args.csv.display()))?;
+    let text = vspec::files::read_text(&args.csv, "csv")?;
     let mut lines = text.lines();
     let header: Vec<&str> =
         lines.next().context("csv: expected a header line")?.split(',').map(str::trim).collect();

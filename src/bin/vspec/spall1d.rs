@@ -135,7 +135,7 @@ impl Spall1dModel {
 
 /// Reads a TOML config; errors are one line with the file, the line and the key's text.
 fn read_config(path: &Path) -> Result<Spall1dModel> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("config {}", path.display()))?;
+    let text = vspec::files::read_text(path, "config")?;
     toml::from_str(&text).map_err(|e| {
         let (line, source) = match e.span() {
             Some(span) => {

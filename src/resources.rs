@@ -1,0 +1,72 @@
+//! What the machine can hold: runs that would not fit in memory are refused up front, with the
+//! estimate, instead of dying halfway through.
+
+use crate::{Error, Result};
+
+/// Memory an engine run (pack, cure, load) needs per particle, bytes: its arrays, about ten
+/// neighbour-list pairs with their springs and force slots, the stored state and the Parquet
+/// buffers (measured peak on a 12,042-sphere cylinder: about 1.1 kB; rounded up).
+pub const ENGINE_BYTES_PER_PARTICLE: f64 = 2048.0;
+
+/// Memory a drawn aggregate needs per particle while it is drawn, analysed and written, bytes.
+pub const AGGREGATE_BYTES_PER_PARTICLE: f64 = 128.0;
+
+/// The memory this machine has available now (`MemAvailable` of /proc/meminfo), bytes; `None`
+/// where that is unknown.
+pub fn available_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024.0)
+}
+
+fn human(bytes: f64) -> String {
+    let units = ["B", "kB", "MB", "GB", "TB", "PB", "EB"];
+    let mut v = bytes;
+    let mut k = 0;
+    while v >= 1000.0 && k + 1 < units.len() {
+        v /= 1000.0;
+        k += 1;
+    }
+    format!("{v:.3} {}", units[k])
+}
+
+/// Refuses `count` particles (named `field` in the error) if their ids would not fit in 32
+/// bits, or if `count × bytes_per` is more than 80 % of the available memory.
+pub fn check_fits(field: &str, count: f64, bytes_per: f64) -> Result<()> {
+    if !count.is_finite() || count > u32::MAX as f64 {
+        return Err(Error::invalid(
+            field,
+            format!("about {count:.3e} particles"),
+            "at most 4.29e9 particles (particle ids are 32-bit)",
+        ));
+    }
+    let need = count * bytes_per;
+    if let Some(avail) = available_bytes()
+        && need > 0.8 * avail
+    {
+        return Err(Error::invalid(
+            field,
+            format!("about {count:.3e} particles, needing about {} of memory", human(need)),
+            format!("a set that fits in the {} this machine has available", human(avail)),
+        ));
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn huge_sets_are_refused_with_the_estimate_and_small_ones_pass() {
+        assert!(check_fits("fill", 1e4, ENGINE_BYTES_PER_PARTICLE).is_ok());
+        let e = check_fits("fill", 1e10, 8.0).unwrap_err().to_string();
+        assert!(e.contains("1.000e10 particles") && e.contains("32-bit"), "{e}");
+        if available_bytes().is_some() {
+            let e = check_fits("fill", 1e9, ENGINE_BYTES_PER_PARTICLE).unwrap_err().to_string();
+            assert!(e.contains("2.048 TB of memory") && e.contains("available"), "{e}");
+        }
+        assert!(check_fits("fill", f64::NAN, 1.0).is_err());
+    }
+}
