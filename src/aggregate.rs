@@ -37,15 +37,20 @@ impl Fill {
             .map(|x| x.trim().parse::<f64>().ok().filter(|v| v.is_finite() && *v > 0.0))
             .collect::<Option<_>>()
             .ok_or_else(|| bad("sizes that are numbers > 0 mm"))?;
-        match (shape, v.as_slice()) {
-            ("cube", [a]) => Ok(Self::Cube(*a)),
-            ("box", [w, d, h]) => Ok(Self::Box(*w, *d, *h)),
-            ("cylinder", [d, h]) => Ok(Self::Cylinder(*d, *h)),
-            ("cube", _) => Err(bad("cube:A with one size in mm")),
-            ("box", _) => Err(bad("box:WxDxH with three sizes in mm")),
-            ("cylinder", _) => Err(bad("cylinder:DxH with two sizes in mm")),
-            _ => Err(bad("cube:A, box:WxDxH or cylinder:DxH (mm)")),
+        let fill = match (shape, v.as_slice()) {
+            ("cube", [a]) => Self::Cube(*a),
+            ("box", [w, d, h]) => Self::Box(*w, *d, *h),
+            ("cylinder", [d, h]) => Self::Cylinder(*d, *h),
+            ("cube", _) => return Err(bad("cube:A with one size in mm")),
+            ("box", _) => return Err(bad("box:WxDxH with three sizes in mm")),
+            ("cylinder", _) => return Err(bad("cylinder:DxH with two sizes in mm")),
+            _ => return Err(bad("cube:A, box:WxDxH or cylinder:DxH (mm)")),
+        };
+        let v = fill.volume_mm3();
+        if !(v.is_finite() && v > 0.0) {
+            return Err(bad(&format!("a volume > 0 that is a finite number of mm³ (this one is {v:e} mm³)")));
         }
+        Ok(fill)
     }
 
     /// The volume, mm³.

@@ -23,6 +23,8 @@ pub mod cure;
 pub mod dem;
 pub mod error;
 pub mod files;
+#[cfg(test)]
+mod fuzz;
 pub mod geometry;
 pub mod grading;
 pub mod load;

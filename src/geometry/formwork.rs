@@ -82,7 +82,11 @@ impl Formwork {
             }
             ["cylinder", d, rest @ ..] => (Section::Circle { d: positive(spec, d)? }, rest),
             ["prism", "regular", n, side, rest @ ..] => {
-                let n: usize = n.parse().ok().filter(|&n| n >= 3).ok_or_else(|| bad(spec, "N ≥ 3 sides"))?;
+                let n: usize = n
+                    .parse()
+                    .ok()
+                    .filter(|&n| (3..=1000).contains(&n))
+                    .ok_or_else(|| bad(spec, "3 ≤ N ≤ 1000 sides"))?;
                 let side = positive(spec, side)?;
                 // Circumradius of a regular N-gon with this side; one edge parallel to x, at the bottom.
                 let r = side / (2.0 * libm::sin(PI / n as f64));
@@ -114,7 +118,15 @@ impl Formwork {
             [h] => Some(positive(spec, h)?),
             _ => return Err(bad(spec, shapes)),
         };
-        Ok(Self { spec: spec.to_string(), section, height_mm })
+        let f = Self { spec: spec.to_string(), section, height_mm };
+        let area = f.area_mm2();
+        if !(area.is_finite() && area > 0.0) {
+            return Err(bad(
+                spec,
+                &format!("a cross-section of finite area > 0 mm² (this one has {area:e} mm²)"),
+            ));
+        }
+        Ok(f)
     }
 
     /// Checks that `v` is a convex polygon; returns it counter-clockwise and centred on its

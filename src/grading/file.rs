@@ -19,7 +19,12 @@ struct CurveFile {
 
 /// Reads a curve from a `.toml` or `.csv` file.
 pub fn read(path: &Path) -> Result<GradingCurve> {
-    let text = crate::files::read_text(path, "grading")?;
+    parse(&crate::files::read_text(path, "grading")?, path)
+}
+
+/// Parses the text of the curve file `path` (TOML if it ends in `.toml`, else CSV).
+pub fn parse(text: &str, path: &Path) -> Result<GradingCurve> {
+    let text = text.to_string();
     let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
     let bad = |line: usize, message: String| Error::File { path: path.to_path_buf(), line, message };
     if path.extension().is_some_and(|e| e == "toml") {

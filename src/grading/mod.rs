@@ -7,6 +7,7 @@ mod file;
 mod within;
 
 pub use builtin::{BUILTIN_NAMES, STANDARD_SIEVES_MM, builtin, describe_builtin};
+pub use file::parse as parse_file;
 pub use within::Within;
 
 use serde::{Deserialize, Serialize};
