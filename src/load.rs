@@ -518,8 +518,7 @@ pub fn run(
     run_with(state, cure, area_mm2, case, progress, &mut Checkpointer::none())
 }
 
-/// [`run`], writing checkpoints through `ckpt` and resuming from its last one (compression,
-/// tension and spall; the cyclic, triaxial and drop cases run start to end).
+/// [`run`], writing checkpoints through `ckpt` and resuming from its last one (every kind).
 pub fn run_with(
     state: &State,
     cure: &CureParams,
@@ -536,9 +535,9 @@ pub fn run_with(
     match case {
         Case::Compression(a) => axial(state, cure, area_mm2, a, true, progress, ckpt),
         Case::Tension(a) => axial(state, cure, area_mm2, a, false, progress, ckpt),
-        Case::Drop(d) => drop(state, cure, area_mm2, d, progress),
-        Case::Cyclic(c) => cyclic(state, cure, area_mm2, c, progress),
-        Case::Triaxial(t) => triaxial(state, cure, area_mm2, t, progress),
+        Case::Drop(d) => drop(state, cure, area_mm2, d, progress, ckpt),
+        Case::Cyclic(c) => cyclic(state, cure, area_mm2, c, progress, ckpt),
+        Case::Triaxial(t) => triaxial(state, cure, area_mm2, t, progress, ckpt),
         Case::Spall(c) => spall(state, cure, area_mm2, c, progress, ckpt),
     }
 }
@@ -845,62 +844,76 @@ fn branch(series: &[Sample], compression: bool) -> Branch {
     Branch { peak_k, e, r2, ratio }
 }
 
-/// Loads `rig` at `speed` until the strain reaches `max_strain` or, past the peak and with
-/// bonds breaking, the stress falls to `stop` × peak; samples into `series`.
-#[allow(clippy::too_many_arguments)]
-fn monotonic(
-    rig: &mut Rig,
-    speed: f64,
-    max_strain: f64,
+/// A monotonic branch in progress: `rig` loaded at constant speed until the strain reaches
+/// `max_strain` or, past the peak and with bonds breaking, the stress falls to `stop` × peak.
+#[derive(Serialize, Deserialize)]
+struct Monotonic {
+    peak: f64,
+    peak_k: usize,
+    step: u64,
+    steps_max: u64,
     stop: f64,
-    series: &mut Vec<Sample>,
     every: u64,
-    progress: &mut dyn FnMut(&Progress),
-    mut servo: impl FnMut(&mut Rig) -> Result<()>,
-    ckpt: &mut Checkpointer,
-) -> Result<&'static str> {
-    /// The branch's whole state at the top of a step, as checkpoints keep it: the rig, the
-    /// series, the peak and its index, the step and the number of steps.
-    type Branching = (Rig, Vec<Sample>, f64, usize, u64, u64);
-    let (mut peak, mut peak_k, mut step, steps_max);
-    if let Some(saved) = ckpt.resume::<Branching>() {
-        (*rig, *series, peak, peak_k, step, steps_max) = saved;
-    } else {
+}
+
+impl Monotonic {
+    /// Starts the branch at `speed` (mm/ms); its first sample goes into `series`.
+    fn start(
+        rig: &mut Rig,
+        speed: f64,
+        max_strain: f64,
+        stop: f64,
+        series: &mut Vec<Sample>,
+        every: u64,
+    ) -> Result<Self> {
         rig.set_speed(speed)?;
-        peak_k = series.len();
+        let peak_k = series.len();
         series.push(rig.sample());
-        (peak, step) = (0.0f64, 0u64);
-        steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
+        let steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
+        Ok(Self { peak: 0.0, peak_k, step: 0, steps_max, stop, every })
     }
-    while step < steps_max {
-        if ckpt.due(step) {
-            ckpt.save(step, &(&*rig, &*series, peak, peak_k, step, steps_max))?;
+
+    /// One step (then `servo`); `Some(why)` once the branch has ended.
+    fn advance(
+        &mut self,
+        rig: &mut Rig,
+        series: &mut Vec<Sample>,
+        progress: &mut dyn FnMut(&Progress),
+        servo: &mut dyn FnMut(&mut Rig) -> Result<()>,
+    ) -> Result<Option<&'static str>> {
+        if self.step >= self.steps_max {
+            return Ok(Some("max_strain"));
         }
         rig.step()?;
         servo(rig)?;
-        step += 1;
-        if !step.is_multiple_of(every) && step != steps_max {
-            continue;
+        self.step += 1;
+        let (step, every) = (self.step, self.every);
+        if !step.is_multiple_of(every) && step != self.steps_max {
+            return Ok(None);
         }
         let s = rig.sample();
         series.push(s);
-        if s.stress_mpa > peak {
-            peak = s.stress_mpa;
-            peak_k = series.len() - 1;
+        if s.stress_mpa > self.peak {
+            self.peak = s.stress_mpa;
+            self.peak_k = series.len() - 1;
         }
         if step.is_multiple_of(every * 20) {
-            progress(&Progress { fraction: step as f64 / steps_max as f64, sample: s, peak_mpa: peak });
+            progress(&Progress {
+                fraction: step as f64 / self.steps_max as f64,
+                sample: s,
+                peak_mpa: self.peak,
+            });
         }
         // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
-        if peak > 0.0
-            && series.len() - 1 > peak_k
-            && s.broken > series[peak_k].broken
-            && s.stress_mpa <= stop * peak
+        if self.peak > 0.0
+            && series.len() - 1 > self.peak_k
+            && s.broken > series[self.peak_k].broken
+            && s.stress_mpa <= self.stop * self.peak
         {
-            return Ok("stop_fraction");
+            return Ok(Some("stop_fraction"));
         }
+        Ok(None)
     }
-    Ok("max_strain")
 }
 
 fn axial(
@@ -915,21 +928,29 @@ fn axial(
     let start = Instant::now();
     let rate = a.strain_rate_per_ms.unwrap_or(f64::NAN);
     let max_strain = a.max_strain.unwrap_or(f64::NAN);
-    let mut rig = Rig::new(state, cure, area, a.loading.unwrap_or(Loading::Lubricated), compression, a)?;
-    let speed = rate * rig.h0;
-    let every = ((max_strain / rate / rig.dt()) as u64 / 2000).max(1);
-    let mut series = Vec::new();
-    let ended_by = monotonic(
-        &mut rig,
-        speed,
-        max_strain,
-        a.stop_fraction.unwrap_or(f64::NAN),
-        &mut series,
-        every,
-        progress,
-        |_| Ok(()),
-        ckpt,
-    )?;
+    /// The whole state at the top of a step, as checkpoints keep it.
+    type Axing = (Rig, Vec<Sample>, Monotonic);
+    let (mut rig, mut series, mut branch) = match ckpt.resume::<Axing>() {
+        Some(saved) => saved,
+        None => {
+            let mut rig =
+                Rig::new(state, cure, area, a.loading.unwrap_or(Loading::Lubricated), compression, a)?;
+            let speed = rate * rig.h0;
+            let every = ((max_strain / rate / rig.dt()) as u64 / 2000).max(1);
+            let mut series = Vec::new();
+            let stop = a.stop_fraction.unwrap_or(f64::NAN);
+            let branch = Monotonic::start(&mut rig, speed, max_strain, stop, &mut series, every)?;
+            (rig, series, branch)
+        }
+    };
+    let ended_by = loop {
+        if ckpt.due(branch.step) {
+            ckpt.save(branch.step, &(&rig, &series, &branch))?;
+        }
+        if let Some(why) = branch.advance(&mut rig, &mut series, progress, &mut |_| Ok(()))? {
+            break why;
+        }
+    };
     let kind = if compression { "compression" } else { "tension" };
     finish_axial(state, rig, series, kind, ended_by, start, Vec::new())
 }
@@ -982,58 +1003,107 @@ fn finish_axial(
     })
 }
 
+/// A cyclic case in progress, as checkpoints keep it.
+#[derive(Serialize, Deserialize)]
+struct Cycling {
+    rig: Rig,
+    series: Vec<Sample>,
+    stages: Vec<StageReport>,
+    first_modulus: f64,
+    /// The cycle, and whether it has started and is unloading.
+    k: usize,
+    started: bool,
+    unloading: bool,
+    /// Steps into the cycle.
+    step: u64,
+    /// The sample at the turning point, and its index.
+    top: Sample,
+    turn: usize,
+}
+
 fn cyclic(
     state: &State,
     cure: &CureParams,
     area: f64,
     c: &Cyclic,
     progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
     let compression = c.direction != Some(Direction::Tension);
     let rate = c.strain_rate_per_ms.unwrap_or(f64::NAN);
     let amps = c.amplitudes.clone().unwrap_or_default();
-    let axial = Axial::default();
-    let mut rig = Rig::new(state, cure, area, c.loading.unwrap_or(Loading::Lubricated), compression, &axial)?;
-    let speed = rate * rig.h0;
     let total: f64 = amps.iter().sum::<f64>() * 2.0;
-    let every = ((total / rate / rig.dt()) as u64 / 4000).max(1);
-    let mut series = vec![rig.sample()];
-    let mut stages = Vec::new();
-    let mut first_modulus = f64::NAN;
-    for (k, &amp) in amps.iter().enumerate() {
-        rig.stage = k as u32;
-        // Load to the amplitude.
-        rig.set_speed(speed)?;
-        let mut step = 0u64;
-        while rig.disp < amp * rig.h0 {
-            rig.step()?;
-            step += 1;
-            if step.is_multiple_of(every) {
-                let s = rig.sample();
-                series.push(s);
-                if step.is_multiple_of(every * 20) {
-                    let f = (series.len() as f64 * every as f64 * rig.dt() * rate / total).min(1.0);
-                    progress(&Progress { fraction: f, sample: s, peak_mpa: s.stress_mpa });
-                }
+    let mut cy = match ckpt.resume::<Cycling>() {
+        Some(saved) => saved,
+        None => {
+            let axial = Axial::default();
+            let rig =
+                Rig::new(state, cure, area, c.loading.unwrap_or(Loading::Lubricated), compression, &axial)?;
+            let series = vec![rig.sample()];
+            Cycling {
+                rig,
+                series,
+                stages: Vec::new(),
+                first_modulus: f64::NAN,
+                k: 0,
+                started: false,
+                unloading: false,
+                step: 0,
+                top: Sample::default(),
+                turn: 0,
             }
         }
-        let top = rig.sample();
-        series.push(top);
-        let turn = series.len() - 1;
-        // Unload until the stress is gone (or the strain is back to zero).
-        rig.set_speed(-speed)?;
-        let residual = loop {
-            rig.step()?;
-            step += 1;
-            if let Some(s) = rig.sample_if(step.is_multiple_of(every)) {
-                series.push(s);
+    };
+    let speed = rate * cy.rig.h0;
+    let every = ((total / rate / cy.rig.dt()) as u64 / 4000).max(1);
+    while cy.k < amps.len() {
+        let global = cy.rig.world.diagnostics().steps;
+        if ckpt.due(global) {
+            ckpt.save(global, &cy)?;
+        }
+        let (k, amp) = (cy.k, amps[cy.k]);
+        let rig = &mut cy.rig;
+        if !cy.started {
+            // Load to the amplitude.
+            rig.stage = k as u32;
+            rig.set_speed(speed)?;
+            (cy.started, cy.unloading, cy.step) = (true, false, 0);
+            continue;
+        }
+        if !cy.unloading {
+            if rig.disp < amp * rig.h0 {
+                rig.step()?;
+                cy.step += 1;
+                if cy.step.is_multiple_of(every) {
+                    let s = rig.sample();
+                    cy.series.push(s);
+                    if cy.step.is_multiple_of(every * 20) {
+                        let f = (cy.series.len() as f64 * every as f64 * rig.dt() * rate / total).min(1.0);
+                        progress(&Progress { fraction: f, sample: s, peak_mpa: s.stress_mpa });
+                    }
+                }
+                continue;
             }
-            if rig.stress() <= 0.0 || rig.disp <= 0.0 {
-                series.push(rig.sample());
-                break rig.disp / rig.h0;
-            }
-        };
+            cy.top = rig.sample();
+            cy.series.push(cy.top);
+            cy.turn = cy.series.len() - 1;
+            // Unload until the stress is gone (or the strain is back to zero).
+            rig.set_speed(-speed)?;
+            cy.unloading = true;
+            continue;
+        }
+        rig.step()?;
+        cy.step += 1;
+        if let Some(s) = rig.sample_if(cy.step.is_multiple_of(every)) {
+            cy.series.push(s);
+        }
+        if !(rig.stress() <= 0.0 || rig.disp <= 0.0) {
+            continue;
+        }
+        cy.series.push(rig.sample());
+        let residual = rig.disp / rig.h0;
+        let (series, turn, top) = (&cy.series, cy.turn, cy.top);
         // The unloading modulus: a line through the first 30 % of the stress drop.
         let pts: Vec<(f64, f64)> = series[turn..]
             .iter()
@@ -1042,9 +1112,9 @@ fn cyclic(
             .collect();
         let (modulus, _) = fit_line(&pts, 3);
         if k == 0 {
-            first_modulus = modulus;
+            cy.first_modulus = modulus;
         }
-        stages.push(StageReport {
+        cy.stages.push(StageReport {
             stage: k as u32,
             amplitude: amp,
             confining_mpa: f64::NAN,
@@ -1057,14 +1127,59 @@ fn cyclic(
                 .fold(f64::NEG_INFINITY, f64::max),
             strain_at_peak: amp,
             unloading_modulus_mpa: modulus,
-            stiffness_ratio: modulus / first_modulus,
+            stiffness_ratio: modulus / cy.first_modulus,
             residual_strain: residual,
             broken: rig.world.diagnostics().broken,
         });
+        (cy.k, cy.started) = (k + 1, false);
     }
-    let mut out = finish_axial(state, rig, series, "cyclic", "amplitudes", start, stages)?;
+    let mut out = finish_axial(state, cy.rig, cy.series, "cyclic", "amplitudes", start, cy.stages)?;
     out.report.residual_strain = out.report.stages.last().map_or(f64::NAN, |s| s.residual_strain);
     Ok(out)
+}
+
+/// A triaxial case in progress, as checkpoints keep it.
+#[derive(Serialize, Deserialize)]
+struct Triaxing {
+    /// The run (one per confining stress), its rig once built, confinement steps left and the
+    /// axial branch once started.
+    k: usize,
+    rig: Option<Rig>,
+    confine_left: u64,
+    branch: Option<Monotonic>,
+    /// The run's first sample.
+    first: usize,
+    series: Vec<Sample>,
+    stages: Vec<StageReport>,
+    ended: String,
+    /// Steps over all runs.
+    steps: u64,
+}
+
+/// The lateral servo of a triaxial run: each of the four walls moves along its normal at up to
+/// `v_max`, in proportion to the error of its pressure against `sigma3`.
+fn triaxial_servo(
+    rig: &mut Rig,
+    sigma3: f64,
+    v_max: f64,
+    (x0, x1, y0, y1): (f64, f64, f64, f64),
+) -> Result<()> {
+    if sigma3 <= 0.0 {
+        return Ok(());
+    }
+    let h = rig.h0 - rig.disp;
+    for w in 0..4 {
+        let n = match rig.world.faces()[w] {
+            crate::dem::Face::Plane(p) => p.normal,
+            _ => continue,
+        };
+        let width = if w < 2 { y1 - y0 } else { x1 - x0 };
+        let f = rig.world.wall_forces()[w];
+        let pressure = -(f[0] * n[0] + f[1] * n[1]) / (width * h);
+        let v = (v_max * (sigma3 - pressure) / sigma3).clamp(-v_max, v_max);
+        rig.world.set_wall_velocity(w, [n[0] * v, n[1] * v, 0.0])?;
+    }
+    Ok(())
 }
 
 fn triaxial(
@@ -1073,84 +1188,82 @@ fn triaxial(
     area: f64,
     t: &Triaxial,
     progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
     let rate = t.strain_rate_per_ms.unwrap_or(f64::NAN);
     let max_strain = t.max_strain.unwrap_or(f64::NAN);
     let stop = t.stop_fraction.unwrap_or(f64::NAN);
     let confine_ms = t.confine_ms.unwrap_or(f64::NAN);
+    let confining = t.confining_mpa.clone().unwrap_or_default();
+    if confining.is_empty() {
+        return Err(Error::invalid("confining_mpa", "[]", "at least one confining stress"));
+    }
     // The lateral walls: the four faces of the specimen's bounding box.
     let r = |k: usize| state.d_mm[k] / 2.0;
     let lo = |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] - r(k)).fold(f64::INFINITY, f64::min);
     let hi = |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] + r(k)).fold(f64::NEG_INFINITY, f64::max);
-    let (x0, x1, y0, y1) = (lo(0), hi(0), lo(1), hi(1));
-    let mut series = Vec::new();
-    let mut stages = Vec::new();
-    let mut last = None;
-    let axial = Axial::default();
-    for (k, &sigma3) in t.confining_mpa.clone().unwrap_or_default().iter().enumerate() {
-        let mut rig = Rig::new(state, cure, area, Loading::Lubricated, true, &axial)?;
-        rig.stage = k as u32;
-        let speed = rate * rig.h0;
-        let walls = [
-            Wall::plane([x0, 0.0, 0.0], [1.0, 0.0, 0.0]),
-            Wall::plane([x1, 0.0, 0.0], [-1.0, 0.0, 0.0]),
-            Wall::plane([0.0, y0, 0.0], [0.0, 1.0, 0.0]),
-            Wall::plane([0.0, y1, 0.0], [0.0, -1.0, 0.0]),
-        ];
-        if sigma3 > 0.0 {
-            rig.world.set_walls(&walls)?;
-            rig.world.set_wall_tangential(Tangential {
-                gamma_t_per_ms: cure.gamma_t_per_ms,
-                ..Default::default()
-            })?;
+    let bounds = (lo(0), hi(0), lo(1), hi(1));
+    let (x0, x1, y0, y1) = bounds;
+    let mut tx = ckpt.resume::<Triaxing>().unwrap_or(Triaxing {
+        k: 0,
+        rig: None,
+        confine_left: 0,
+        branch: None,
+        first: 0,
+        series: Vec::new(),
+        stages: Vec::new(),
+        ended: String::new(),
+        steps: 0,
+    });
+    let rig = loop {
+        if ckpt.due(tx.steps) {
+            ckpt.save(tx.steps, &tx)?;
         }
-        // Servo: each wall moves along its normal at up to v_max, in proportion to the
-        // pressure error; v_max is twice the axial platen speed.
-        let v_max = 2.0 * speed;
-        let mut servo = |rig: &mut Rig| -> Result<()> {
-            if sigma3 <= 0.0 {
-                return Ok(());
+        let (k, sigma3) = (tx.k, confining[tx.k]);
+        let Some(rig) = tx.rig.as_mut() else {
+            let axial = Axial::default();
+            let mut rig = Rig::new(state, cure, area, Loading::Lubricated, true, &axial)?;
+            rig.stage = k as u32;
+            if sigma3 > 0.0 {
+                rig.world.set_walls(&[
+                    Wall::plane([x0, 0.0, 0.0], [1.0, 0.0, 0.0]),
+                    Wall::plane([x1, 0.0, 0.0], [-1.0, 0.0, 0.0]),
+                    Wall::plane([0.0, y0, 0.0], [0.0, 1.0, 0.0]),
+                    Wall::plane([0.0, y1, 0.0], [0.0, -1.0, 0.0]),
+                ])?;
+                rig.world.set_wall_tangential(Tangential {
+                    gamma_t_per_ms: cure.gamma_t_per_ms,
+                    ..Default::default()
+                })?;
             }
-            let h = rig.h0 - rig.disp;
-            for w in 0..4 {
-                let faces = rig.world.faces();
-                let (p, n) = match faces[w] {
-                    crate::dem::Face::Plane(p) => (p.point, p.normal),
-                    _ => continue,
-                };
-                let _ = p;
-                let width = if w < 2 { y1 - y0 } else { x1 - x0 };
-                let f = rig.world.wall_forces()[w];
-                let pressure = -(f[0] * n[0] + f[1] * n[1]) / (width * h);
-                let v = (v_max * (sigma3 - pressure) / sigma3).clamp(-v_max, v_max);
-                rig.world.set_wall_velocity(w, [n[0] * v, n[1] * v, 0.0])?;
-            }
-            Ok(())
+            tx.confine_left = (confine_ms / rig.dt()).ceil() as u64;
+            tx.rig = Some(rig);
+            continue;
         };
+        // The servo's top speed is twice the axial platen speed.
+        let speed = rate * rig.h0;
+        let mut servo = |rig: &mut Rig| triaxial_servo(rig, sigma3, 2.0 * speed, bounds);
         // Confinement first, then axial compression with the servo running.
-        let n_conf = (confine_ms / rig.dt()).ceil() as u64;
-        for _ in 0..n_conf {
+        if tx.confine_left > 0 {
             rig.step()?;
-            servo(&mut rig)?;
+            servo(rig)?;
+            tx.confine_left -= 1;
+            tx.steps += 1;
+            continue;
         }
-        rig.t = 0.0;
-        let every = ((max_strain / rate / rig.dt()) as u64 / 1000).max(1);
-        let first = series.len();
-        let ended = monotonic(
-            &mut rig,
-            speed,
-            max_strain,
-            stop,
-            &mut series,
-            every,
-            progress,
-            &mut servo,
-            &mut Checkpointer::none(),
-        )?;
-        let b = branch(&series[first..], true);
-        let at = series[first + b.peak_k];
-        stages.push(StageReport {
+        let Some(branch) = tx.branch.as_mut() else {
+            rig.t = 0.0;
+            let every = ((max_strain / rate / rig.dt()) as u64 / 1000).max(1);
+            tx.first = tx.series.len();
+            tx.branch = Some(Monotonic::start(rig, speed, max_strain, stop, &mut tx.series, every)?);
+            continue;
+        };
+        tx.steps += 1;
+        let Some(ended) = branch.advance(rig, &mut tx.series, progress, &mut servo)? else { continue };
+        let b = self::branch(&tx.series[tx.first..], true);
+        let at = tx.series[tx.first + b.peak_k];
+        tx.stages.push(StageReport {
             stage: k as u32,
             amplitude: f64::NAN,
             confining_mpa: sigma3,
@@ -1161,14 +1274,19 @@ fn triaxial(
             residual_strain: f64::NAN,
             broken: rig.world.diagnostics().broken,
         });
-        last = Some((rig, ended));
-    }
-    let (rig, ended) =
-        last.ok_or_else(|| Error::invalid("confining_mpa", "[]", "at least one confining stress"))?;
+        tx.ended = ended.to_string();
+        tx.k += 1;
+        tx.branch = None;
+        let rig = tx.rig.take();
+        if tx.k == confining.len() {
+            break rig;
+        }
+    };
+    let rig = rig.ok_or_else(|| Error::Store("triaxial: the last run has no rig".into()))?;
     // The report's peak and modulus are those of the last run (its series is the last stage).
-    let tail: Vec<Sample> = series.iter().filter(|s| s.stage == rig.stage).copied().collect();
-    let mut out = finish_axial(state, rig, tail, "triaxial", ended, start, stages)?;
-    out.series = series;
+    let tail: Vec<Sample> = tx.series.iter().filter(|s| s.stage == rig.stage).copied().collect();
+    let mut out = finish_axial(state, rig, tail, "triaxial", &tx.ended, start, tx.stages)?;
+    out.series = tx.series;
     Ok(out)
 }
 
@@ -1178,6 +1296,7 @@ fn drop(
     area: f64,
     d: &DropCase,
     progress: &mut dyn FnMut(&Progress),
+    ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
     let n = state.len();
@@ -1196,13 +1315,23 @@ fn drop(
         x[2] += lift;
         v[2] -= v_impact;
     }
-    let mut world = world_of(&dropped, cure)?;
+    /// The whole state at the top of a step, as checkpoints keep it.
+    type Dropping = (World<VolumeLaw>, Vec<Sample>, u64);
+    let (mut world, mut series, first) = match ckpt.resume::<Dropping>() {
+        Some(saved) => saved,
+        None => {
+            let mut world = world_of(&dropped, cure)?;
+            world.set_walls(&[Wall::plane([0.0; 3], [0.0, 0.0, 1.0])])?;
+            (world, vec![Sample::default()], 1)
+        }
+    };
     let dt = world.params.dt_ms;
-    world.set_walls(&[Wall::plane([0.0; 3], [0.0, 0.0, 1.0])])?;
     let steps = (after / dt).ceil() as u64;
     let every = (steps / 2000).max(1);
-    let mut series = vec![Sample::default()];
-    for step in 1..=steps {
+    for step in first..=steps {
+        if ckpt.due(step) {
+            ckpt.save(step, &(&world, &series, step))?;
+        }
         world.step()?;
         if step.is_multiple_of(every) || step == steps {
             let s = Sample {

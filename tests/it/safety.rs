@@ -230,3 +230,46 @@ fn a_full_disk_gives_one_clear_line_and_leaves_the_store_as_it_was() {
     let v: Value = serde_json::from_str(&read("verify.json")).unwrap();
     assert_eq!(v["clean"], true, "no orphan, no temporary file: {v}\n{}", read("files.txt"));
 }
+
+#[test]
+fn every_load_kind_resumed_from_a_checkpoint_ends_in_the_same_bits() {
+    use vspec::runner::{LoadPair, prepare_load};
+    let dir = tempdir();
+    let d = dir.path();
+    let agg = vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
+    let packed =
+        vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
+    let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap()])["id"].as_str().unwrap().to_string();
+    let mut store = vspec::store::Store::open_existing(&d.join("specimens")).unwrap();
+    store.set_checkpoints(vspec::checkpoint::Policy { every_steps: 700, ..Default::default() });
+    let cases = [
+        "kind = \"compression\"\nmax_strain = 0.01\n",
+        "kind = \"tension\"\nmax_strain = 0.004\n",
+        "kind = \"drop\"\n",
+        "kind = \"cyclic\"\namplitudes = [0.005, 0.01]\n",
+        "kind = \"triaxial\"\nconfining_mpa = [0, 0.05]\nmax_strain = 0.01\n",
+        "kind = \"spall\"\nt_end_ms = 2.5\n",
+    ];
+    for text in cases {
+        let case = vspec::load::Case::parse(text, Path::new("case.toml")).unwrap();
+        let LoadPair::Todo(job) = prepare_load(&store, &cured, &case, "c").unwrap() else {
+            panic!("not stored yet")
+        };
+        // The first run leaves its last checkpoint (the runner drops it only once stored); the
+        // second resumes from it.
+        let a = job.run(&mut |_| {}).unwrap();
+        let b = job.run(&mut |_| {}).unwrap();
+        assert!(
+            a.resumed_at_step.is_none() && b.resumed_at_step.is_some(),
+            "{text}: {:?}",
+            b.resumed_at_step
+        );
+        assert_eq!(a.series, b.series, "{text}");
+        assert_eq!(a.broken_pairs, b.broken_pairs, "{text}");
+        let bits = |x: &[[f64; 3]]| x.iter().flatten().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&a.x_mm), bits(&b.x_mm), "{text}");
+        let stored = job.finish(&mut store, &b).unwrap();
+        assert!(!stored.already_stored);
+    }
+    assert_eq!(checkpoint_step(&d.join("specimens")), None);
+}
