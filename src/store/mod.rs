@@ -212,7 +212,7 @@ impl Store {
         }
         for (i, (_, sql)) in MIGRATIONS.iter().enumerate().skip(version.max(0) as usize) {
             tx.execute_batch(sql)?;
-            tx.execute_batch(&format!("PRAGMA user_version = {}", i + 1))?;
+            tx.pragma_update(None, "user_version", (i + 1) as i64)?;
         }
         tx.commit()?;
         Ok(Self { root: root.to_path_buf(), conn, checkpoints: Default::default() })

@@ -273,3 +273,34 @@ fn every_load_kind_resumed_from_a_checkpoint_ends_in_the_same_bits() {
     }
     assert_eq!(checkpoint_step(&d.join("specimens")), None);
 }
+
+#[test]
+fn fresh_ignores_the_checkpoint_of_a_killed_run() {
+    let dir = tempdir();
+    let d = dir.path();
+    let agg = vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
+    let packed =
+        vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
+    let packed = packed["id"].as_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(["cure", packed, "--checkpoint-every", "300"])
+        .current_dir(d)
+        .env_remove("VSPEC_STORE")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let start = Instant::now();
+    while checkpoint_step(&d.join("specimens")).is_none() && start.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    assert!(checkpoint_step(&d.join("specimens")).is_some(), "the killed run left a checkpoint");
+    let out = vspec(d, &["cure", packed, "--fresh", "--json"]);
+    assert!(out.status.success());
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("resuming"));
+    let v: Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["resumed_at_step"], Value::Null);
+    assert_eq!(checkpoint_step(&d.join("specimens")), None, "the stale checkpoint was replaced and removed");
+}

@@ -100,7 +100,7 @@ pub fn cure_one(store: &mut Store, id: &str, p: &CureParams) -> Result<runner::S
 
 /// The cure report as JSON.
 pub fn cure_json(s: &runner::Stored) -> serde_json::Value {
-    let mut out = json!({"id": s.id, "already_stored": s.already_stored, "packed": s.record.meta["packed"]});
+    let mut out = json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step, "packed": s.record.meta["packed"]});
     if let (Some(o), Some(r)) = (out.as_object_mut(), s.record.meta["cure_report"].as_object()) {
         o.extend(r.clone());
         o.insert("params".into(), s.record.meta["cure_params"].clone());

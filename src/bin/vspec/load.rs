@@ -73,6 +73,7 @@ pub fn result_json(store: &Store, s: &Stored) -> Value {
     let mut out = json!({
         "id": s.id,
         "already_stored": s.already_stored,
+        "resumed_at_step": s.resumed_at_step,
         "specimen": m["specimen"],
         "shape": m["shape"],
         "case": m["case"],

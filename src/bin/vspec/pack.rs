@@ -236,7 +236,8 @@ fn progress_bar(label: &str) -> impl FnMut(&Progress) + '_ {
 /// The report of a stored pack as JSON: the contract keys first.
 fn pack_json(s: &Stored) -> Value {
     let r = &s.record.meta["report"];
-    let mut out = json!({"id": s.id, "already_stored": s.already_stored});
+    let mut out =
+        json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step});
     if let (Value::Object(o), Value::Object(rep)) = (&mut out, r) {
         for (k, v) in rep {
             o.insert(k.clone(), v.clone());
