@@ -442,7 +442,7 @@ impl Store {
         let mut known = BTreeSet::new();
         for rec in self.list(None)? {
             let mut tables = Vec::new();
-            let mut problem = None;
+            let (mut problem, mut changed) = (None, None::<String>);
             for t in &rec.tables {
                 known.insert(t.file.clone());
                 if t.file
@@ -462,13 +462,12 @@ impl Store {
                     match file_sha256(&path) {
                         Ok(have) if &have == want => {}
                         Ok(have) => {
-                            problem = Some(format!(
+                            changed = Some(format!(
                                 "{}: bytes changed (SHA-256 {}…, stored {}…)",
                                 t.file,
                                 &have[..12],
                                 &want[..want.len().min(12)]
                             ));
-                            continue;
                         }
                         Err(e) => {
                             problem = Some(e.to_string());
@@ -478,18 +477,20 @@ impl Store {
                 }
                 match read_table(&path) {
                     Ok(buf) => tables.push((t.name.clone(), buf)),
-                    Err(e) => problem = Some(e.to_string()),
+                    Err(e) => problem = Some(changed.clone().unwrap_or_else(|| e.to_string())),
                 }
             }
             match problem {
                 Some(p) if p.is_empty() => {} // reported as missing
                 Some(p) => report.mismatch.push(Mismatch { id: rec.id.clone(), found: p }),
                 None => {
+                    // The content's id, or — when the content still gives the id but the bytes
+                    // changed (padding, statistics, metadata) — what changed.
                     let found = recompute_id(&rec.layout, &tables);
-                    if found == rec.id {
-                        report.ok.push(rec.id);
-                    } else {
-                        report.mismatch.push(Mismatch { id: rec.id, found });
+                    match (found == rec.id, changed) {
+                        (true, None) => report.ok.push(rec.id),
+                        (true, Some(c)) => report.mismatch.push(Mismatch { id: rec.id, found: c }),
+                        (false, _) => report.mismatch.push(Mismatch { id: rec.id, found }),
                     }
                 }
             }
