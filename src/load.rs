@@ -25,10 +25,24 @@ use crate::{Error, Result};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Axial {
-    /// Nominal strain rate: plate (grip) speed over the initial length, 1/ms. Default: 1e-3
-    /// for compression, 7e-5 for tension — quasi-static, see the README (≥ 100 wave transits
-    /// to the peak, reported as `transits_to_peak`).
+    /// Nominal strain rate: plate (grip) speed over the initial length, 1/ms. Default: none —
+    /// the speed is `platen_speed_mm_per_ms`, whatever the specimen's height.
     pub strain_rate_per_ms: Option<f64>,
+    /// Platen (grip) speed, mm/ms, when no `strain_rate_per_ms` is given. Default 0.03 for
+    /// compression, 0.0021 for tension: a nominal 1e-3 and 7e-5 per ms on a 30 mm specimen,
+    /// and quasi-static at any height, because the number of wave transits to a given strain
+    /// is (strain · h0 / speed) / (h0 / c) = strain · c / speed (see the README; reported as
+    /// `transits_to_peak`).
+    pub platen_speed_mm_per_ms: Option<f64>,
+    /// Nominal strain over which the platens accelerate linearly from rest to full speed; a
+    /// sudden start rings the specimen (its stress oscillates with the period of two axial
+    /// transits, which on tall specimens can look like a peak). Default: 2 % of `max_strain`.
+    pub start_strain: Option<f64>,
+    /// Before loading, the specimen is brought to rest with the platens held: kinetic damping
+    /// (every free velocity set to zero at each peak of the kinetic energy) for this many
+    /// peaks. A cured specimen still rings from its stripping; on a tall one the ringing is as
+    /// large as the early load. Default 20; 0 loads the cured state as it is.
+    pub settle_peaks: Option<u32>,
     /// How the load is applied. `"lubricated"` (default): the particles within one D_max of
     /// each end move axially with the platens (grips) and freely sideways (bonded, lubricated
     /// platens; the white zone of the paper's Fig. 9). `"glued"`: they move rigidly with them
@@ -197,16 +211,22 @@ impl Case {
 
     /// The case with every default filled in.
     pub fn resolved(self) -> Self {
-        let axial = |a: Axial, rate: f64, max_strain: f64, stop: f64| Axial {
-            strain_rate_per_ms: Some(a.strain_rate_per_ms.unwrap_or(rate)),
-            loading: Some(a.loading.unwrap_or(Loading::Lubricated)),
-            mu_plate: Some(a.mu_plate.unwrap_or(0.0)),
-            max_strain: Some(a.max_strain.unwrap_or(max_strain)),
-            stop_fraction: Some(a.stop_fraction.unwrap_or(stop)),
+        let axial = |a: Axial, speed: f64, max_strain: f64, stop: f64| {
+            let max_strain = a.max_strain.unwrap_or(max_strain);
+            Axial {
+                strain_rate_per_ms: a.strain_rate_per_ms,
+                platen_speed_mm_per_ms: Some(a.platen_speed_mm_per_ms.unwrap_or(speed)),
+                start_strain: Some(a.start_strain.unwrap_or(0.02 * max_strain)),
+                settle_peaks: Some(a.settle_peaks.unwrap_or(20)),
+                loading: Some(a.loading.unwrap_or(Loading::Lubricated)),
+                mu_plate: Some(a.mu_plate.unwrap_or(0.0)),
+                max_strain: Some(max_strain),
+                stop_fraction: Some(a.stop_fraction.unwrap_or(stop)),
+            }
         };
         match self {
-            Case::Compression(a) => Case::Compression(axial(a, 1e-3, 0.06, 0.7)),
-            Case::Tension(a) => Case::Tension(axial(a, 7e-5, 0.01, 0.5)),
+            Case::Compression(a) => Case::Compression(axial(a, 0.03, 0.06, 0.7)),
+            Case::Tension(a) => Case::Tension(axial(a, 0.0021, 0.01, 0.5)),
             Case::Drop(d) => Case::Drop(DropCase {
                 height_mm: Some(d.height_mm.unwrap_or(100.0)),
                 after_ms: Some(d.after_ms.unwrap_or(10.0)),
@@ -240,9 +260,16 @@ impl Case {
                 if matches!(self, Case::Tension(_)) && a.loading == Some(Loading::Plates) {
                     return Err(Error::invalid("loading", "plates", "glued or lubricated grips in tension"));
                 }
-                check("strain_rate_per_ms", get(a.strain_rate_per_ms), "1/ms", true)?;
+                if let Some(rate) = a.strain_rate_per_ms {
+                    check("strain_rate_per_ms", rate, "1/ms", true)?;
+                }
+                check("platen_speed_mm_per_ms", get(a.platen_speed_mm_per_ms), "mm/ms", true)?;
                 check("mu_plate", get(a.mu_plate), "", false)?;
                 check_end(get(a.max_strain), get(a.stop_fraction))?;
+                let start = get(a.start_strain);
+                if !(start >= 0.0 && start < get(a.max_strain)) {
+                    return Err(Error::invalid("start_strain", start, "a strain ≥ 0 below max_strain"));
+                }
             }
             Case::Drop(d) => {
                 check("height_mm", get(d.height_mm), "mm", true)?;
@@ -297,6 +324,9 @@ impl Case {
         match self {
             Case::Compression(a) | Case::Tension(a) => vec![
                 ("strain_rate_per_ms", f(a.strain_rate_per_ms)),
+                ("platen_speed_mm_per_ms", f(a.platen_speed_mm_per_ms)),
+                ("start_strain", f(a.start_strain)),
+                ("settle_peaks", RecipeValue::U64(a.settle_peaks.unwrap_or(20).into())),
                 ("loading", loading(a.loading)),
                 ("mu_plate", f(a.mu_plate)),
                 ("max_strain", f(a.max_strain)),
@@ -746,6 +776,28 @@ impl Rig {
         Ok(rig)
     }
 
+    /// Kinetic damping with the platens held: steps until the kinetic energy has peaked
+    /// `peaks` times (at most `max_steps`), stopping every free particle at each peak. The
+    /// load's clock and displacement do not run.
+    fn settle(&mut self, peaks: u32, max_steps: u64) -> Result<()> {
+        let (mut prev, mut rising, mut seen) = (self.world.kinetic_energy(), false, 0);
+        for _ in 0..max_steps {
+            if seen >= peaks {
+                break;
+            }
+            self.world.step()?;
+            let ke = self.world.kinetic_energy();
+            if rising && ke < prev {
+                self.world.stop_free_particles();
+                seen += 1;
+                (prev, rising) = (0.0, false);
+            } else {
+                (prev, rising) = (ke, ke > prev);
+            }
+        }
+        Ok(())
+    }
+
     fn radius(&self, x: &[Vec3]) -> f64 {
         let (cx, cy) = self.axis;
         self.mid.iter().map(|&k| (x[k][0] - cx).hypot(x[k][1] - cy)).sum::<f64>()
@@ -851,26 +903,35 @@ struct Monotonic {
     peak: f64,
     peak_k: usize,
     step: u64,
-    steps_max: u64,
+    /// Full speed, mm/ms, reached after `ramp_steps` of linear acceleration.
+    speed: f64,
+    ramp_steps: u64,
+    /// The platen displacement (from the rig's start) that ends the branch, mm.
+    max_disp: f64,
     stop: f64,
     every: u64,
 }
 
 impl Monotonic {
-    /// Starts the branch at `speed` (mm/ms); its first sample goes into `series`.
+    /// Starts the branch: the platens accelerate from rest to `speed` (mm/ms) over the nominal
+    /// strain `start_strain`, then load until `max_strain`; the first sample goes into
+    /// `series`.
     fn start(
         rig: &mut Rig,
         speed: f64,
+        start_strain: f64,
         max_strain: f64,
         stop: f64,
         series: &mut Vec<Sample>,
         every: u64,
     ) -> Result<Self> {
-        rig.set_speed(speed)?;
+        // Over a linear ramp of n steps the platen travels speed · dt · (n + 1) / 2.
+        let ramp_steps = (2.0 * start_strain * rig.h0 / (speed * rig.dt())).round() as u64;
+        rig.set_speed(if ramp_steps == 0 { speed } else { 0.0 })?;
         let peak_k = series.len();
         series.push(rig.sample());
-        let steps_max = ((max_strain * rig.h0 - rig.disp) / speed / rig.dt()).ceil().max(0.0) as u64;
-        Ok(Self { peak: 0.0, peak_k, step: 0, steps_max, stop, every })
+        let max_disp = max_strain * rig.h0;
+        Ok(Self { peak: 0.0, peak_k, step: 0, speed, ramp_steps, max_disp, stop, every })
     }
 
     /// One step (then `servo`); `Some(why)` once the branch has ended.
@@ -881,14 +942,18 @@ impl Monotonic {
         progress: &mut dyn FnMut(&Progress),
         servo: &mut dyn FnMut(&mut Rig) -> Result<()>,
     ) -> Result<Option<&'static str>> {
-        if self.step >= self.steps_max {
+        if rig.disp >= self.max_disp {
             return Ok(Some("max_strain"));
+        }
+        if self.step < self.ramp_steps {
+            rig.set_speed(self.speed * (self.step + 1) as f64 / self.ramp_steps as f64)?;
         }
         rig.step()?;
         servo(rig)?;
         self.step += 1;
         let (step, every) = (self.step, self.every);
-        if !step.is_multiple_of(every) && step != self.steps_max {
+        let last = rig.disp >= self.max_disp;
+        if !step.is_multiple_of(every) && !last {
             return Ok(None);
         }
         let s = rig.sample();
@@ -898,11 +963,8 @@ impl Monotonic {
             self.peak_k = series.len() - 1;
         }
         if step.is_multiple_of(every * 20) {
-            progress(&Progress {
-                fraction: step as f64 / self.steps_max as f64,
-                sample: s,
-                peak_mpa: self.peak,
-            });
+            let fraction = rig.disp / self.max_disp;
+            progress(&Progress { fraction, sample: s, peak_mpa: self.peak });
         }
         // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
         if self.peak > 0.0
@@ -912,7 +974,7 @@ impl Monotonic {
         {
             return Ok(Some("stop_fraction"));
         }
-        Ok(None)
+        Ok(if last { Some("max_strain") } else { None })
     }
 }
 
@@ -926,7 +988,6 @@ fn axial(
     ckpt: &mut Checkpointer,
 ) -> Result<Loaded> {
     let start = Instant::now();
-    let rate = a.strain_rate_per_ms.unwrap_or(f64::NAN);
     let max_strain = a.max_strain.unwrap_or(f64::NAN);
     /// The whole state at the top of a step, as checkpoints keep it.
     type Axing = (Rig, Vec<Sample>, Monotonic);
@@ -935,11 +996,17 @@ fn axial(
         None => {
             let mut rig =
                 Rig::new(state, cure, area, a.loading.unwrap_or(Loading::Lubricated), compression, a)?;
-            let speed = rate * rig.h0;
-            let every = ((max_strain / rate / rig.dt()) as u64 / 2000).max(1);
+            rig.settle(a.settle_peaks.unwrap_or(0), 200_000)?;
+            let speed = match a.strain_rate_per_ms {
+                Some(rate) => rate * rig.h0,
+                None => a.platen_speed_mm_per_ms.unwrap_or(f64::NAN),
+            };
+            let every = ((max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
             let mut series = Vec::new();
             let stop = a.stop_fraction.unwrap_or(f64::NAN);
-            let branch = Monotonic::start(&mut rig, speed, max_strain, stop, &mut series, every)?;
+            let start_strain = a.start_strain.unwrap_or(0.0);
+            let branch =
+                Monotonic::start(&mut rig, speed, start_strain, max_strain, stop, &mut series, every)?;
             (rig, series, branch)
         }
     };
@@ -1256,7 +1323,7 @@ fn triaxial(
             rig.t = 0.0;
             let every = ((max_strain / rate / rig.dt()) as u64 / 1000).max(1);
             tx.first = tx.series.len();
-            tx.branch = Some(Monotonic::start(rig, speed, max_strain, stop, &mut tx.series, every)?);
+            tx.branch = Some(Monotonic::start(rig, speed, 0.0, max_strain, stop, &mut tx.series, every)?);
             continue;
         };
         tx.steps += 1;
@@ -1438,15 +1505,25 @@ pub fn compare_results(mut rows: Vec<ResultRow>) -> ResultComparison {
 mod tests {
     use super::*;
 
+    fn err_of(text: &str) -> String {
+        Case::parse(text, Path::new("case.toml")).unwrap_err().to_string()
+    }
+
     #[test]
     fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
         let p = Path::new("case.toml");
         let c = Case::parse("kind = \"compression\"\n", p).unwrap();
-        assert_eq!(c.fields()[0], ("strain_rate_per_ms", RecipeValue::F64(1e-3)));
-        assert_eq!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 1e-3\n", p).unwrap(), c);
+        assert!(matches!(c.fields()[0], ("strain_rate_per_ms", RecipeValue::F64(r)) if r.is_nan()));
+        assert_eq!(c.fields()[1], ("platen_speed_mm_per_ms", RecipeValue::F64(0.03)));
+        assert_eq!(c.fields()[2], ("start_strain", RecipeValue::F64(0.02 * 0.06)));
+        assert_eq!(c.fields()[3], ("settle_peaks", RecipeValue::U64(20)));
+        assert_eq!(Case::parse("kind = \"compression\"\nplaten_speed_mm_per_ms = 0.03\n", p).unwrap(), c);
+        assert_ne!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 1e-3\n", p).unwrap(), c);
         let t = Case::parse("kind = \"tension\"\nmax_strain = 0.02\n", p).unwrap();
         assert_eq!(t.kind(), "tension");
-        assert_eq!(t.fields()[3], ("max_strain", RecipeValue::F64(0.02)));
+        assert_eq!(t.fields()[1], ("platen_speed_mm_per_ms", RecipeValue::F64(0.0021)));
+        assert_eq!(t.fields()[6], ("max_strain", RecipeValue::F64(0.02)));
+        assert!(err_of("kind = \"tension\"\nstart_strain = 0.5\n").contains("start_strain"));
         let cy = Case::parse("kind = \"cyclic\"\namplitudes = [0.002, 0.004]\n", p).unwrap();
         assert_eq!(cy.fields()[1], ("amplitudes", RecipeValue::F64s(vec![0.002, 0.004])));
         let tri = Case::parse("kind = \"triaxial\"\n", p).unwrap();

@@ -444,6 +444,19 @@ impl<L: NormalLaw> World<L> {
         }
     }
 
+    /// Stops every free particle: velocity and angular velocity zero, except what is prescribed
+    /// (driven particles keep their velocity, axially driven ones their z velocity). Kinetic
+    /// damping calls it at each peak of the kinetic energy to bring a specimen to rest.
+    pub fn stop_free_particles(&mut self) {
+        for k in 0..self.len() {
+            if self.mass[k][1] == 0.0 {
+                continue;
+            }
+            let vz = self.axial.get(k).copied().filter(|v| !v.is_nan()).unwrap_or(0.0);
+            self.vw[k] = [[0.0, 0.0, vz], [0.0; 3]];
+        }
+    }
+
     /// Stops all rotation: ω = 0 and 1/I = 0 from now on (the paper's model has no rotations).
     /// Tangential springs then act between the particle centres, so a particle held by one or
     /// two bonds cannot roll around its partners.
