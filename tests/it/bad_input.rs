@@ -66,6 +66,10 @@ fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
     write("badid.toml", b"specimens = [\"zz\"]\n[[cases]]\nkind = \"compression\"\n");
     write("nocases.toml", format!("specimens = [\"{cured}\"]\n").as_bytes());
     write("comp.toml", b"kind = \"compression\"\n");
+    write("c_key.toml", b"colour = 1\n");
+    write("c_nan.toml", b"length-mm = nan\n");
+    write("c_text.toml", b"length-mm = \"long\"\n");
+    write("c_huge.toml", b"n = 100000000000\n");
     let s = |x: &str| x.to_string();
     let cases: Vec<(Vec<String>, &str)> = vec![
         // aggregate: CLI values
@@ -172,6 +176,11 @@ fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
         (vec![s("campaign"), s("nocases.toml")], "cases"),
         // CLI values elsewhere
         (vec![s("spall1d"), s("--config"), s("nosuch.toml")], "nosuch.toml"),
+        (vec![s("spall1d"), s("--config"), s("c_key.toml")], "colour"),
+        (vec![s("spall1d"), s("--config"), s("c_nan.toml")], "length-mm"),
+        (vec![s("spall1d"), s("--config"), s("c_text.toml")], "length-mm"),
+        (vec![s("spall1d"), s("--config"), s("c_huge.toml")], "particles"),
+        (vec![s("spall1d"), s("--n"), s("1"), s("--json")], "n"),
         (
             vec![s("plot"), s("nosuch.csv"), s("--x"), s("a"), s("--y"), s("b"), s("--png"), s("p.png")],
             "nosuch.csv",
