@@ -309,5 +309,12 @@ mod tests {
         assert!(told.iter().any(|s| s.contains("torn or corrupt")), "{told:?}");
         c.finish();
         assert!(!path.exists());
+        // By wall time alone (every_steps 0): due once the interval has passed, whatever the step.
+        let by_time = Policy { every_steps: 0, every_wall: Duration::ZERO, ..Default::default() };
+        assert!(Checkpointer::new(path.clone(), "ab", "cure", by_time).due(1));
+        let by_steps_only =
+            Policy { every_steps: 0, every_wall: Duration::from_secs(3600), ..Default::default() };
+        assert!(!Checkpointer::new(path.clone(), "ab", "cure", by_steps_only).due(1_000_000));
+        assert!(!Checkpointer::none().due(1_000_000), "no store, no checkpoint");
     }
 }
