@@ -166,11 +166,16 @@ pub struct CureReport {
     pub shrinkage_lateral: f64,
     /// The largest particle displacement over the free-standing time after stripping, mm.
     pub max_displacement_mm: f64,
-    /// The largest displacement left after taking off the best rigid-body motion, mm.
+    /// The largest displacement of a particle of the held body (at least 3 intact bonds) left
+    /// after taking off the body's best rigid-body motion, mm.
     pub max_deformation_mm: f64,
+    /// Particles with fewer than 3 intact bonds at the end: loose grains on the surface and
+    /// rattlers in pores (a point held by fewer than three central bonds is not held in 3D).
+    /// They move as they please and are left out of `max_deformation_mm`.
+    pub loose_particles: usize,
     /// Smallest diameter, mm (the yardstick of `keeps_shape`).
     pub d_min_mm: f64,
-    /// True when `max_deformation_mm` < 1 % of `d_min_mm`.
+    /// True when `max_deformation_mm` < 1 % of `d_min_mm`: the held body stands as it was cast.
     pub keeps_shape: bool,
     /// Time step, ms.
     pub dt_ms: f64,
@@ -347,8 +352,16 @@ pub fn cure_with(
     }
     let world = &run.world;
     let cured = State::of_world(world);
-    let RigidFit { max_displacement_mm, max_deformation_mm } =
-        rigid_fit(&run.held_x, &cured.x_mm, &cured.m_g);
+    let max_displacement_mm = rigid_fit(&run.held_x, &cured.x_mm, &cured.m_g).max_displacement_mm;
+    let mut bonds = vec![0u32; n];
+    for (i, j) in cured.bonds() {
+        bonds[i as usize] += 1;
+        bonds[j as usize] += 1;
+    }
+    let held: Vec<usize> = (0..n).filter(|&k| bonds[k] >= 3).collect();
+    let pick = |x: &[Vec3]| held.iter().map(|&k| x[k]).collect::<Vec<_>>();
+    let masses: Vec<f64> = held.iter().map(|&k| cured.m_g[k]).collect();
+    let RigidFit { max_deformation_mm, .. } = rigid_fit(&pick(&run.held_x), &pick(&cured.x_mm), &masses);
     let broken = world.diagnostics().broken;
     let report = CureReport {
         count: n,
@@ -360,6 +373,7 @@ pub fn cure_with(
         shrinkage_lateral: 1.0 - run.r_after / run.r_before,
         max_displacement_mm,
         max_deformation_mm,
+        loose_particles: n - held.len(),
         d_min_mm: d_min,
         keeps_shape: max_deformation_mm < 0.01 * d_min,
         dt_ms: dt,

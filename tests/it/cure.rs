@@ -75,6 +75,11 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     // Fig. 7: switching cohesion on at once cracks the specimen: several times the losses.
     let abrupt = json_on(d, "1", &["cure", &packed, "--ramp-ms", "0"]);
     assert!(num(&abrupt, "contacts_lost") > 3.0 * lost, "abrupt {} vs slow {lost}", abrupt["contacts_lost"]);
+    // keeps_shape judges the held body (≥ 3 bonds); the loose rest is a small share of a well
+    // cured specimen and several times larger in the cracked one.
+    let loose = num(&cured, "loose_particles");
+    assert!(loose > 0.0 && loose < 0.1 * num(&cured, "count"), "{cured}");
+    assert!(num(&abrupt, "loose_particles") > 2.0 * loose, "{abrupt}");
     // The same cured id on two threads, in a copy of the store made before curing.
     let cured2 = json_on(twin.path(), "2", &["cure", &packed]);
     assert_eq!(cured2["id"], cured["id"]);
