@@ -53,7 +53,7 @@ pub struct Campaign {
 impl Campaign {
     /// Reads a campaign file (at most 1 MiB); case files are read relative to it.
     pub fn read(path: &Path) -> Result<Self> {
-        let text = read_bounded(path)?;
+        let text = crate::files::read_text_at_most(path, "campaign", 1 << 20)?;
         let file_err = |message: String| Error::File { path: path.to_path_buf(), line: 0, message };
         let raw: CampaignFile =
             toml::from_str(&text).map_err(|e| crate::files::toml_error(path, &text, &e))?;
@@ -128,14 +128,6 @@ impl Campaign {
         }
         Ok(out)
     }
-}
-
-fn read_bounded(path: &Path) -> Result<String> {
-    let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
-    if len > 1 << 20 {
-        return Err(Error::invalid("campaign", path.display(), "a TOML file of at most 1 MiB"));
-    }
-    crate::files::read_text(path, "campaign")
 }
 
 /// What a campaign did.

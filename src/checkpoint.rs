@@ -23,6 +23,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::files::write_atomically;
+use crate::store::canonical::hex;
 use crate::{Error, Result};
 
 /// The first line of a checkpoint file.
@@ -248,21 +249,12 @@ impl Checkpointer {
         Ok(())
     }
 
-    /// Saves `state` if a checkpoint is due at `step`.
-    pub fn tick<T: Serialize>(&mut self, step: u64, state: impl FnOnce() -> T) -> Result<()> {
-        if self.due(step) { self.save(step, &state()) } else { Ok(()) }
-    }
-
     /// The run's object is stored: its checkpoint is no longer needed.
     pub fn finish(&self) {
         if let Some(p) = &self.path {
             let _ = std::fs::remove_file(p);
         }
     }
-}
-
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 #[cfg(test)]

@@ -302,9 +302,11 @@ pub fn cure_with(
     loop {
         let t = run.t;
         if ckpt.due(t) {
-            run.spent_s += start.elapsed().as_secs_f64();
+            // The saved wall time includes this process's share.
+            let now = start.elapsed().as_secs_f64();
+            run.spent_s += now;
             ckpt.save(t, &run)?;
-            run.spent_s -= start.elapsed().as_secs_f64();
+            run.spent_s -= now;
         }
         // What happens at the phase ends (they may coincide), then one step of the phase.
         let world = &mut run.world;

@@ -13,18 +13,23 @@ pub const MAX_INPUT_BYTES: u64 = 16 << 20;
 /// Reads the text file `path` given as `field`, refusing one larger than [`MAX_INPUT_BYTES`]
 /// (or not UTF-8) before reading it whole.
 pub fn read_text(path: &Path, field: &str) -> Result<String> {
+    read_text_at_most(path, field, MAX_INPUT_BYTES)
+}
+
+/// [`read_text`] with the limit `max_bytes`.
+pub fn read_text_at_most(path: &Path, field: &str, max_bytes: u64) -> Result<String> {
     use std::io::Read;
     let file = File::open(path).map_err(|e| Error::io(path, e))?;
     let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
-    if len > MAX_INPUT_BYTES {
+    if len > max_bytes {
         return Err(Error::invalid(
             field,
             format!("{} ({len} bytes)", path.display()),
-            format!("a file of at most {MAX_INPUT_BYTES} bytes"),
+            format!("a file of at most {max_bytes} bytes"),
         ));
     }
     let mut bytes = Vec::new();
-    file.take(MAX_INPUT_BYTES + 1).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
+    file.take(max_bytes + 1).read_to_end(&mut bytes).map_err(|e| Error::io(path, e))?;
     String::from_utf8(bytes).map_err(|e| {
         Error::invalid(
             field,

@@ -1,8 +1,8 @@
 //! Property tests of the parsers of outside input: grading curves (CSV and TOML), load cases,
 //! campaigns and the fill and formwork specs. Thousands of seeded mutations of valid inputs
 //! (bytes deleted, inserted, repeated, truncated; hostile tokens such as `nan`, `1e999`,
-//! unbalanced quotes) must give `Ok` or `Err`, never a panic; whatever parses must also pass
-//! its own validation (curves are monotone, cases are resolved and valid).
+//! unbalanced quotes) must give `Ok` or `Err`, never a panic; whatever parses must be sound
+//! (curves are monotone and finite; cases are resolved and read back the same when written out).
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::Path;
@@ -110,8 +110,10 @@ fn case_and_campaign_parsers_never_panic_and_accept_only_valid_cases() {
     ];
     no_panics("case", &seeds, 6000, |text| {
         if let Ok(c) = crate::load::Case::parse(text, Path::new("c.toml")) {
-            assert!(c.validate().is_ok(), "{text:?}");
-            assert_eq!(c.clone().resolved(), c, "a parsed case is resolved");
+            assert_eq!(c.clone().resolved(), c, "a parsed case is resolved: {text:?}");
+            // Written out with its defaults, it reads back as the same case.
+            let written = toml::to_string(&c).unwrap();
+            assert_eq!(crate::load::Case::parse(&written, Path::new("c.toml")).ok(), Some(c), "{text:?}");
         }
     });
     let dir = tempfile::tempdir().unwrap();

@@ -189,11 +189,7 @@ impl Case {
 
     /// Reads a case file (at most 1 MiB).
     pub fn read(path: &Path) -> Result<Self> {
-        let len = std::fs::metadata(path).map_err(|e| Error::io(path, e))?.len();
-        if len > 1 << 20 {
-            return Err(Error::invalid("case", path.display(), "a TOML file of at most 1 MiB"));
-        }
-        let text = crate::files::read_text(path, "case")?;
+        let text = crate::files::read_text_at_most(path, "case", 1 << 20)?;
         Self::parse(&text, path)
     }
 

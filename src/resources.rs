@@ -3,12 +3,16 @@
 
 use crate::{Error, Result};
 
-/// Memory an engine run (pack, cure, load) needs per particle, bytes: its arrays, about ten
-/// neighbour-list pairs with their springs and force slots, the stored state and the Parquet
-/// buffers (measured peak on a 12,042-sphere cylinder: about 1.1 kB; rounded up).
-pub const ENGINE_BYTES_PER_PARTICLE: f64 = 2048.0;
+/// Memory the stages that follow a pack (cure, load) need per particle, bytes: the engine's
+/// arrays, about ten neighbour-list pairs with their springs and force slots, the stored state,
+/// the Parquet buffers and, for a spall, its 21 frames. Measured peak resident memory per
+/// particle on the 5,624-sphere cylinder, with the process's 8 MB included: cure 3.1 kB,
+/// compression 4.8 kB, spall 6.1 kB; rounded up, so that a pack that fits is one that can be
+/// cured and loaded.
+pub const ENGINE_BYTES_PER_PARTICLE: f64 = 8192.0;
 
-/// Memory a drawn aggregate needs per particle while it is drawn, analysed and written, bytes.
+/// Memory a drawn aggregate needs per particle while it is drawn, analysed and written, bytes
+/// (measured peak: 89 B per particle for 1,065,254 spheres, the process included; rounded up).
 pub const AGGREGATE_BYTES_PER_PARTICLE: f64 = 128.0;
 
 /// The memory this machine has available now (`MemAvailable` of /proc/meminfo), bytes; `None`
@@ -65,7 +69,7 @@ mod tests {
         assert!(e.contains("1.000e10 particles") && e.contains("32-bit"), "{e}");
         if available_bytes().is_some() {
             let e = check_fits("fill", 1e9, ENGINE_BYTES_PER_PARTICLE).unwrap_err().to_string();
-            assert!(e.contains("2.048 TB of memory") && e.contains("available"), "{e}");
+            assert!(e.contains("8.192 TB of memory") && e.contains("available"), "{e}");
         }
         assert!(check_fits("fill", f64::NAN, 1.0).is_err());
     }

@@ -280,7 +280,7 @@ impl Store {
             let dir = self.root.join("objects").join(&id[..2]);
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
             for (name, columns) in &object.tables {
-                let rel = format!("objects/{}/{id}.{name}.parquet", &id[..2]);
+                let rel = table_file(&id, name);
                 let cols: Vec<parquet::Column<'_>> =
                     columns.iter().map(|(n, b)| parquet::Column { name: n, data: b.as_data() }).collect();
                 let rows = cols.first().map_or(0, |c| c.data.len());
@@ -445,9 +445,7 @@ impl Store {
             let (mut problem, mut changed) = (None, None::<String>);
             for t in &rec.tables {
                 known.insert(t.file.clone());
-                if t.file
-                    != format!("objects/{}/{}.{}.parquet", &rec.id[..2.min(rec.id.len())], rec.id, t.name)
-                {
+                if t.file != table_file(&rec.id, &t.name) {
                     problem =
                         Some(format!("table {} is in {}, a file named for another object", t.name, t.file));
                     continue;
@@ -495,15 +493,7 @@ impl Store {
                 }
             }
         }
-        let objects = self.root.join("objects");
-        let mut files = Vec::new();
-        walk(&objects, &mut files).map_err(|e| Error::io(&objects, e))?;
-        for f in files {
-            let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
-            if !known.contains(&rel) {
-                report.orphan.push(rel);
-            }
-        }
+        report.orphan = orphans(&self.root, &known)?.into_iter().map(|(rel, _)| rel).collect();
         report.orphan.sort();
         Ok(report)
     }
@@ -534,20 +524,11 @@ impl Store {
         };
         let mut report = GcReport::default();
         let mut doomed = Vec::new();
-        let objects = self.root.join("objects");
-        let mut files = Vec::new();
-        walk(&objects, &mut files).map_err(|e| Error::io(&objects, e))?;
-        for f in files {
-            let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
-            if !known.contains(&rel) {
-                report.orphans.push(rel);
-                doomed.push(f);
-            }
+        for (rel, f) in orphans(&self.root, &known)? {
+            report.orphans.push(rel);
+            doomed.push(f);
         }
-        let tmp = self.root.join(TMP);
-        let mut files = Vec::new();
-        walk(&tmp, &mut files).map_err(|e| Error::io(&tmp, e))?;
-        for f in files {
+        for f in files_under(&self.root, TMP)? {
             let name = f.file_name().unwrap_or_default().to_string_lossy().to_string();
             let key = name.strip_suffix(".ckpt").filter(|k| k.len() == 64);
             let old = std::fs::metadata(&f)
@@ -564,8 +545,7 @@ impl Store {
             };
             let readable = key.is_some() && crate::checkpoint::header(&f).is_ok();
             if all_checkpoints || done || (!readable && old) {
-                let rel = f.strip_prefix(&self.root).unwrap_or(&f).to_string_lossy().replace('\\', "/");
-                report.checkpoints.push(rel);
+                report.checkpoints.push(relative(&self.root, &f));
                 doomed.push(f);
             }
         }
@@ -580,11 +560,39 @@ impl Store {
     }
 }
 
+/// The file of table `name` of object `id`, relative to the root.
+fn table_file(id: &str, name: &str) -> String {
+    format!("objects/{}/{id}.{name}.parquet", &id[..2.min(id.len())])
+}
+
+/// A path below `root` as the catalog writes it: relative, with `/`.
+fn relative(root: &Path, path: &Path) -> String {
+    path.strip_prefix(root).unwrap_or(path).to_string_lossy().replace('\\', "/")
+}
+
+/// Every file below the folder `dir` of `root`, in walking order (entries sorted per folder).
+fn files_under(root: &Path, dir: &str) -> Result<Vec<PathBuf>> {
+    let dir = root.join(dir);
+    let mut files = Vec::new();
+    walk(&dir, &mut files).map_err(|e| Error::io(&dir, e))?;
+    Ok(files)
+}
+
+/// Files under `root`/objects that no catalog row (`known`, relative paths) names: (relative,
+/// path), in walking order.
+fn orphans(root: &Path, known: &BTreeSet<String>) -> Result<Vec<(String, PathBuf)>> {
+    Ok(files_under(root, "objects")?
+        .into_iter()
+        .map(|f| (relative(root, &f), f))
+        .filter(|(rel, _)| !known.contains(rel))
+        .collect())
+}
+
 /// SHA-256 of a file's bytes, hex.
 fn file_sha256(path: &Path) -> Result<String> {
     use sha2::{Digest, Sha256};
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+    Ok(canonical::hex(&Sha256::digest(&bytes)))
 }
 
 /// The id the tables give, in the catalog's table order (by name).

@@ -4,7 +4,7 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
-use crate::{tempdir, vspec, vspec_json};
+use crate::{cube30_packed, tempdir, vspec, vspec_json};
 
 /// The store's state as a user could notice it: the catalog listing and every file under
 /// objects/, pictures/ and tmp/ with its bytes' length and content.
@@ -33,12 +33,7 @@ fn snapshot(dir: &Path) -> (String, BTreeMap<String, Vec<u8>>) {
 fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
-    let agg = agg["id"].as_str().unwrap().to_string();
-    let packed = vspec_json(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30"])["id"]
-        .as_str()
-        .unwrap()
-        .to_string();
+    let (agg, packed) = cube30_packed(d);
     let cured = vspec_json(d, &["cure", &packed])["id"].as_str().unwrap().to_string();
     let write = |name: &str, text: &[u8]| std::fs::write(d.join(name), text).unwrap();
     write("empty.csv", b"");

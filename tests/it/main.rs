@@ -41,6 +41,15 @@ pub fn vspec_fails(dir: &Path, args: &[&str]) -> String {
     err
 }
 
+/// The small specimen of the safety and bad-input tests: B8 cut 2 mm for a 30 × 30 × 60 mm³
+/// fill (756 spheres) packed in `cube:30`. Returns (aggregate id, packed id).
+pub fn cube30_packed(dir: &Path) -> (String, String) {
+    let agg = vspec_json(dir, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
+    let agg = agg["id"].as_str().expect("an id").to_string();
+    let packed = vspec_json(dir, &["pack", "--aggregate", &agg, "--formwork", "cube:30"]);
+    (agg, packed["id"].as_str().expect("an id").to_string())
+}
+
 /// A fresh temporary directory.
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")

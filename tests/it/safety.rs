@@ -8,7 +8,21 @@ use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
-use crate::{tempdir, vspec, vspec_json};
+use crate::{cube30_packed, tempdir, vspec, vspec_json};
+
+/// `vspec args` in `dir` (no `VSPEC_STORE`), stdout discarded, stderr piped: for runs that are
+/// killed or watched.
+fn spawn(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(dir)
+        .env_remove("VSPEC_STORE")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
 
 /// The newest checkpoint step in `store/tmp`, if any.
 fn checkpoint_step(store: &Path) -> Option<u64> {
@@ -27,17 +41,10 @@ fn checkpoint_step(store: &Path) -> Option<u64> {
 /// how many of the reruns said they resumed.
 fn run_with_kills(dir: &Path, args: &[&str], kills: usize, env: &[(&str, &str)]) -> (Value, usize) {
     let (mut killed_at, mut resumed) = (None::<u64>, 0);
+    let mut all = args.to_vec();
+    all.push("--json");
     for _ in 0..kills {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
-            .args(args)
-            .arg("--json")
-            .envs(env.iter().copied())
-            .current_dir(dir)
-            .env_remove("VSPEC_STORE")
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = spawn(dir, &all, env);
         let start = Instant::now();
         loop {
             if let Some(s) = checkpoint_step(&dir.join("specimens"))
@@ -55,8 +62,6 @@ fn run_with_kills(dir: &Path, args: &[&str], kills: usize, env: &[(&str, &str)])
         let out = child.wait_with_output().unwrap();
         resumed += String::from_utf8_lossy(&out.stderr).contains("resuming") as usize;
     }
-    let mut all = args.to_vec();
-    all.push("--json");
     let out = Command::new(env!("CARGO_BIN_EXE_vspec"))
         .args(&all)
         .envs(env.iter().copied())
@@ -133,24 +138,12 @@ fn writers_killed_at_fifty_random_moments_leave_a_store_that_verifies() {
         let fill = if i % 2 == 0 { "cube:100" } else { "cube:250" };
         let cut = if i % 2 == 0 { "4" } else { "1" };
         let delay = (rng.uniform_open() * 250.0) as u64;
-        let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
-            .args([
-                "aggregate",
-                "--grading",
-                "B16",
-                "--cut-mm",
-                cut,
-                "--fill",
-                fill,
-                "--seed",
-                &i.to_string(),
-            ])
-            .current_dir(dir.path())
-            .env_remove("VSPEC_STORE")
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
+        let seed = i.to_string();
+        let mut child = spawn(
+            dir.path(),
+            &["aggregate", "--grading", "B16", "--cut-mm", cut, "--fill", fill, "--seed", &seed],
+            &[],
+        );
         std::thread::sleep(Duration::from_millis(delay));
         let _ = child.kill();
         let _ = child.wait();
@@ -179,15 +172,10 @@ fn four_writers_at_once_lose_no_row_and_never_see_a_locked_database() {
     for round in 0..3 {
         let children: Vec<_> = (0..4)
             .map(|w| {
-                Command::new(env!("CARGO_BIN_EXE_vspec"))
-                    .args(["aggregate", "--grading", "B16", "--cut-mm", "4", "--fill", "cube:100"])
-                    .args(["--seed", &(100 + 4 * round + w).to_string()])
-                    .current_dir(dir.path())
-                    .env_remove("VSPEC_STORE")
-                    .stdout(Stdio::null())
-                    .stderr(Stdio::piped())
-                    .spawn()
-                    .unwrap()
+                let seed = (100 + 4 * round + w).to_string();
+                let args =
+                    ["aggregate", "--grading", "B16", "--cut-mm", "4", "--fill", "cube:100", "--seed", &seed];
+                spawn(dir.path(), &args, &[])
             })
             .collect();
         for c in children {
@@ -236,10 +224,8 @@ fn every_load_kind_resumed_from_a_checkpoint_ends_in_the_same_bits() {
     use vspec::runner::{LoadPair, prepare_load};
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
-    let packed =
-        vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
-    let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap()])["id"].as_str().unwrap().to_string();
+    let (_, packed) = cube30_packed(d);
+    let cured = vspec_json(d, &["cure", &packed])["id"].as_str().unwrap().to_string();
     let mut store = vspec::store::Store::open_existing(&d.join("specimens")).unwrap();
     store.set_checkpoints(vspec::checkpoint::Policy { every_steps: 700, ..Default::default() });
     let cases = [
@@ -278,18 +264,8 @@ fn every_load_kind_resumed_from_a_checkpoint_ends_in_the_same_bits() {
 fn fresh_ignores_the_checkpoint_of_a_killed_run() {
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "2", "--fill", "box:30x30x60"]);
-    let packed =
-        vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
-    let packed = packed["id"].as_str().unwrap();
-    let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
-        .args(["cure", packed, "--checkpoint-every", "300"])
-        .current_dir(d)
-        .env_remove("VSPEC_STORE")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
+    let (_, packed) = cube30_packed(d);
+    let mut child = spawn(d, &["cure", &packed, "--checkpoint-every", "300"], &[]);
     let start = Instant::now();
     while checkpoint_step(&d.join("specimens")).is_none() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
@@ -297,7 +273,7 @@ fn fresh_ignores_the_checkpoint_of_a_killed_run() {
     let _ = child.kill();
     let _ = child.wait();
     assert!(checkpoint_step(&d.join("specimens")).is_some(), "the killed run left a checkpoint");
-    let out = vspec(d, &["cure", packed, "--fresh", "--json"]);
+    let out = vspec(d, &["cure", &packed, "--fresh", "--json"]);
     assert!(out.status.success());
     assert!(!String::from_utf8_lossy(&out.stderr).contains("resuming"));
     let v: Value = serde_json::from_slice(&out.stdout).unwrap();
