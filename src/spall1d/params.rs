@@ -121,7 +121,8 @@ impl Spall1dParams {
         if self.n < 2 {
             return Err(Error::invalid("n", self.n, "an integer ≥ 2"));
         }
-        // The chain's arrays and the implicit solve: a few hundred bytes per segment.
+        // The chain's arrays and the implicit solve: 57 B per segment measured (peak resident
+        // memory at N = 200,000); budget 256 B.
         crate::resources::check_fits("n", self.n as f64, 256.0)?;
         positive("dt-ms", self.dt_ms, "ms")?;
         positive("t-end-ms", self.t_end_ms, "ms")?;
