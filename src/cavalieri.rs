@@ -2,7 +2,9 @@
 //! into sections of equal area hold the same solid volume, so their fill heights agree when
 //! the packing fraction does not depend on the shape. Two known sources of deviation are
 //! reported beside the measured difference: the wall layer, ΔH/H ≈ (1 − k_w)(d_w/2)ΔP/A with
-//! k_w = 0.88, and the statistics of the bulk fraction.
+//! k_w = 0.88, and the statistics of the packing. Given replicates (several specimens of one
+//! shape, packed with different seeds), the statistics come from their spread, and the
+//! shapes' mean heights separate the systematic (wall) part from the random one.
 
 use serde::Serialize;
 
@@ -50,6 +52,29 @@ pub struct Compared {
     pub wall_effect_rel: f64,
 }
 
+/// The specimens of one section (same shape, area and perimeter): their mean height and spread.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ShapeGroup {
+    /// `cube`, `box`, `cylinder` or `prism`.
+    pub shape: String,
+    /// Section perimeter, mm.
+    pub perimeter_mm: f64,
+    /// How many specimens.
+    pub count: usize,
+    /// Mean fill height, mm.
+    pub fill_height_mm: f64,
+    /// Sample standard deviation of the heights over their mean (0 for one specimen).
+    pub sd_rel: f64,
+    /// Standard error of the mean over the mean: `sd_rel`/√count.
+    pub se_rel: f64,
+    /// Mean height over the first group's mean, minus 1.
+    pub rel_height_diff: f64,
+    /// The standard error of `rel_height_diff`, from both groups' spreads (0 without replicates).
+    pub rel_height_diff_se: f64,
+    /// The wall-layer model's prediction of `rel_height_diff`.
+    pub wall_effect_rel: f64,
+}
+
 /// The result of the check.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Comparison {
@@ -61,9 +86,20 @@ pub struct Comparison {
     pub max_rel_height_diff: f64,
     /// The largest |difference| the wall-layer model predicts between any two.
     pub wall_effect_rel: f64,
-    /// The statistical uncertainty of a height difference: √2 × the largest relative standard
-    /// error of φ_slab.
+    /// The specimens grouped by aggregate and section, in order of first appearance.
+    pub shapes: Vec<ShapeGroup>,
+    /// (largest − smallest mean height of a section) / smallest: the systematic difference
+    /// between shapes once replicates average the statistics out (equal to
+    /// `max_rel_height_diff` with one specimen per shape).
+    pub systematic_rel: f64,
+    /// The statistical uncertainty (one standard deviation) of one specimen's height difference
+    /// from another's: with replicates of every section √2 × the pooled relative standard
+    /// deviation of their heights (`statistical_basis` = `replicates`); otherwise √2 × the
+    /// largest relative standard error of φ_slab from its sub-slabs (`sub-slabs`), which
+    /// overstates it (the sub-slabs are thinner than D_max; BENCHMARKS.md compares both).
     pub statistical_rel: f64,
+    /// `replicates` or `sub-slabs`, see `statistical_rel`.
+    pub statistical_basis: &'static str,
     /// The effective wall-layer diameter used, mm (the aggregate's volume-weighted mean).
     pub d_wall_mm: f64,
     /// The tolerance, relative.
@@ -94,10 +130,29 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
     let max_rel_height_diff = if specimens.is_empty() { 0.0 } else { hi / lo - 1.0 };
     let w = specimens.iter().map(|s| s.wall_effect_rel);
     let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
-    let statistical_rel =
-        2f64.sqrt() * specimens.iter().map(|s| s.specimen.phi_slab_stat_rel).fold(0.0, f64::max);
+    let shapes = groups(&specimens, d_wall_mm);
+    let (glo, ghi) = shapes
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), g| (lo.min(g.fill_height_mm), hi.max(g.fill_height_mm)));
+    let systematic_rel = if shapes.is_empty() { 0.0 } else { ghi / glo - 1.0 };
+    let replicated = !shapes.is_empty() && shapes.iter().all(|g| g.count >= 2);
+    let (statistical_rel, statistical_basis) = if replicated {
+        // Pooled variance: Σ (n_g − 1) s_g² / Σ (n_g − 1).
+        let (ss, dof) = shapes.iter().fold((0.0, 0.0), |(ss, dof), g| {
+            (ss + (g.count - 1) as f64 * g.sd_rel * g.sd_rel, dof + (g.count - 1) as f64)
+        });
+        (2f64.sqrt() * (ss / dof).sqrt(), "replicates")
+    } else {
+        (
+            2f64.sqrt() * specimens.iter().map(|s| s.specimen.phi_slab_stat_rel).fold(0.0, f64::max),
+            "sub-slabs",
+        )
+    };
     Comparison {
         same_aggregate,
+        shapes,
+        systematic_rel,
+        statistical_basis,
         pass: same_aggregate && specimens.len() >= 2 && max_rel_height_diff <= TOLERANCE,
         specimens,
         max_rel_height_diff,
@@ -106,6 +161,56 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         d_wall_mm,
         tolerance: TOLERANCE,
     }
+}
+
+/// Groups the specimens by aggregate and section (shape and perimeter), in order of first
+/// appearance.
+fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
+    let mut members: Vec<(&Specimen, Vec<f64>)> = Vec::new();
+    for c in specimens {
+        let s = &c.specimen;
+        let same = |g: &Specimen| {
+            g.aggregate == s.aggregate
+                && g.shape == s.shape
+                && (g.perimeter_mm - s.perimeter_mm).abs() <= 1e-9 * s.perimeter_mm
+        };
+        match members.iter_mut().find(|(g, _)| same(g)) {
+            Some((_, h)) => h.push(s.fill_height_mm),
+            None => members.push((s, vec![s.fill_height_mm])),
+        }
+    }
+    let stats: Vec<(f64, f64)> = members
+        .iter()
+        .map(|(_, h)| {
+            let n = h.len() as f64;
+            let mean = h.iter().sum::<f64>() / n;
+            let var =
+                if h.len() > 1 { h.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) } else { 0.0 };
+            (mean, var.sqrt() / mean)
+        })
+        .collect();
+    let Some(&(m0, sd0)) = stats.first() else { return Vec::new() };
+    let (p0, n0) = (members[0].0.perimeter_mm, members[0].1.len() as f64);
+    members
+        .iter()
+        .zip(&stats)
+        .enumerate()
+        .map(|(k, ((s, h), &(mean, sd)))| {
+            let n = h.len() as f64;
+            let se = sd / n.sqrt();
+            ShapeGroup {
+                shape: s.shape.clone(),
+                perimeter_mm: s.perimeter_mm,
+                count: h.len(),
+                fill_height_mm: mean,
+                sd_rel: sd,
+                se_rel: se,
+                rel_height_diff: mean / m0 - 1.0,
+                rel_height_diff_se: if k == 0 { 0.0 } else { (se * se + sd0 * sd0 / n0).sqrt() },
+                wall_effect_rel: wall_effect(d_wall_mm, s.perimeter_mm - p0, s.area_mm2),
+            }
+        })
+        .collect()
 }
 
 /// The wall-layer model: ΔH/H ≈ (1 − k_w)(d_w/2)ΔP/A.
@@ -152,5 +257,40 @@ mod tests {
         let other = compare(vec![spec("a", "x", 100.0), spec("b", "y", 100.0)], 8.0);
         assert!(!other.pass && !other.same_aggregate);
         assert!((other.statistical_rel - 0.002 * 2f64.sqrt()).abs() < 1e-12);
+        assert_eq!(other.statistical_basis, "sub-slabs");
+    }
+
+    #[test]
+    fn replicates_give_each_section_its_mean_and_spread_and_the_statistics() {
+        let cyl = |id: &str, h: f64| Specimen {
+            shape: "cylinder".into(),
+            perimeter_mm: 354.49,
+            ..spec(id, "x", h)
+        };
+        // Cube heights 99, 100, 101 (mean 100, sd 1 %), cylinders 99.5 and 100.5 (mean 100,
+        // sd 0.5·√2 = 0.7071 %), in mixed order.
+        let c = compare(
+            vec![
+                spec("a", "x", 99.0),
+                cyl("b", 99.5),
+                spec("c", "x", 101.0),
+                cyl("d", 100.5),
+                spec("e", "x", 100.0),
+            ],
+            8.0,
+        );
+        assert_eq!(c.shapes.len(), 2);
+        let (cube, round) = (&c.shapes[0], &c.shapes[1]);
+        assert_eq!((cube.shape.as_str(), cube.count, round.count), ("cube", 3, 2));
+        assert!((cube.fill_height_mm - 100.0).abs() < 1e-12 && (round.fill_height_mm - 100.0).abs() < 1e-12);
+        assert!((cube.sd_rel - 0.01).abs() < 1e-12 && (round.sd_rel - 0.5f64.sqrt() / 100.0).abs() < 1e-12);
+        assert!((cube.se_rel - 0.01 / 3f64.sqrt()).abs() < 1e-12);
+        let se = (0.01f64.powi(2) / 3.0 + 0.5e-4 / 2.0).sqrt();
+        assert!(round.rel_height_diff.abs() < 1e-12 && (round.rel_height_diff_se - se).abs() < 1e-12);
+        assert!(round.wall_effect_rel < 0.0 && cube.wall_effect_rel == 0.0);
+        // Pooled variance (2·1e-4 + 1·0.5e-4)/3; a difference of two specimens has √2 of it.
+        assert_eq!(c.statistical_basis, "replicates");
+        assert!((c.statistical_rel - (2.0 * 2.5e-4 / 3.0f64).sqrt()).abs() < 1e-12);
+        assert!(c.systematic_rel.abs() < 1e-12 && (c.max_rel_height_diff - 101.0 / 99.0 + 1.0).abs() < 1e-12);
     }
 }

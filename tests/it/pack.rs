@@ -82,6 +82,11 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
     assert!(cmp["max_rel_height_diff"].as_f64().unwrap() <= 0.01, "{cmp}");
     assert_eq!(cmp["pass"], true);
     assert_eq!(cmp["specimens"].as_array().unwrap().len(), 3);
+    // One specimen per section: the statistics come from the sub-slabs, the systematic part is
+    // the whole difference.
+    assert_eq!(cmp["shapes"].as_array().unwrap().len(), 3);
+    assert_eq!(cmp["statistical_basis"], "sub-slabs");
+    assert_eq!(cmp["systematic_rel"], cmp["max_rel_height_diff"]);
     // The same ids on two threads, in another store.
     let (_dir2, _, two) = clones_on("2");
     assert_eq!(one["ids"], two["ids"]);

@@ -479,13 +479,35 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
                 100.0 * cmp.wall_effect_rel
             );
         }
+        if c.shapes.iter().any(|g| g.count > 1) {
+            println!(
+                "{:<9} {:>9} {:>3} {:>10} {:>8} {:>8} {:>13} {:>9}",
+                "section", "P mm", "n", "mean H mm", "sd %", "se %", "ΔH %", "wall %"
+            );
+            for g in &c.shapes {
+                println!(
+                    "{:<9} {:>9.2} {:>3} {:>10.3} {:>8.3} {:>8.3} {:>7.3} ±{:>5.3} {:>9.3}",
+                    g.shape,
+                    g.perimeter_mm,
+                    g.count,
+                    g.fill_height_mm,
+                    100.0 * g.sd_rel,
+                    100.0 * g.se_rel,
+                    100.0 * g.rel_height_diff,
+                    100.0 * g.rel_height_diff_se,
+                    100.0 * g.wall_effect_rel
+                );
+            }
+            println!("systematic difference between the sections' means {:.3} %", 100.0 * c.systematic_rel);
+        }
         println!(
-            "largest height difference {:.3} % (tolerance {:.1} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} %",
+            "largest height difference {:.3} % (tolerance {:.1} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} % (from {})",
             100.0 * c.max_rel_height_diff,
             100.0 * c.tolerance,
             100.0 * c.wall_effect_rel,
             c.d_wall_mm,
-            100.0 * c.statistical_rel
+            100.0 * c.statistical_rel,
+            c.statistical_basis
         );
         println!("{}", if c.pass { "PASS" } else { "FAIL" });
     }
