@@ -116,12 +116,73 @@ fn bad_formworks_areas_shapes_and_ids_fail_in_one_line_and_store_nothing() {
         (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--shapes", "cube,blob"], "blob"),
         (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--prism", "star:5"], "regular:N"),
         (vec!["clones", "--aggregate", agg, "--area-mm2", "1000"], "3 D_max"),
+        (vec!["clones", "--aggregate", agg, "--area-mm2", "10000", "--replicates", "0"], "replicates = 0"),
+        (
+            vec![
+                "clones",
+                "--aggregate",
+                agg,
+                "--area-mm2",
+                "10000",
+                "--seed",
+                "18446744073709551615",
+                "--replicates",
+                "2",
+            ],
+            "overflows",
+        ),
         (vec!["compare", agg, agg], "packed specimen"),
     ] {
         let err = vspec_fails(dir.path(), &args);
         assert!(err.contains(needle), "{args:?}: {err}");
         assert_eq!(count(), 1, "{args:?} stored something");
     }
+}
+
+#[test]
+fn replicate_clone_sets_give_compare_the_statistics_of_each_section() {
+    let dir = tempdir();
+    let (agg, _) = crate::cube30_packed(dir.path());
+    let args =
+        ["clones", "--aggregate", &agg, "--area-mm2", "900", "--shapes", "cube,cylinder", "--seed", "1"];
+    let mut more = args.to_vec();
+    more.extend(["--replicates", "2"]);
+    let r = vspec_json(dir.path(), &more);
+    let reps = r["replicates"].as_array().unwrap();
+    assert_eq!(reps.len(), 2);
+    assert_eq!((reps[0]["seed"].as_u64(), reps[1]["seed"].as_u64()), (Some(1), Some(2)));
+    // The first set is the plain command's (the cube's pack is the fixture's, found again).
+    assert_eq!(r["ids"], reps[0]["ids"]);
+    assert_eq!(vspec_json(dir.path(), &args)["ids"], r["ids"]);
+    assert_ne!(reps[0]["ids"]["cube"], reps[1]["ids"]["cube"]);
+    let ids: Vec<&str> = reps
+        .iter()
+        .flat_map(|s| [s["ids"]["cube"].as_str().unwrap(), s["ids"]["cylinder"].as_str().unwrap()])
+        .collect();
+    let mut cmp_args = vec!["compare"];
+    cmp_args.extend(&ids);
+    cmp_args.push("--json");
+    // Exit 1 on FAIL: 756 spheres in a 30 mm section may well differ by more than 1 %.
+    let out = crate::vspec(dir.path(), &cmp_args);
+    let cmp: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON");
+    assert_eq!(out.status.success(), cmp["pass"] == true);
+    assert_eq!(cmp["statistical_basis"], "replicates");
+    let heights: Vec<f64> =
+        cmp["specimens"].as_array().unwrap().iter().map(|s| s["fill_height_mm"].as_f64().unwrap()).collect();
+    let shapes = cmp["shapes"].as_array().unwrap();
+    assert_eq!(shapes.len(), 2);
+    // Cube then cylinder, each the mean and sample spread of its two heights.
+    for (k, g) in shapes.iter().enumerate() {
+        let (a, b) = (heights[k], heights[k + 2]);
+        assert_eq!(g["count"], 2);
+        assert!((g["fill_height_mm"].as_f64().unwrap() - (a + b) / 2.0).abs() < 1e-9, "{g}");
+        let sd = (a - b).abs() / 2f64.sqrt() / ((a + b) / 2.0);
+        assert!((g["sd_rel"].as_f64().unwrap() - sd).abs() < 1e-12, "{g}");
+    }
+    // Seeds differ, so the spread is real, and small against the fill (a few tenths of a %
+    // for 756 spheres is expected; a bug that packed one seed twice would give 0).
+    let stat = cmp["statistical_rel"].as_f64().unwrap();
+    assert!(stat > 0.0 && stat < 0.05, "{cmp}");
 }
 
 #[test]

@@ -108,6 +108,10 @@ pub struct ClonesArgs {
     /// The prism's section: regular:N
     #[arg(long, value_name = "SECTION", default_value = "regular:3")]
     prism: String,
+    /// Clone sets to pack, with seeds SEED, SEED+1, …: their spread separates the statistics
+    /// from the shapes' systematic difference in `vspec compare` (1–1000)
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    replicates: u64,
     #[command(flatten)]
     protocol: ProtocolArgs,
 }
@@ -336,6 +340,12 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     }
     let p = args.protocol.params();
     p.validate()?;
+    if !(1..=1000).contains(&args.replicates) {
+        bail!("replicates = {}: expected 1 to 1000 clone sets", args.replicates);
+    }
+    let Some(last_seed) = p.seed.checked_add(args.replicates - 1) else {
+        bail!("replicates = {}: seed {} + replicates − 1 overflows a 64-bit seed", args.replicates, p.seed);
+    };
     let mut specs = Vec::new();
     for shape in &args.shapes {
         let spec = clone_spec(shape.trim(), &args.prism, args.area_mm2)?;
@@ -348,18 +358,30 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     for (_, f) in &specs {
         vspec::pack::check_formwork(f, &d)?;
     }
-    let mut ids = serde_json::Map::new();
+    let mut replicates = Vec::new();
     let mut reports = Vec::new();
-    for (shape, f) in &specs {
-        let s = pack_one(&mut store, &agg, f, &p)?;
-        ids.insert(shape.clone(), Value::String(s.id.clone()));
-        reports.push(pack_json(&s));
-        if !args.protocol.json {
-            print_pack(&s);
+    let mut all = Vec::new();
+    for seed in p.seed..=last_seed {
+        let mut ids = serde_json::Map::new();
+        for (shape, f) in &specs {
+            let s = pack_one(&mut store, &agg, f, &PackParams { seed, ..p })?;
+            ids.insert(shape.clone(), Value::String(s.id.clone()));
+            all.push(s.id[..12].to_string());
+            reports.push(pack_json(&s));
+            if !args.protocol.json {
+                print_pack(&s);
+            }
         }
+        replicates.push(json!({"seed": seed, "ids": ids}));
     }
     if args.protocol.json {
-        println!("{}", serde_json::to_string_pretty(&json!({"ids": ids, "specimens": reports}))?);
+        let mut out = json!({"ids": replicates[0]["ids"], "specimens": reports});
+        if args.replicates > 1 {
+            out["replicates"] = Value::Array(replicates);
+        }
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else if args.replicates > 1 {
+        println!("compare them: vspec compare {}", all.join(" "));
     }
     Ok(ExitCode::SUCCESS)
 }
