@@ -59,6 +59,8 @@ pub struct ShapeGroup {
     pub shape: String,
     /// Section perimeter, mm.
     pub perimeter_mm: f64,
+    /// Section area, mm².
+    pub area_mm2: f64,
     /// How many specimens.
     pub count: usize,
     /// Mean fill height, mm.
@@ -102,6 +104,12 @@ pub struct Comparison {
     pub statistical_basis: &'static str,
     /// The effective wall-layer diameter used, mm (the aggregate's volume-weighted mean).
     pub d_wall_mm: f64,
+    /// The wall layer measured: the coefficient c of ΔH/H = c·ΔP/A fitted (least squares
+    /// through the origin) to the sections' mean heights against the first section's, mm;
+    /// `null` when no section differs in perimeter. The model's is (1 − k_w)·d_w/2.
+    pub wall_coefficient_mm: Option<f64>,
+    /// The wall-layer model's coefficient (1 − k_w)·d_w/2, mm.
+    pub wall_coefficient_model_mm: f64,
     /// The tolerance, relative.
     pub tolerance: f64,
     /// Same aggregate and heights within the tolerance.
@@ -131,6 +139,15 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
     let w = specimens.iter().map(|s| s.wall_effect_rel);
     let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
     let shapes = groups(&specimens, d_wall_mm);
+    let wall_coefficient_mm = shapes.first().and_then(|g0| {
+        let (mut sxy, mut sxx) = (0.0, 0.0);
+        for g in &shapes[1..] {
+            let x = (g.perimeter_mm - g0.perimeter_mm) / g.area_mm2;
+            sxy += x * g.rel_height_diff;
+            sxx += x * x;
+        }
+        (sxx > 0.0).then(|| sxy / sxx)
+    });
     let (glo, ghi) = shapes
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(lo, hi), g| (lo.min(g.fill_height_mm), hi.max(g.fill_height_mm)));
@@ -159,6 +176,8 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         wall_effect_rel: if wall_effect_rel.is_finite() { wall_effect_rel } else { 0.0 },
         statistical_rel,
         d_wall_mm,
+        wall_coefficient_mm,
+        wall_coefficient_model_mm: (1.0 - K_WALL) * d_wall_mm / 2.0,
         tolerance: TOLERANCE,
     }
 }
@@ -201,6 +220,7 @@ fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
             ShapeGroup {
                 shape: s.shape.clone(),
                 perimeter_mm: s.perimeter_mm,
+                area_mm2: s.area_mm2,
                 count: h.len(),
                 fill_height_mm: mean,
                 sd_rel: sd,
@@ -292,5 +312,32 @@ mod tests {
         assert_eq!(c.statistical_basis, "replicates");
         assert!((c.statistical_rel - (2.0 * 2.5e-4 / 3.0f64).sqrt()).abs() < 1e-12);
         assert!(c.systematic_rel.abs() < 1e-12 && (c.max_rel_height_diff - 101.0 / 99.0 + 1.0).abs() < 1e-12);
+        // Equal means: no wall layer measured (c = 0), while the model has one.
+        assert!(c.wall_coefficient_mm.unwrap().abs() < 1e-12);
+        assert!((c.wall_coefficient_model_mm - 0.12 * 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_measured_wall_coefficient_recovers_a_wall_layer_put_into_the_heights() {
+        // Heights built from H = H0 (1 + c P/A) with c = 1.1 mm: the fit gives c back exactly,
+        // for a circle (P/√A = 2√π) and a triangle (4.5590) against the square.
+        let (a, c, h0) = (1e4, 1.1, 95.0);
+        let sec = |id: &str, shape: &str, ratio: f64| {
+            let p = ratio * 100.0;
+            Specimen { shape: shape.into(), perimeter_mm: p, ..spec(id, "x", h0 * (1.0 + c * p / a)) }
+        };
+        let cmp = compare(
+            vec![
+                sec("a", "cube", 4.0),
+                sec("b", "cylinder", 2.0 * std::f64::consts::PI.sqrt()),
+                sec("c", "prism", 4.5590),
+            ],
+            8.0,
+        );
+        // Relative to the cube: (1 + c P/A)/(1 + c P0/A) − 1 = c ΔP/A / (1 + c P0/A).
+        let fitted = cmp.wall_coefficient_mm.unwrap();
+        assert!((fitted - c / (1.0 + c * 400.0 / a)).abs() < 1e-9, "{fitted}");
+        // One section alone measures nothing.
+        assert!(compare(vec![spec("a", "x", 95.0)], 8.0).wall_coefficient_mm.is_none());
     }
 }

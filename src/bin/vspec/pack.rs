@@ -522,6 +522,12 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
             }
             println!("systematic difference between the sections' means {:.3} %", 100.0 * c.systematic_rel);
         }
+        if let Some(w) = c.wall_coefficient_mm {
+            println!(
+                "wall layer measured: ΔH/H = c·ΔP/A with c = {w:.3} mm (the model's (1 − k_w)·d_w/2 = {:.3} mm)",
+                c.wall_coefficient_model_mm
+            );
+        }
         println!(
             "largest height difference {:.3} % (tolerance {:.1} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} % (from {})",
             100.0 * c.max_rel_height_diff,
