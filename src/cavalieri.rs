@@ -133,9 +133,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
             }
         })
         .collect();
-    let h = specimens.iter().map(|s| s.specimen.fill_height_mm);
-    let (lo, hi) = h.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
-    let max_rel_height_diff = if specimens.is_empty() { 0.0 } else { hi / lo - 1.0 };
+    let max_rel_height_diff = rel_range(specimens.iter().map(|s| s.specimen.fill_height_mm));
     let w = specimens.iter().map(|s| s.wall_effect_rel);
     let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
     let shapes = groups(&specimens, d_wall_mm);
@@ -148,10 +146,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         }
         (sxx > 0.0).then(|| sxy / sxx)
     });
-    let (glo, ghi) = shapes
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), g| (lo.min(g.fill_height_mm), hi.max(g.fill_height_mm)));
-    let systematic_rel = if shapes.is_empty() { 0.0 } else { ghi / glo - 1.0 };
+    let systematic_rel = rel_range(shapes.iter().map(|g| g.fill_height_mm));
     let replicated = !shapes.is_empty() && shapes.iter().all(|g| g.count >= 2);
     let (statistical_rel, statistical_basis) = if replicated {
         // Pooled variance: Σ (n_g − 1) s_g² / Σ (n_g − 1).
@@ -180,6 +175,12 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         wall_coefficient_model_mm: (1.0 - K_WALL) * d_wall_mm / 2.0,
         tolerance: TOLERANCE,
     }
+}
+
+/// (largest − smallest) / smallest of positive heights; 0 for none.
+fn rel_range(heights: impl Iterator<Item = f64>) -> f64 {
+    let (lo, hi) = heights.fold((f64::INFINITY, 0.0f64), |(lo, hi), v| (lo.min(v), hi.max(v)));
+    if lo.is_finite() { hi / lo - 1.0 } else { 0.0 }
 }
 
 /// Groups the specimens by aggregate and section (shape and perimeter), in order of first
