@@ -136,7 +136,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
     let max_rel_height_diff = rel_range(specimens.iter().map(|s| s.specimen.fill_height_mm));
     let w = specimens.iter().map(|s| s.wall_effect_rel);
     let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
-    let shapes = groups(&specimens, d_wall_mm);
+    let shapes = groups(&specimens);
     let wall_coefficient_mm = shapes.first().and_then(|g0| {
         let (mut sxy, mut sxx) = (0.0, 0.0);
         for g in &shapes[1..] {
@@ -185,8 +185,8 @@ fn rel_range(heights: impl Iterator<Item = f64>) -> f64 {
 
 /// Groups the specimens by aggregate and section (shape and perimeter), in order of first
 /// appearance.
-fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
-    let mut members: Vec<(&Specimen, Vec<f64>)> = Vec::new();
+fn groups(specimens: &[Compared]) -> Vec<ShapeGroup> {
+    let mut members: Vec<(&Compared, Vec<f64>)> = Vec::new();
     for c in specimens {
         let s = &c.specimen;
         let same = |g: &Specimen| {
@@ -194,9 +194,9 @@ fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
                 && g.shape == s.shape
                 && (g.perimeter_mm - s.perimeter_mm).abs() <= 1e-9 * s.perimeter_mm
         };
-        match members.iter_mut().find(|(g, _)| same(g)) {
+        match members.iter_mut().find(|(g, _)| same(&g.specimen)) {
             Some((_, h)) => h.push(s.fill_height_mm),
-            None => members.push((s, vec![s.fill_height_mm])),
+            None => members.push((c, vec![s.fill_height_mm])),
         }
     }
     let stats: Vec<(f64, f64)> = members
@@ -210,12 +210,13 @@ fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
         })
         .collect();
     let Some(&(m0, sd0)) = stats.first() else { return Vec::new() };
-    let (p0, n0) = (members[0].0.perimeter_mm, members[0].1.len() as f64);
+    let n0 = members[0].1.len() as f64;
     members
         .iter()
         .zip(&stats)
         .enumerate()
-        .map(|(k, ((s, h), &(mean, sd)))| {
+        .map(|(k, ((c, h), &(mean, sd)))| {
+            let s = &c.specimen;
             let n = h.len() as f64;
             let se = sd / n.sqrt();
             ShapeGroup {
@@ -228,7 +229,8 @@ fn groups(specimens: &[Compared], d_wall_mm: f64) -> Vec<ShapeGroup> {
                 se_rel: se,
                 rel_height_diff: mean / m0 - 1.0,
                 rel_height_diff_se: if k == 0 { 0.0 } else { (se * se + sd0 * sd0 / n0).sqrt() },
-                wall_effect_rel: wall_effect(d_wall_mm, s.perimeter_mm - p0, s.area_mm2),
+                // The section's model value is its specimens' (all against the first id).
+                wall_effect_rel: c.wall_effect_rel,
             }
         })
         .collect()
