@@ -11,7 +11,8 @@ use serde::Serialize;
 /// Packing fraction of the wall layer relative to the bulk, de Larrard's model (reference.md §5).
 pub const K_WALL: f64 = 0.88;
 
-/// Tolerance on the relative difference of fill heights.
+/// Tolerance on |H − H_ref|/H_ref, the fill height of each specimen against the reference's
+/// (reference.md §5: |H_shape − H_cube|/H_cube ≤ 1 %).
 pub const TOLERANCE: f64 = 0.01;
 
 /// One specimen as the check reads it.
@@ -82,17 +83,23 @@ pub struct ShapeGroup {
 pub struct Comparison {
     /// True if every specimen comes from the same aggregate.
     pub same_aggregate: bool,
-    /// The specimens, the first one the reference of the differences.
+    /// The specimens, the first one the reference of the differences (`vspec clones` lists
+    /// the cube first, so the differences are reference.md §5's H_shape/H_cube − 1).
     pub specimens: Vec<Compared>,
-    /// (largest − smallest fill height) / smallest.
+    /// The id of the reference specimen (the first).
+    pub reference: String,
+    /// The largest |H/H_ref − 1| over the specimens: what the tolerance applies to.
     pub max_rel_height_diff: f64,
-    /// The largest |difference| the wall-layer model predicts between any two.
+    /// (largest − smallest fill height) / smallest, between any two specimens (for a cylinder
+    /// and a triangular prism about the sum of their differences from the cube).
+    pub rel_height_range: f64,
+    /// The largest |H/H_ref − 1| the wall-layer model predicts over the specimens.
     pub wall_effect_rel: f64,
     /// The specimens grouped by aggregate and section, in order of first appearance.
     pub shapes: Vec<ShapeGroup>,
-    /// (largest − smallest mean height of a section) / smallest: the systematic difference
-    /// between shapes once replicates average the statistics out (equal to
-    /// `max_rel_height_diff` with one specimen per shape).
+    /// The largest |mean/mean_ref − 1| of a section's mean height against the first section's:
+    /// the systematic difference between shapes once replicates average the statistics out
+    /// (equal to `max_rel_height_diff` with one specimen per shape).
     pub systematic_rel: f64,
     /// The statistical uncertainty (one standard deviation) of one specimen's height difference
     /// from another's: with replicates of every section √2 × the pooled relative standard
@@ -133,9 +140,9 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
             }
         })
         .collect();
-    let max_rel_height_diff = rel_range(specimens.iter().map(|s| s.specimen.fill_height_mm));
-    let w = specimens.iter().map(|s| s.wall_effect_rel);
-    let wall_effect_rel = w.clone().fold(f64::NEG_INFINITY, f64::max) - w.fold(f64::INFINITY, f64::min);
+    let max_rel_height_diff = max_abs(specimens.iter().map(|s| s.rel_height_diff));
+    let rel_height_range = rel_range(specimens.iter().map(|s| s.specimen.fill_height_mm));
+    let wall_effect_rel = max_abs(specimens.iter().map(|s| s.wall_effect_rel));
     let shapes = groups(&specimens);
     let wall_coefficient_mm = shapes.first().and_then(|g0| {
         let (mut sxy, mut sxx) = (0.0, 0.0);
@@ -146,7 +153,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         }
         (sxx > 0.0).then(|| sxy / sxx)
     });
-    let systematic_rel = rel_range(shapes.iter().map(|g| g.fill_height_mm));
+    let systematic_rel = max_abs(shapes.iter().map(|g| g.rel_height_diff));
     let replicated = !shapes.is_empty() && shapes.iter().all(|g| g.count >= 2);
     let (statistical_rel, statistical_basis) = if replicated {
         // Pooled variance: Σ (n_g − 1) s_g² / Σ (n_g − 1).
@@ -166,15 +173,22 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         systematic_rel,
         statistical_basis,
         pass: same_aggregate && specimens.len() >= 2 && max_rel_height_diff <= TOLERANCE,
+        reference: specimens.first().map(|s| s.specimen.id.clone()).unwrap_or_default(),
         specimens,
         max_rel_height_diff,
-        wall_effect_rel: if wall_effect_rel.is_finite() { wall_effect_rel } else { 0.0 },
+        rel_height_range,
+        wall_effect_rel,
         statistical_rel,
         d_wall_mm,
         wall_coefficient_mm,
         wall_coefficient_model_mm: (1.0 - K_WALL) * d_wall_mm / 2.0,
         tolerance: TOLERANCE,
     }
+}
+
+/// The largest absolute value; 0 for none.
+fn max_abs(values: impl Iterator<Item = f64>) -> f64 {
+    values.fold(0.0, |m, v| m.max(v.abs()))
 }
 
 /// (largest − smallest) / smallest of positive heights; 0 for none.
@@ -277,6 +291,12 @@ mod tests {
         assert!(c.pass && c.same_aggregate && (c.max_rel_height_diff - 0.009).abs() < 1e-12);
         assert!((c.specimens[1].rel_height_diff - 0.009).abs() < 1e-12);
         assert!(!compare(vec![spec("a", "x", 100.0), spec("b", "x", 101.1)], 8.0).pass);
+        // reference.md §5's tolerance is on each height against the reference (the first): a
+        // cylinder 0.6 % below and a prism 0.7 % above the cube pass, though they differ by 1.3 %.
+        let c = compare(vec![spec("a", "x", 100.0), spec("b", "x", 99.4), spec("c", "x", 100.7)], 8.0);
+        assert!(c.pass && c.reference == "a" && (c.max_rel_height_diff - 0.007).abs() < 1e-12);
+        assert!((c.rel_height_range - (100.7 / 99.4 - 1.0)).abs() < 1e-12);
+        assert!(!compare(vec![spec("a", "x", 100.0), spec("b", "x", 98.9), spec("c", "x", 100.5)], 8.0).pass);
         let other = compare(vec![spec("a", "x", 100.0), spec("b", "y", 100.0)], 8.0);
         assert!(!other.pass && !other.same_aggregate);
         assert!((other.statistical_rel - 0.002 * 2f64.sqrt()).abs() < 1e-12);
@@ -315,6 +335,7 @@ mod tests {
         assert_eq!(c.statistical_basis, "replicates");
         assert!((c.statistical_rel - (2.0 * 2.5e-4 / 3.0f64).sqrt()).abs() < 1e-12);
         assert!(c.systematic_rel.abs() < 1e-12 && (c.max_rel_height_diff - 101.0 / 99.0 + 1.0).abs() < 1e-12);
+        assert!((c.rel_height_range - c.max_rel_height_diff).abs() < 1e-12);
         // Equal means: no wall layer measured (c = 0), while the model has one.
         assert!(c.wall_coefficient_mm.unwrap().abs() < 1e-12);
         assert!((c.wall_coefficient_model_mm - 0.12 * 4.0).abs() < 1e-12);

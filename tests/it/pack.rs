@@ -82,6 +82,15 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
     assert!(cmp["max_rel_height_diff"].as_f64().unwrap() <= 0.01, "{cmp}");
     assert_eq!(cmp["pass"], true);
     assert_eq!(cmp["specimens"].as_array().unwrap().len(), 3);
+    // The tolerance is on each height against the first's (reference.md §5); the spread
+    // between any two is reported beside it.
+    let h: Vec<f64> =
+        cmp["specimens"].as_array().unwrap().iter().map(|s| s["fill_height_mm"].as_f64().unwrap()).collect();
+    let from_first = h.iter().map(|x| (x / h[0] - 1.0).abs()).fold(0.0, f64::max);
+    let (lo, hi) = (h.iter().copied().fold(f64::INFINITY, f64::min), h.iter().copied().fold(0.0, f64::max));
+    assert!((cmp["max_rel_height_diff"].as_f64().unwrap() - from_first).abs() < 1e-12, "{cmp}");
+    assert!((cmp["rel_height_range"].as_f64().unwrap() - (hi / lo - 1.0)).abs() < 1e-12, "{cmp}");
+    assert_eq!(cmp["reference"], ids[0].as_str());
     // One specimen per section: the statistics come from the sub-slabs, the systematic part is
     // the whole difference.
     assert_eq!(cmp["shapes"].as_array().unwrap().len(), 3);

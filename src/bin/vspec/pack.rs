@@ -520,7 +520,10 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
                     100.0 * g.wall_effect_rel
                 );
             }
-            println!("systematic difference between the sections' means {:.3} %", 100.0 * c.systematic_rel);
+            println!(
+                "systematic difference of the sections' means from the first's {:.3} %",
+                100.0 * c.systematic_rel
+            );
         }
         if let Some(w) = c.wall_coefficient_mm {
             println!(
@@ -529,9 +532,11 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
             );
         }
         println!(
-            "largest height difference {:.3} % (tolerance {:.1} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} % (from {})",
+            "largest height difference from {} {:.3} % (tolerance {:.1} %; between any two {:.3} %): wall effect predicts {:.3} % (d_w = {:.2} mm), statistics ±{:.3} % (from {})",
+            &c.reference[..c.reference.len().min(12)],
             100.0 * c.max_rel_height_diff,
             100.0 * c.tolerance,
+            100.0 * c.rel_height_range,
             100.0 * c.wall_effect_rel,
             c.d_wall_mm,
             100.0 * c.statistical_rel,
