@@ -35,6 +35,17 @@ pub struct Specimen {
     pub phi_bulk: f64,
     /// Relative standard error of the bulk-slab fraction (statistics).
     pub phi_slab_stat_rel: f64,
+    /// The core margin m, mm: the top m of the pack is converted into height with φ_slab.
+    pub core_margin_mm: f64,
+}
+
+impl Specimen {
+    /// The statistical error of the fill height from one specimen: φ_slab's standard error
+    /// propagated to H = z_c + V_above/(A φ_slab), where only the top m (z_c = H − m) is
+    /// converted with φ_slab, so δH/H = (m/H)·δφ/φ. Checked against replicates (BENCHMARKS.md).
+    pub fn height_stat_rel(&self) -> f64 {
+        self.phi_slab_stat_rel * self.core_margin_mm / self.fill_height_mm
+    }
 }
 
 /// A specimen with its differences from the first one compared.
@@ -51,6 +62,9 @@ pub struct Compared {
     pub rel_phi_bulk_diff: f64,
     /// The wall-layer model's prediction of `rel_height_diff`.
     pub wall_effect_rel: f64,
+    /// The statistical error of this specimen's height from itself, relative
+    /// ([`Specimen::height_stat_rel`]).
+    pub height_stat_rel: f64,
 }
 
 /// The specimens of one section (same shape, area and perimeter): their mean height and spread.
@@ -104,8 +118,8 @@ pub struct Comparison {
     /// The statistical uncertainty (one standard deviation) of one specimen's height difference
     /// from another's: with replicates of every section √2 × the pooled relative standard
     /// deviation of their heights (`statistical_basis` = `replicates`); otherwise √2 × the
-    /// largest relative standard error of φ_slab from its sub-slabs (`sub-slabs`), which
-    /// overstates it (the sub-slabs are thinner than D_max; BENCHMARKS.md compares both).
+    /// largest [`Specimen::height_stat_rel`], φ_slab's standard error between four sub-slabs
+    /// propagated to the height (`sub-slabs`; BENCHMARKS.md compares it with replicates).
     pub statistical_rel: f64,
     /// `replicates` or `sub-slabs`, see `statistical_rel`.
     pub statistical_basis: &'static str,
@@ -136,6 +150,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
                 rel_area_diff: s.area_mm2 / f.area_mm2 - 1.0,
                 rel_phi_bulk_diff: s.phi_bulk / f.phi_bulk - 1.0,
                 wall_effect_rel: wall_effect(d_wall_mm, s.perimeter_mm - f.perimeter_mm, s.area_mm2),
+                height_stat_rel: s.height_stat_rel(),
                 specimen: s,
             }
         })
@@ -162,10 +177,7 @@ pub fn compare(specimens: Vec<Specimen>, d_wall_mm: f64) -> Comparison {
         });
         (2f64.sqrt() * (ss / dof).sqrt(), "replicates")
     } else {
-        (
-            2f64.sqrt() * specimens.iter().map(|s| s.specimen.phi_slab_stat_rel).fold(0.0, f64::max),
-            "sub-slabs",
-        )
+        (2f64.sqrt() * specimens.iter().map(|s| s.height_stat_rel).fold(0.0, f64::max), "sub-slabs")
     };
     Comparison {
         same_aggregate,
@@ -282,6 +294,7 @@ mod tests {
             fill_height_mm: h,
             phi_bulk: 0.65,
             phi_slab_stat_rel: 0.002,
+            core_margin_mm: 25.0,
         }
     }
 
@@ -299,7 +312,8 @@ mod tests {
         assert!(!compare(vec![spec("a", "x", 100.0), spec("b", "x", 98.9), spec("c", "x", 100.5)], 8.0).pass);
         let other = compare(vec![spec("a", "x", 100.0), spec("b", "y", 100.0)], 8.0);
         assert!(!other.pass && !other.same_aggregate);
-        assert!((other.statistical_rel - 0.002 * 2f64.sqrt()).abs() < 1e-12);
+        // φ_slab's error 0.2 % propagated: the top m = 25 mm of H = 100 mm is converted with it.
+        assert!((other.statistical_rel - 0.002 * 0.25 * 2f64.sqrt()).abs() < 1e-12);
         assert_eq!(other.statistical_basis, "sub-slabs");
     }
 

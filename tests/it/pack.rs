@@ -95,6 +95,19 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
     // the whole difference.
     assert_eq!(cmp["shapes"].as_array().unwrap().len(), 3);
     assert_eq!(cmp["statistical_basis"], "sub-slabs");
+    // φ_slab's error propagated to the height: only the top core margin is converted with it.
+    let worst = cmp["specimens"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            let rel = s["phi_slab_stat_rel"].as_f64().unwrap() * s["core_margin_mm"].as_f64().unwrap()
+                / s["fill_height_mm"].as_f64().unwrap();
+            assert!((s["height_stat_rel"].as_f64().unwrap() - rel).abs() < 1e-15, "{s}");
+            rel
+        })
+        .fold(0.0, f64::max);
+    assert!((cmp["statistical_rel"].as_f64().unwrap() - 2f64.sqrt() * worst).abs() < 1e-15, "{cmp}");
     assert_eq!(cmp["systematic_rel"], cmp["max_rel_height_diff"]);
     // The same ids on two threads, in another store.
     let (_dir2, _, two) = clones_on("2");

@@ -476,6 +476,7 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
             fill_height_mm: num(r, "fill_height_mm")?,
             phi_bulk: num(r, "phi_bulk")?,
             phi_slab_stat_rel: num(r, "phi_slab_stat_rel")?,
+            core_margin_mm: num(r, "core_margin_mm")?,
         });
     }
     let c = cavalieri::compare(specimens, d_wall);
