@@ -95,8 +95,12 @@ struct Grid {
 }
 
 impl Grid {
-    fn coord(&self, x: f64, axis: usize) -> isize {
-        ((x - self.origin[axis]) / self.cell).floor() as isize
+    /// The cell coordinate of `x` along `axis`, clamped to the grid. Truncation equals floor
+    /// here, since every value below the origin clamps to 0 either way (and `floor` is a
+    /// library call on the baseline x86-64 target).
+    #[inline(always)]
+    fn coord(&self, x: f64, axis: usize) -> usize {
+        (((x - self.origin[axis]) / self.cell) as isize).clamp(0, self.dims[axis] as isize - 1) as usize
     }
 
     fn index(&self, c: [usize; 3]) -> usize {
@@ -154,10 +158,7 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
             let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
             let mut g = Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), r_max };
             let ncell = dims[0] * dims[1] * dims[2];
-            let cell_of = |i: usize| {
-                let c = [0, 1, 2].map(|a| (g.coord(xr[i][a], a).max(0) as usize).min(dims[a] - 1));
-                g.index(c)
-            };
+            let cell_of = |i: usize| g.index([0, 1, 2].map(|a| g.coord(xr[i][a], a)));
             let mut count = vec![0u32; ncell + 1];
             let members: Vec<usize> = (0..n).filter(|&i| level[i] as usize == l).collect();
             let cells_of: Vec<usize> = members.iter().map(|&i| cell_of(i)).collect();
@@ -179,28 +180,37 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
         })
         .collect();
 
-    // Each particle's partners: same level with a larger index, and all coarser levels. Found in
-    // parallel over fixed blocks of particles into one flat buffer per block: (i, j) pairs.
+    // Each particle's partners: same level, and all coarser levels. On its own level a particle
+    // looks only forward (cells after its own in storage order, and in its own cell particles
+    // with a larger index), so each pair is met once; both ranges hold both cells, because the
+    // reach covers the pair's cut-off. Found in parallel over fixed blocks of particles into
+    // one flat buffer per block: (i, j) pairs.
     let search = |i: usize, out: &mut Vec<(u32, u32)>| {
         let a = level[i] as usize;
+        let (xi, ri) = (centre(&xr[i]), xr[i][3]);
         for (b, g) in grids.iter().enumerate().take(a + 1) {
-            let reach = xr[i][3] + g.r_max + skin;
-            let range = [0, 1, 2].map(|ax| {
-                let c0 = g.coord(xr[i][ax] - reach, ax).max(0) as usize;
-                let c1 = (g.coord(xr[i][ax] + reach, ax).max(0) as usize).min(g.dims[ax] - 1);
-                (c0.min(g.dims[ax] - 1), c1)
-            });
-            for cz in range[2].0..=range[2].1 {
-                for cy in range[1].0..=range[1].1 {
-                    for cx in range[0].0..=range[0].1 {
-                        let c = g.index([cx, cy, cz]);
-                        for &j in &g.items[g.start[c] as usize..g.start[c + 1] as usize] {
+            let reach = ri + g.r_max + skin;
+            let lo = [0, 1, 2].map(|ax| g.coord(xi[ax] - reach, ax));
+            let hi = [0, 1, 2].map(|ax| g.coord(xi[ax] + reach, ax));
+            let own = if b == a { g.index([0, 1, 2].map(|ax| g.coord(xi[ax], ax))) } else { 0 };
+            for cz in lo[2]..=hi[2] {
+                for cy in lo[1]..=hi[1] {
+                    let first = g.index([lo[0], cy, cz]);
+                    let last = g.index([hi[0], cy, cz]);
+                    // The cells of this run that lie at or after i's own (all, across levels).
+                    let from = first.max(own);
+                    if from > last {
+                        continue;
+                    }
+                    for c in from..=last {
+                        let items = &g.items[g.start[c] as usize..g.start[c + 1] as usize];
+                        for &j in items {
                             let ju = j as usize;
-                            if (b == a && ju <= i) || ju == i {
+                            if b == a && c == own && ju <= i {
                                 continue;
                             }
-                            let cut = xr[i][3] + xr[ju][3] + skin;
-                            if norm2(sub(centre(&xr[i]), centre(&xr[ju]))) < cut * cut {
+                            let cut = ri + xr[ju][3] + skin;
+                            if norm2(sub(xi, centre(&xr[ju]))) < cut * cut {
                                 out.push((i as u32, j));
                             }
                         }
