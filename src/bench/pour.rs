@@ -270,11 +270,13 @@ pub fn run(
 
 fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourReport> {
     let start = Instant::now();
-    for k in 1..=p.steps {
-        w.step()?;
-        if k % 1000 == 0 {
-            progress(k);
-        }
+    // In runs of 1000 steps, with the progress between them.
+    let mut done = 0;
+    while done < p.steps {
+        let run = (p.steps - done).min(1000);
+        w.run(run)?;
+        done += run;
+        progress(done);
     }
     let loop_s = start.elapsed().as_secs_f64();
     let n = w.len();

@@ -206,28 +206,32 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 }
 
 #[test]
-fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads() {
-    let run = |threads: usize| {
+fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs() {
+    // `batch` steps per call: 1 is `step()`; longer runs fuse one step's kick with the next
+    // one's drift, which must not change a bit (forces and torques included).
+    let run = |threads: usize, batch: u64| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| {
             let (bodies, walls) = dense(3000, 5);
             let mut w = hooke_world(bodies, &walls);
-            for _ in 0..1000 {
-                w.step().unwrap();
+            for _ in 0..1000 / batch {
+                w.run(batch).unwrap();
             }
             let bits: Vec<u64> = w
                 .bodies()
                 .iter()
-                .flat_map(|b| b.x.into_iter().chain(b.v).chain(b.w))
+                .flat_map(|b| b.x.into_iter().chain(b.v).chain(b.w).chain(b.f).chain(b.t))
                 .map(f64::to_bits)
                 .collect();
             (bits, w.diagnostics().rebuilds, w.wall_forces().to_vec())
         })
     };
-    let one = run(1);
+    let one = run(1, 1);
     assert!(one.1 > 1, "the run must rebuild its list");
-    assert_eq!(one, run(2));
-    assert_eq!(one, run(1));
+    assert_eq!(one, run(2, 1));
+    assert_eq!(one, run(1, 1));
+    assert_eq!(one, run(1, 250));
+    assert_eq!(one, run(2, 1000));
 }
 
 #[test]

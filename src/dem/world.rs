@@ -101,10 +101,6 @@ pub struct ContactState {
     pub spring: Vec3,
 }
 
-/// A chunk of particles for the gather pass: its first index, velocities, forces and the wall
-/// histories of its wall-list entries.
-type Work<'a> = (usize, &'a mut [[Vec3; 2]], &'a mut [[Vec3; 2]], &'a mut [Vec3]);
-
 /// A view of the particles in the engine's internal (space-filling-curve) order, without a copy.
 #[derive(Debug, Clone, Copy)]
 pub struct Internal<'a> {
@@ -159,6 +155,9 @@ pub struct World<L: NormalLaw> {
     wall_start: Vec<u32>,
     wall_face: Vec<u32>,
     wall_hist: Vec<Vec3>,
+    /// The particles with at least one wall-list entry, ascending: the walls pass visits only
+    /// these.
+    wall_owner: Vec<u32>,
     list: NeighbourList,
     hist: Vec<Vec3>,
     kappa: Vec<f64>,
@@ -218,6 +217,7 @@ impl<L: NormalLaw> World<L> {
             wall_start: Vec::new(),
             wall_face: Vec::new(),
             wall_hist: Vec::new(),
+            wall_owner: Vec::new(),
             list: NeighbourList::default(),
             hist: Vec::new(),
             kappa: Vec::new(),
@@ -239,7 +239,7 @@ impl<L: NormalLaw> World<L> {
             ));
         }
         world.rebuild();
-        world.forces_and_kick(0.0);
+        world.forces_and_kick(0.0, false);
         Ok(world)
     }
 
@@ -285,7 +285,7 @@ impl<L: NormalLaw> World<L> {
             self.r_min = self.r_min.min(b.r);
         }
         self.rebuild();
-        self.forces_and_kick(0.0);
+        self.forces_and_kick(0.0, false);
         Ok(())
     }
 
@@ -398,6 +398,7 @@ impl<L: NormalLaw> World<L> {
         self.wall_start = Vec::new();
         self.wall_face = Vec::new();
         self.wall_hist = Vec::new();
+        self.wall_owner = Vec::new();
         let same: Vec<u32> = (0..self.len() as u32).collect();
         self.rebuild_wall_list(&same);
         Ok(())
@@ -586,7 +587,7 @@ impl<L: NormalLaw> World<L> {
         let carried: Vec<Carried> = order.iter().map(|&k| carried[k]).collect();
         let kappa = order.iter().map(|&k| kappa[k]).collect();
         self.rebuild_from(carried, kappa);
-        self.forces_and_kick(0.0);
+        self.forces_and_kick(0.0, false);
         Ok(())
     }
 
@@ -698,6 +699,7 @@ impl<L: NormalLaw> World<L> {
         let mut start = Vec::with_capacity(n + 1);
         let mut face_of = Vec::new();
         let mut hist = Vec::new();
+        let mut owner = Vec::new();
         start.push(0u32);
         for (i, p) in self.xr.iter().enumerate() {
             let (x, r) = ([p[0], p[1], p[2]], p[3]);
@@ -716,8 +718,12 @@ impl<L: NormalLaw> World<L> {
                     hist.push(was.map_or([0.0; 3], |e| self.wall_hist[e]));
                 }
             }
+            if face_of.len() as u32 > *start.last().unwrap_or(&0) {
+                owner.push(i as u32);
+            }
             start.push(face_of.len() as u32);
         }
+        self.wall_owner = owner;
         self.wall_start = start;
         self.wall_face = face_of;
         self.wall_hist = hist;
@@ -773,17 +779,10 @@ impl<L: NormalLaw> World<L> {
         self.diag.rebuilds += 1;
     }
 
-    /// Pair forces: in parallel into slots, or, on one thread, straight into per-particle sums
-    /// in the order the parallel gather uses (partner contributions, then own row), so both
-    /// give the same bits.
-    fn pair_forces(&mut self, serial: bool) {
-        if serial {
-            self.pair_forces_serial();
-        } else {
-            self.pair_forces_parallel();
-        }
-    }
-
+    /// Pair forces on one thread, summed straight into `ft` (+ for the row owner i, − for the
+    /// partner j > i): when row i is done, particle i's sums are complete. They run in the order
+    /// of the parallel gather (gravity, the pairs where i is the partner, its own row), so both
+    /// paths give the same bits.
     fn pair_forces_serial(&mut self) {
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
@@ -806,7 +805,6 @@ impl<L: NormalLaw> World<L> {
             let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
             let (hits, ended) = rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
             broken += end_contacts(ended, None, hist, kappa, kappa_new);
-            // Row i's partners are all > i, so acc[i] is complete up to here: sum on locally.
             let [mut fi, mut ti] = acc[i];
             for &s in hits {
                 let s = s as usize;
@@ -819,7 +817,8 @@ impl<L: NormalLaw> World<L> {
                 fi = add(fi, f);
                 ti = add(ti, nxf);
             }
-            acc[i] = [fi, ti];
+            // Torque −r (n × F) for both partners of a pair.
+            acc[i] = [fi, scale(ti, -xr[i][3])];
         }
         self.diag.broken += broken;
     }
@@ -875,117 +874,106 @@ impl<L: NormalLaw> World<L> {
         self.diag.broken += broken;
     }
 
-    /// Gathers forces, adds gravity and walls, and kicks velocities by `kick`·Δt.
-    fn forces_and_kick(&mut self, kick: f64) {
-        let serial = rayon::current_num_threads() == 1;
-        self.pair_forces(serial);
+    /// Computes the forces (pairs, gravity, walls) and kicks velocities by `kick`·Δt; with
+    /// `drift`, goes on to the next step's half kick and drift (see [`World::run`]) and returns
+    /// the largest squared displacement since the last rebuild (0 without).
+    fn forces_and_kick(&mut self, kick: f64, drift: bool) -> f64 {
         let dt = self.params.dt_ms;
+        let k = Kick { kick_dt: kick * dt, half: 0.5 * dt, dt, g: self.params.gravity, drift };
+        let serial = rayon::current_num_threads() == 1;
+        if serial {
+            self.pair_forces_serial();
+        } else {
+            self.pair_forces_parallel();
+        }
+        self.gather_and_walls(serial);
+        let (v_max2, moved) = self.kick(k);
+        self.diag.v_max = v_max2.sqrt();
+        moved
+    }
+
+    /// Completes every particle's force and torque in `ft`: on several threads (not `serial`)
+    /// it gathers the pair slots (gravity, then the pairs where i is the partner, then its own
+    /// row: the order in which the serial pass has summed into `ft` already). Then it adds the
+    /// wall contacts of the particles in the wall list and records the total force on each wall
+    /// (summed over fixed chunks of particles, then over chunks in order).
+    fn gather_and_walls(&mut self, serial: bool) {
         let g = self.params.gravity;
-        let (law, tang, list, slots, faces, face_wall) =
-            (&self.law, &self.wall_tang, &self.list, &self.slots, &self.faces, &self.face_wall);
-        let (xr, mass, wall_start, wall_face) = (&self.xr, &self.mass, &self.wall_start, &self.wall_face);
+        let at = WallsOf {
+            law: &self.law,
+            tang: &self.wall_tang,
+            faces: &self.faces,
+            face_wall: &self.face_wall,
+            dt: self.params.dt_ms,
+        };
+        let (list, slots, xr, mass, vw) = (&self.list, &self.slots, &self.xr, &self.mass, &self.vw);
+        let (wall_start, wall_face, owners) = (&self.wall_start, &self.wall_face, &self.wall_owner);
         let walls = self.walls;
-        let axial = &self.axial;
         let n = xr.len();
         let wall_lens: Vec<usize> = (0..n)
             .step_by(CHUNK)
             .map(|a| (wall_start[(a + CHUNK).min(n)] - wall_start[a]) as usize)
             .collect();
         let hist_parts = split_blocks(&mut self.wall_hist, &wall_lens);
-        let work: Vec<Work<'_>> = self
-            .vw
+        let work: Vec<_> = self
+            .ft
             .chunks_mut(CHUNK)
-            .zip(self.ft.chunks_mut(CHUNK))
             .zip(hist_parts)
             .enumerate()
-            .map(|(c, ((vw, ft), wh))| (c * CHUNK, vw, ft, wh))
+            .map(|(c, (ft, wh))| (c * CHUNK, ft, wh))
             .collect();
-        let partials: Vec<(Vec<Vec3>, f64)> = work
+        let partials: Vec<Vec<Vec3>> = work
             .into_par_iter()
-            .map(|(a, vw, ft, wh)| {
+            .map(|(a, ft, wh): (usize, &mut [[Vec3; 2]], &mut [Vec3])| {
                 let mut wall_sum = vec![[0.0; 3]; walls];
-                let mut v_max2: f64 = 0.0;
-                let mut dummy = [0.0; 3];
                 let wall_base = wall_start[a] as usize;
-                for (k, (vwk, ftk)) in vw.iter_mut().zip(ft.iter_mut()).enumerate() {
+                let first = owners.partition_point(|&o| (o as usize) < a);
+                let last = owners.partition_point(|&o| (o as usize) < a + ft.len());
+                for (k, ftk) in ft.iter_mut().enumerate().filter(|_| !serial) {
                     let i = a + k;
-                    let (p, [m, inv_m, inv_i]) = (xr[i], mass[i]);
-                    let (x, r) = ([p[0], p[1], p[2]], p[3]);
-                    // Gravity, then the pairs where i is the partner, then its own row: the
-                    // order of the serial pass.
-                    let [mut f, mut tq] = if serial {
-                        *ftk
-                    } else {
-                        let (mut f, mut tq) = (scale(g, m), [0.0; 3]);
-                        for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
-                            f = sub(f, slots[s as usize].f);
-                            tq = add(tq, slots[s as usize].nxf);
-                        }
-                        for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
-                            f = add(f, slot.f);
-                            tq = add(tq, slot.nxf);
-                        }
-                        [f, tq]
-                    };
+                    let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
+                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                        f = sub(f, slots[s as usize].f);
+                        tq = add(tq, slots[s as usize].nxf);
+                    }
+                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                        f = add(f, slot.f);
+                        tq = add(tq, slot.nxf);
+                    }
                     // Torque −r (n × F) for both partners of a pair.
-                    tq = scale(tq, -r);
-                    let [v, w] = *vwk;
-                    for e in wall_start[i] as usize..wall_start[i + 1] as usize {
-                        let fi = wall_face[e] as usize;
-                        let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
-                        let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
-                            // The contact ended (or never began): no history.
-                            *xi = [0.0; 3];
-                            continue;
-                        };
-                        let vrel = sub(v, u);
-                        let geom = ContactGeom {
-                            h,
-                            dist: r - h,
-                            ri: r,
-                            rj: f64::INFINITY,
-                            m_eff: m,
-                            vn: dot(vrel, nrm),
-                            kappa: 0.0,
-                        };
-                        let fw = contact_force(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
-                        f = add(f, fw);
-                        tq = add(tq, scale(cross(nrm, fw), -r));
-                        let wi = face_wall[fi];
-                        wall_sum[wi] = sub(wall_sum[wi], fw);
-                    }
-                    *ftk = [f, tq];
-                    if kick != 0.0 {
-                        *vwk = [add(v, scale(f, kick * dt * inv_m)), add(w, scale(tq, kick * dt * inv_i))];
-                        if !axial.is_empty() && !axial[i].is_nan() {
-                            vwk[0][2] = axial[i];
-                        }
-                    }
-                    let v2 = norm2(vwk[0]);
-                    v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
+                    *ftk = [f, scale(tq, -xr[i][3])];
                 }
-                (wall_sum, v_max2)
+                for &o in &owners[first..last] {
+                    let i = o as usize;
+                    let entries = wall_start[i] as usize..wall_start[i + 1] as usize;
+                    let local = entries.start - wall_base..entries.end - wall_base;
+                    let wh = if wh.is_empty() { &mut [][..] } else { &mut wh[local] };
+                    at.add(
+                        &xr[i],
+                        &vw[i],
+                        mass[i][0],
+                        &wall_face[entries],
+                        wh,
+                        &mut ft[i - a],
+                        &mut wall_sum,
+                    );
+                }
+                wall_sum
             })
             .collect();
         self.wall_force = vec![[0.0; 3]; walls];
-        let mut v_max2: f64 = 0.0;
-        for (p, v2) in partials {
-            v_max2 = v_max2.max(v2);
+        for p in partials {
             for (w, f) in p.into_iter().enumerate() {
                 self.wall_force[w] = add(self.wall_force[w], f);
             }
         }
-        self.diag.v_max = v_max2.sqrt();
     }
 
-    /// One velocity-Verlet step. Errors if the state becomes NaN or a particle moves more than
-    /// half the smallest radius in one step (an exploding run).
-    pub fn step(&mut self) -> Result<()> {
-        let dt = self.params.dt_ms;
-        let half = 0.5 * dt;
-        let g = self.params.gravity;
+    /// The kick (and drift) of [`Kick::one`] for every particle, in parallel over chunks.
+    /// Returns the largest squared speed and squared displacement since the last rebuild.
+    fn kick(&mut self, k: Kick) -> (f64, f64) {
         let axial = &self.axial;
-        let moved: f64 = (
+        let res = (
             self.xr.par_chunks_mut(CHUNK),
             self.vw.par_chunks_mut(CHUNK),
             self.ft.par_chunks_mut(CHUNK),
@@ -995,53 +983,190 @@ impl<L: NormalLaw> World<L> {
             .into_par_iter()
             .enumerate()
             .map(|(c, (xr, vw, ft, mass, x_ref))| {
-                let mut worst: f64 = 0.0;
-                for (k, ((((p, vwk), ftk), m), x0)) in
+                let (mut v_max2, mut moved) = (0.0, 0.0);
+                for (j, ((((p, vwk), ftk), m), x0)) in
                     xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
                 {
-                    let [f, t] = *ftk;
-                    let mut v = add(vwk[0], scale(f, half * m[1]));
-                    if !axial.is_empty() && !axial[c * CHUNK + k].is_nan() {
-                        v[2] = axial[c * CHUNK + k];
-                    }
-                    *vwk = [v, add(vwk[1], scale(t, half * m[2]))];
-                    *ftk = [scale(g, m[0]), [0.0; 3]];
-                    let x = add([p[0], p[1], p[2]], scale(v, dt));
-                    *p = [x[0], x[1], x[2], p[3]];
-                    let d2 = norm2(sub(x, x0.map(f64::from)));
-                    // NaN propagates as "moved infinitely far".
-                    worst = if d2.is_nan() { f64::INFINITY } else { worst.max(d2) };
+                    let fixed = if axial.is_empty() { f64::NAN } else { axial[c * CHUNK + j] };
+                    k.one(p, vwk, ftk, m, x0, fixed, &mut v_max2, &mut moved);
                 }
-                worst
+                (v_max2, moved)
             })
-            .reduce(|| 0.0, f64::max);
-        self.ft_is_gravity = true;
-        for f in &mut self.faces {
-            f.advance(dt);
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        self.ft_is_gravity = k.drift;
+        res
+    }
+
+    /// The first half kick and the drift of every particle; returns the largest squared
+    /// displacement since the last rebuild (∞ for a NaN).
+    fn drift(&mut self) -> f64 {
+        let dt = self.params.dt_ms;
+        let k = Kick { kick_dt: 0.0, half: 0.5 * dt, dt, g: self.params.gravity, drift: true };
+        self.kick(k).1
+    }
+
+    /// One velocity-Verlet step. Errors if the state becomes NaN or a particle moves more than
+    /// half the smallest radius in one step (an exploding run).
+    pub fn step(&mut self) -> Result<()> {
+        self.run(1)
+    }
+
+    /// `steps` velocity-Verlet steps, the same bits as as many calls of [`World::step`]: between
+    /// two steps of the run the second half kick of one and the first half kick and drift of
+    /// the next are taken in one pass over the particles. After an error the state is that of
+    /// the failing step, possibly drifted on.
+    pub fn run(&mut self, steps: u64) -> Result<()> {
+        if steps == 0 {
+            return Ok(());
         }
-        if !moved.is_finite() {
-            return Err(Error::Unstable(format!(
-                "step {}: the state became NaN or infinite",
-                self.diag.steps + 1
-            )));
-        }
-        let skin = self.params.skin_mm;
-        if moved > 0.25 * skin * skin || skin == 0.0 {
-            self.rebuild();
-        }
-        self.forces_and_kick(0.5);
-        self.diag.steps += 1;
-        let r_min = self.r_min;
-        if self.diag.v_max.is_nan() || self.diag.v_max * dt > 0.5 * r_min {
-            return Err(Error::Unstable(format!(
-                "step {}: a particle moves {:.3e} mm per step (v = {:.3e} mm/ms), more than half the smallest \
-                 radius {r_min} mm: the run is unstable; reduce dt-ms or the stiffness",
-                self.diag.steps,
-                self.diag.v_max * dt,
-                self.diag.v_max
-            )));
+        let mut moved = self.drift();
+        for s in 1..=steps {
+            let dt = self.params.dt_ms;
+            for f in &mut self.faces {
+                f.advance(dt);
+            }
+            if !moved.is_finite() {
+                return Err(Error::Unstable(format!(
+                    "step {}: the state became NaN or infinite",
+                    self.diag.steps + 1
+                )));
+            }
+            let skin = self.params.skin_mm;
+            if moved > 0.25 * skin * skin || skin == 0.0 {
+                self.rebuild();
+            }
+            moved = self.forces_and_kick(0.5, s < steps);
+            self.diag.steps += 1;
+            let r_min = self.r_min;
+            if self.diag.v_max.is_nan() || self.diag.v_max * dt > 0.5 * r_min {
+                return Err(Error::Unstable(format!(
+                    "step {}: a particle moves {:.3e} mm per step (v = {:.3e} mm/ms), more than half the \
+                     smallest radius {r_min} mm: the run is unstable; reduce dt-ms or the stiffness",
+                    self.diag.steps,
+                    self.diag.v_max * dt,
+                    self.diag.v_max
+                )));
+            }
         }
         Ok(())
+    }
+}
+
+/// What a particle's kick and drift need besides its own state.
+#[derive(Clone, Copy)]
+struct Kick {
+    /// The kick's share of the step times Δt (Δt/2 for the second half kick, 0 for none), ms.
+    kick_dt: f64,
+    /// Δt/2 and Δt, ms.
+    half: f64,
+    dt: f64,
+    /// Gravity, mm/ms².
+    g: Vec3,
+    /// Whether the next step's half kick and drift follow the kick.
+    drift: bool,
+}
+
+impl Kick {
+    /// One particle: v += F/m·`kick_dt`, ω += T/I·`kick_dt` (a prescribed axial velocity
+    /// `fixed` wins, NaN: free), the running maximum of |v|² in `v_max2`; with `drift`, then
+    /// v += F/m·Δt/2, ω += T/I·Δt/2, x += vΔt, `ft` reset to gravity for the next force pass and
+    /// the squared displacement from the rebuild reference `x0` in the running maximum `moved`.
+    /// A NaN counts as infinitely large. Works on copies, each record stored once: a load
+    /// that straddles two recent stores to a record cannot be forwarded and stalls.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn one(
+        &self,
+        p: &mut [f64; 4],
+        vwk: &mut [Vec3; 2],
+        ftk: &mut [Vec3; 2],
+        m: &[f64; 3],
+        x0: &[f32; 3],
+        fixed: f64,
+        v_max2: &mut f64,
+        moved: &mut f64,
+    ) {
+        let [mut v, mut w] = *vwk;
+        let [f, t] = *ftk;
+        if self.kick_dt != 0.0 {
+            (v, w) = (add(v, scale(f, self.kick_dt * m[1])), add(w, scale(t, self.kick_dt * m[2])));
+            if !fixed.is_nan() {
+                v[2] = fixed;
+            }
+        }
+        let v2 = norm2(v);
+        *v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
+        if self.drift {
+            v = add(v, scale(f, self.half * m[1]));
+            if !fixed.is_nan() {
+                v[2] = fixed;
+            }
+            w = add(w, scale(t, self.half * m[2]));
+            *ftk = [scale(self.g, m[0]), [0.0; 3]];
+            let x = add([p[0], p[1], p[2]], scale(v, self.dt));
+            *p = [x[0], x[1], x[2], p[3]];
+            let d2 = norm2(sub(x, x0.map(f64::from)));
+            *moved = if d2.is_nan() { f64::INFINITY } else { moved.max(d2) };
+        }
+        *vwk = [v, w];
+    }
+}
+
+/// What the wall contacts of a particle need: the wall law, the faces and the wall each
+/// belongs to, and Δt.
+struct WallsOf<'a, L: NormalLaw> {
+    law: &'a L,
+    tang: &'a Tangential,
+    faces: &'a [Face],
+    face_wall: &'a [usize],
+    dt: f64,
+}
+
+impl<L: NormalLaw> WallsOf<'_, L> {
+    /// Adds to `fti` (force, torque) the contacts of a particle (centre and radius `p`,
+    /// velocities `vw`, mass `m`) with the faces `entries` of its wall list, whose springs are
+    /// `wh` (empty without springs), and the reactions to `wall_sum`.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn add(
+        &self,
+        p: &[f64; 4],
+        vw: &[Vec3; 2],
+        m: f64,
+        entries: &[u32],
+        wh: &mut [Vec3],
+        fti: &mut [Vec3; 2],
+        wall_sum: &mut [Vec3],
+    ) {
+        let (x, r) = ([p[0], p[1], p[2]], p[3]);
+        let [v, w] = *vw;
+        let [mut f, mut tq] = *fti;
+        let mut dummy = [0.0; 3];
+        for (e, &fi) in entries.iter().enumerate() {
+            let fi = fi as usize;
+            let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e] };
+            let Some((h, nrm, u)) = self.faces[fi].contact(x, r) else {
+                // The contact ended (or never began): no history.
+                *xi = [0.0; 3];
+                continue;
+            };
+            let vrel = sub(v, u);
+            let geom = ContactGeom {
+                h,
+                dist: r - h,
+                ri: r,
+                rj: f64::INFINITY,
+                m_eff: m,
+                vn: dot(vrel, nrm),
+                kappa: 0.0,
+            };
+            let fw = contact_force(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
+            f = add(f, fw);
+            tq = add(tq, scale(cross(nrm, fw), -r));
+            let wi = self.face_wall[fi];
+            wall_sum[wi] = sub(wall_sum[wi], fw);
+        }
+        *fti = [f, tq];
     }
 }
 
