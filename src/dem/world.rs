@@ -983,14 +983,14 @@ impl<L: NormalLaw> World<L> {
             .into_par_iter()
             .enumerate()
             .map(|(c, (xr, vw, ft, mass, x_ref))| {
-                let (mut v_max2, mut moved) = (0.0, 0.0);
-                for (j, ((((p, vwk), ftk), m), x0)) in
-                    xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
-                {
-                    let fixed = if axial.is_empty() { f64::NAN } else { axial[c * CHUNK + j] };
-                    k.one(p, vwk, ftk, m, x0, fixed, &mut v_max2, &mut moved);
+                let axial = if axial.is_empty() { &[][..] } else { &axial[c * CHUNK..c * CHUNK + xr.len()] };
+                // Each uniform choice its own loop, so that the loop bodies have no branch.
+                match (axial.is_empty(), k.kick_dt != 0.0, k.drift) {
+                    (true, true, true) => k.chunk::<false, true, true>(xr, vw, ft, mass, x_ref, axial),
+                    (true, true, false) => k.chunk::<false, true, false>(xr, vw, ft, mass, x_ref, axial),
+                    (true, false, true) => k.chunk::<false, false, true>(xr, vw, ft, mass, x_ref, axial),
+                    _ => k.chunk::<true, true, true>(xr, vw, ft, mass, x_ref, axial),
                 }
-                (v_max2, moved)
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         self.ft_is_gravity = k.drift;
@@ -1067,48 +1067,82 @@ struct Kick {
 }
 
 impl Kick {
-    /// One particle: v += F/m·`kick_dt`, ω += T/I·`kick_dt` (a prescribed axial velocity
-    /// `fixed` wins, NaN: free), the running maximum of |v|² in `v_max2`; with `drift`, then
-    /// v += F/m·Δt/2, ω += T/I·Δt/2, x += vΔt, `ft` reset to gravity for the next force pass and
-    /// the squared displacement from the rebuild reference `x0` in the running maximum `moved`.
-    /// A NaN counts as infinitely large. Works on copies, each record stored once: a load
-    /// that straddles two recent stores to a record cannot be forwarded and stalls.
+    /// [`Kick::one`] over a chunk of particles, with the choices made at compile time: `AXIAL`
+    /// (read prescribed axial velocities from `axial`), `KICK` (`kick_dt` ≠ 0) and `DRIFT`;
+    /// the general case `<true, true, true>` reads them at run time. Returns the largest
+    /// squared speed and squared displacement (∞ if any is NaN).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn one(
+    fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(
         &self,
+        xr: &mut [[f64; 4]],
+        vw: &mut [[Vec3; 2]],
+        ft: &mut [[Vec3; 2]],
+        mass: &[[f64; 3]],
+        x_ref: &[[f32; 3]],
+        axial: &[f64],
+    ) -> (f64, f64) {
+        let (mut v_max2, mut moved, mut nan) = (0.0, 0.0, false);
+        let (kick, drift) = if AXIAL { (self.kick_dt != 0.0, self.drift) } else { (KICK, DRIFT) };
+        for (j, ((((p, vwk), ftk), m), x0)) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
+        {
+            let fixed = if AXIAL && !axial.is_empty() { axial[j] } else { f64::NAN };
+            let (v2, d2) = self.one::<AXIAL>(kick, drift, p, vwk, ftk, m, x0, fixed);
+            // A comparison skips a NaN; the flag remembers it.
+            nan |= v2.is_nan() | d2.is_nan();
+            if v2 > v_max2 {
+                v_max2 = v2;
+            }
+            if d2 > moved {
+                moved = d2;
+            }
+        }
+        if nan { (f64::INFINITY, f64::INFINITY) } else { (v_max2, moved) }
+    }
+
+    /// One particle: with `kick`, v += F/m·`kick_dt`, ω += T/I·`kick_dt` (a prescribed axial
+    /// velocity `fixed` wins, NaN: free); with `drift`, then v += F/m·Δt/2, ω += T/I·Δt/2, x += vΔt and
+    /// `ft` reset to gravity for the next force pass. Returns |v|² after the kick and the
+    /// squared displacement from the rebuild reference `x0` (0 without `drift`). Works on
+    /// copies, each record stored once: a load that straddles two recent stores to a record
+    /// cannot be forwarded and stalls. `AXIAL`: whether `fixed` may be a number; `kick`:
+    /// whether `kick_dt` ≠ 0.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn one<const AXIAL: bool>(
+        &self,
+        kick: bool,
+        drift: bool,
         p: &mut [f64; 4],
         vwk: &mut [Vec3; 2],
         ftk: &mut [Vec3; 2],
         m: &[f64; 3],
         x0: &[f32; 3],
         fixed: f64,
-        v_max2: &mut f64,
-        moved: &mut f64,
-    ) {
+    ) -> (f64, f64) {
         let [mut v, mut w] = *vwk;
         let [f, t] = *ftk;
-        if self.kick_dt != 0.0 {
+        if kick {
             (v, w) = (add(v, scale(f, self.kick_dt * m[1])), add(w, scale(t, self.kick_dt * m[2])));
-            if !fixed.is_nan() {
+            if AXIAL && !fixed.is_nan() {
                 v[2] = fixed;
             }
         }
         let v2 = norm2(v);
-        *v_max2 = if v2.is_nan() { f64::INFINITY } else { v_max2.max(v2) };
-        if self.drift {
+        let mut d2 = 0.0;
+        if drift {
             v = add(v, scale(f, self.half * m[1]));
-            if !fixed.is_nan() {
+            if AXIAL && !fixed.is_nan() {
                 v[2] = fixed;
             }
             w = add(w, scale(t, self.half * m[2]));
             *ftk = [scale(self.g, m[0]), [0.0; 3]];
             let x = add([p[0], p[1], p[2]], scale(v, self.dt));
             *p = [x[0], x[1], x[2], p[3]];
-            let d2 = norm2(sub(x, x0.map(f64::from)));
-            *moved = if d2.is_nan() { f64::INFINITY } else { moved.max(d2) };
+            d2 = norm2(sub(x, x0.map(f64::from)));
         }
         *vwk = [v, w];
+        (v2, d2)
     }
 }
 
