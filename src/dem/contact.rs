@@ -11,11 +11,78 @@ pub(crate) struct Slot {
     pub(crate) nxf: Vec3,
 }
 
+/// The uniform choices of the contact kernel: which tangential terms act and whether m_eff is
+/// needed. [`Runtime`] reads them from the laws; a pass over many contacts may instead run with
+/// a set fixed at compile time ([`SpringOnly`]) when the laws match it, so that its loop has
+/// no branch on them. Either way the arithmetic is the same, operation for operation.
+pub(crate) trait Modes {
+    /// A tangential spring with history (k_t > 0).
+    fn spring(t: &Tangential) -> bool;
+    /// Viscous tangential damping (γ∥ > 0).
+    fn viscous(t: &Tangential) -> bool;
+    /// The relative damping of eq 22 (γ > 0).
+    fn relative(t: &Tangential) -> bool;
+    /// Whether anything reads m_eff.
+    fn mass<L: NormalLaw>(law: &L, t: &Tangential) -> bool;
+}
+
+/// The choices read at run time.
+pub(crate) struct Runtime;
+
+impl Modes for Runtime {
+    #[inline(always)]
+    fn spring(t: &Tangential) -> bool {
+        t.kt_n_per_mm > 0.0
+    }
+    #[inline(always)]
+    fn viscous(t: &Tangential) -> bool {
+        t.gamma_t_per_ms > 0.0
+    }
+    #[inline(always)]
+    fn relative(t: &Tangential) -> bool {
+        t.gamma_rel_per_ms > 0.0
+    }
+    #[inline(always)]
+    fn mass<L: NormalLaw>(law: &L, t: &Tangential) -> bool {
+        law.uses_mass() || t.gamma_t_per_ms != 0.0 || t.gamma_rel_per_ms != 0.0
+    }
+}
+
+/// A tangential spring with a Coulomb limit and no damping beside the normal law's, which
+/// does not read m_eff: the Hooke law of comparisons with other DEM codes.
+pub(crate) struct SpringOnly;
+
+impl SpringOnly {
+    /// Whether these laws are exactly this case.
+    pub(crate) fn matches<L: NormalLaw>(law: &L, t: &Tangential) -> bool {
+        Runtime::spring(t) && !Runtime::relative(t) && !Runtime::mass(law, t)
+    }
+}
+
+impl Modes for SpringOnly {
+    #[inline(always)]
+    fn spring(_: &Tangential) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn viscous(_: &Tangential) -> bool {
+        false
+    }
+    #[inline(always)]
+    fn relative(_: &Tangential) -> bool {
+        false
+    }
+    #[inline(always)]
+    fn mass<L: NormalLaw>(_: &L, _: &Tangential) -> bool {
+        false
+    }
+}
+
 /// Contact geometry and tangential update shared by pairs and walls: returns the force on
 /// particle i and updates the spring `xi`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn contact_force<L: NormalLaw>(
+pub(crate) fn contact_force<L: NormalLaw, M: Modes>(
     law: &L,
     tang: &Tangential,
     g: &ContactGeom,
@@ -30,7 +97,7 @@ pub(crate) fn contact_force<L: NormalLaw>(
     // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
     let vc = sub(vrel, cross(spin, n));
     let vt = sub(vc, scale(n, dot(vc, n)));
-    if tang.kt_n_per_mm > 0.0 {
+    if M::spring(tang) {
         let mut s = sub(*xi, scale(n, dot(*xi, n)));
         s = add(s, scale(vt, dt));
         let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
@@ -45,7 +112,7 @@ pub(crate) fn contact_force<L: NormalLaw>(
         }
         *xi = s;
         force = add(force, ft);
-    } else if tang.gamma_t_per_ms > 0.0 {
+    } else if M::viscous(tang) {
         let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
         let limit = tang.mu * (f_n + cohesion).abs();
         if tang.mu > 0.0 && norm2(ft) > limit * limit {
@@ -68,7 +135,7 @@ pub(crate) struct Side<'a> {
 /// The force on `bi` from `bj` and n × F, for a pair that touches (see [`touching_in_row`]);
 /// updates the pair's tangential spring `xi`.
 #[inline(always)]
-pub(crate) fn pair_kernel<L: NormalLaw>(
+pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     law: &L,
     tang: &Tangential,
     bi: Side<'_>,
@@ -91,7 +158,7 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
         rj: pj[3],
         // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it. Two driven
         // particles (1/m = 0, moving together in one grip) get no damping between them.
-        m_eff: if law.uses_mass() || tang.gamma_t_per_ms != 0.0 || tang.gamma_rel_per_ms != 0.0 {
+        m_eff: if M::mass(law, tang) {
             let s = bi.inv_m + bj.inv_m;
             if s > 0.0 { 1.0 / s } else { 0.0 }
         } else {
@@ -101,8 +168,8 @@ pub(crate) fn pair_kernel<L: NormalLaw>(
         kappa,
     };
     let spin = add(scale(wi, pi[3]), scale(wj, pj[3]));
-    let mut f = contact_force(law, tang, &g, n, vrel, spin, xi, dt);
-    if tang.gamma_rel_per_ms > 0.0 {
+    let mut f = contact_force::<L, M>(law, tang, &g, n, vrel, spin, xi, dt);
+    if M::relative(tang) {
         f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
     }
     (f, cross(n, f))

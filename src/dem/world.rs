@@ -11,7 +11,7 @@
 
 use rayon::prelude::*;
 
-use super::contact::{RowSorter, Side, Slot, contact_force, end_contacts, pair_kernel};
+use super::contact::{Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
 use super::slices::{permute_in_place, split_blocks};
@@ -783,7 +783,7 @@ impl<L: NormalLaw> World<L> {
     /// partner j > i): when row i is done, particle i's sums are complete. They run in the order
     /// of the parallel gather (gravity, the pairs where i is the partner, its own row), so both
     /// paths give the same bits.
-    fn pair_forces_serial(&mut self) {
+    fn pair_forces_serial<M: Modes>(&mut self) {
         let dt = self.params.dt_ms;
         let g = self.params.gravity;
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
@@ -809,10 +809,10 @@ impl<L: NormalLaw> World<L> {
             for &s in hits {
                 let s = s as usize;
                 let j = list.partner[s] as usize;
-                let xi = if hist.is_empty() { &mut dummy } else { &mut hist[s] };
+                let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
                 let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                let (f, nxf) = pair_kernel(law, tang, bi, bj, xi, kap, dt);
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, xi, kap, dt);
                 acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
                 fi = add(fi, f);
                 ti = add(ti, nxf);
@@ -823,7 +823,7 @@ impl<L: NormalLaw> World<L> {
         self.diag.broken += broken;
     }
 
-    fn pair_forces_parallel(&mut self) {
+    fn pair_forces_parallel<M: Modes>(&mut self) {
         let dt = self.params.dt_ms;
         self.list.index_partners();
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
@@ -861,10 +861,10 @@ impl<L: NormalLaw> World<L> {
                     for &k in hits {
                         let k = k as usize;
                         let j = list.partner[k + base] as usize;
-                        let xi = if hist.is_empty() { &mut dummy } else { &mut hist[k] };
+                        let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
                         let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        let (f, nxf) = pair_kernel(law, tang, bi, bj, xi, kap, dt);
+                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, xi, kap, dt);
                         slots[k] = Slot { f, nxf };
                     }
                 }
@@ -881,10 +881,11 @@ impl<L: NormalLaw> World<L> {
         let dt = self.params.dt_ms;
         let k = Kick { kick_dt: kick * dt, half: 0.5 * dt, dt, g: self.params.gravity, drift };
         let serial = rayon::current_num_threads() == 1;
-        if serial {
-            self.pair_forces_serial();
-        } else {
-            self.pair_forces_parallel();
+        match (serial, SpringOnly::matches(&self.law, &self.tang)) {
+            (true, true) => self.pair_forces_serial::<SpringOnly>(),
+            (true, false) => self.pair_forces_serial::<Runtime>(),
+            (false, true) => self.pair_forces_parallel::<SpringOnly>(),
+            (false, false) => self.pair_forces_parallel::<Runtime>(),
         }
         self.gather_and_walls(serial);
         let (v_max2, moved) = self.kick(k);
@@ -1194,7 +1195,7 @@ impl<L: NormalLaw> WallsOf<'_, L> {
                 vn: dot(vrel, nrm),
                 kappa: 0.0,
             };
-            let fw = contact_force(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
+            let fw = contact_force::<L, Runtime>(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
             f = add(f, fw);
             tq = add(tq, scale(cross(nrm, fw), -r));
             let wi = self.face_wall[fi];
