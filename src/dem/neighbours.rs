@@ -84,13 +84,16 @@ impl NeighbourList {
     }
 }
 
-/// One level's grid: cells of width `cell` from `origin`, particles counting-sorted by cell.
+/// One level's grid: cells of width `cell` from `origin`, particles counting-sorted by cell
+/// (`items`, with their centres and radii beside them in `pts`, so that a search reads
+/// memory in order).
 struct Grid {
     origin: Vec3,
     cell: f64,
     dims: [usize; 3],
     start: Vec<u32>,
     items: Vec<u32>,
+    pts: Vec<[f64; 4]>,
     r_max: f64,
 }
 
@@ -101,6 +104,13 @@ impl Grid {
     #[inline(always)]
     fn coord(&self, x: f64, axis: usize) -> usize {
         (((x - self.origin[axis]) / self.cell) as isize).clamp(0, self.dims[axis] as isize - 1) as usize
+    }
+
+    /// The cell coordinates of the point `x` + (`shift`, `shift`, `shift`), clamped (written
+    /// out: an array `map` here is not inlined).
+    #[inline(always)]
+    fn cell(&self, x: Vec3, shift: f64) -> [usize; 3] {
+        [self.coord(x[0] + shift, 0), self.coord(x[1] + shift, 1), self.coord(x[2] + shift, 2)]
     }
 
     fn index(&self, c: [usize; 3]) -> usize {
@@ -156,9 +166,10 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
                 cell *= 1.5;
             }
             let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
-            let mut g = Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), r_max };
+            let mut g =
+                Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), pts: Vec::new(), r_max };
             let ncell = dims[0] * dims[1] * dims[2];
-            let cell_of = |i: usize| g.index([0, 1, 2].map(|a| g.coord(xr[i][a], a)));
+            let cell_of = |i: usize| g.index(g.cell(centre(&xr[i]), 0.0));
             let mut count = vec![0u32; ncell + 1];
             let members: Vec<usize> = (0..n).filter(|&i| level[i] as usize == l).collect();
             let cells_of: Vec<usize> = members.iter().map(|&i| cell_of(i)).collect();
@@ -174,6 +185,7 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
                 items[fill[c] as usize] = i as u32;
                 fill[c] += 1;
             }
+            g.pts = items.iter().map(|&i| xr[i as usize]).collect();
             g.start = count;
             g.items = items;
             g
@@ -190,30 +202,38 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
         let (xi, ri) = (centre(&xr[i]), xr[i][3]);
         for (b, g) in grids.iter().enumerate().take(a + 1) {
             let reach = ri + g.r_max + skin;
-            let lo = [0, 1, 2].map(|ax| g.coord(xi[ax] - reach, ax));
-            let hi = [0, 1, 2].map(|ax| g.coord(xi[ax] + reach, ax));
-            let own = if b == a { g.index([0, 1, 2].map(|ax| g.coord(xi[ax], ax))) } else { 0 };
+            let (lo, hi) = (g.cell(xi, -reach), g.cell(xi, reach));
+            let own = if b == a { g.index(g.cell(xi, 0.0)) } else { 0 };
             for cz in lo[2]..=hi[2] {
                 for cy in lo[1]..=hi[1] {
                     let first = g.index([lo[0], cy, cz]);
                     let last = g.index([hi[0], cy, cz]);
-                    // The cells of this run that lie at or after i's own (all, across levels).
+                    // The cells of this run that lie at or after i's own (all, across levels):
+                    // one range of `items`, since they are sorted by cell.
                     let from = first.max(own);
                     if from > last {
                         continue;
                     }
-                    for c in from..=last {
-                        let items = &g.items[g.start[c] as usize..g.start[c + 1] as usize];
-                        for &j in items {
-                            let ju = j as usize;
-                            if b == a && c == own && ju <= i {
-                                continue;
-                            }
-                            let cut = ri + xr[ju][3] + skin;
-                            if norm2(sub(xi, centre(&xr[ju]))) < cut * cut {
-                                out.push((i as u32, j));
+                    let (mut k0, k1) = (g.start[from] as usize, g.start[last + 1] as usize);
+                    let mut close = |k: usize| {
+                        let p = &g.pts[k];
+                        let cut = ri + p[3] + skin;
+                        if norm2(sub(xi, centre(p))) < cut * cut {
+                            out.push((i as u32, g.items[k]));
+                        }
+                    };
+                    if b == a && from == own {
+                        // In its own cell only the particles after i.
+                        let own_end = g.start[own + 1] as usize;
+                        for k in k0..own_end {
+                            if g.items[k] as usize > i {
+                                close(k);
                             }
                         }
+                        k0 = own_end;
+                    }
+                    for k in k0..k1 {
+                        close(k);
                     }
                 }
             }
@@ -281,7 +301,8 @@ pub fn morton_order(x: &[[f64; 4]], cell: f64, tie: &[u32]) -> Vec<u32> {
         .iter()
         .enumerate()
         .map(|(k, p)| {
-            let c = [0, 1, 2].map(|a| (((p[a] - lo[a]) / cell).max(0.0) as u64).min(0x1f_ffff));
+            let c = |a: usize| (((p[a] - lo[a]) / cell).max(0.0) as u64).min(0x1f_ffff);
+            let c = [c(0), c(1), c(2)];
             (spread(c[0]) | spread(c[1]) << 1 | spread(c[2]) << 2, tie[k], k as u32)
         })
         .collect();

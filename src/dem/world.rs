@@ -11,7 +11,9 @@
 
 use rayon::prelude::*;
 
-use super::contact::{Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel};
+use super::contact::{
+    Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
+};
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
 use super::slices::{permute_in_place, split_blocks};
@@ -543,7 +545,7 @@ impl<L: NormalLaw> World<L> {
 
     /// The contacts that touch now, with κ and spring, sorted by ids.
     pub fn contact_states(&self) -> Vec<ContactState> {
-        let (carried, kappa) = self.carried();
+        let (carried, kappa) = self.carried(true);
         carried
             .iter()
             .enumerate()
@@ -650,9 +652,10 @@ impl<L: NormalLaw> World<L> {
         worst
     }
 
-    /// The contacts that touched at the last force pass, by particle ids, sorted: what a
-    /// rebuild carries over (a listed pair that does not touch has no history to keep).
-    fn carried(&self) -> (Vec<Carried>, Vec<f64>) {
+    /// The contacts that touched at the last force pass, by particle ids, sorted by them if
+    /// `sorted`: what a rebuild carries over (a listed pair that does not touch has no history
+    /// to keep).
+    fn carried(&self, sorted: bool) -> (Vec<Carried>, Vec<f64>) {
         let list = &self.list;
         let mut out = Vec::new();
         // Rows of the particles the list was built for (particles added since have none).
@@ -668,7 +671,9 @@ impl<L: NormalLaw> World<L> {
                 out.push((Carried { ids, hist }, if self.track_kappa { self.kappa[s] } else { 0.0 }));
             }
         }
-        out.sort_unstable_by_key(|c| c.0.ids);
+        if sorted {
+            out.sort_unstable_by_key(|c| c.0.ids);
+        }
         let kappa = if self.track_kappa { out.iter().map(|c| c.1).collect() } else { Vec::new() };
         (out.into_iter().map(|c| c.0).collect(), kappa)
     }
@@ -731,11 +736,11 @@ impl<L: NormalLaw> World<L> {
 
     fn rebuild(&mut self) {
         // Keep only what touches, then free the old list before the new one is made.
-        let (carried, carried_kappa) = self.carried();
+        let (carried, carried_kappa) = self.carried(false);
         self.rebuild_from(carried, carried_kappa);
     }
 
-    /// Rebuilds the lists, giving the pairs in `carried` (sorted by ids; κ in `carried_kappa`
+    /// Rebuilds the lists, giving the pairs in `carried` (distinct; κ in `carried_kappa`
     /// when κ is tracked) their state.
     fn rebuild_from(&mut self, carried: Vec<Carried>, carried_kappa: Vec<f64>) {
         self.slots = Vec::new();
@@ -756,19 +761,22 @@ impl<L: NormalLaw> World<L> {
         let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
         let mut touch = vec![0u8; m];
         if !carried.is_empty() {
-            for i in 0..self.len() {
-                for s in new.row_start[i] as usize..new.row_start[i + 1] as usize {
-                    let (a, b) = (self.id[i], self.id[new.partner[s] as usize]);
-                    let (ids, sign) = if a < b { ((a, b), 1.0) } else { ((b, a), -1.0) };
-                    if let Ok(k) = carried.binary_search_by_key(&ids, |c| c.ids) {
-                        touch[s] = 1;
-                        if self.track_history {
-                            hist[s] = scale(carried[k].hist, sign);
-                        }
-                        if self.track_kappa {
-                            kappa[s] = carried_kappa[k];
-                        }
-                    }
+            // Each carried pair finds its slot in the short row of its lower internal index.
+            let mut at = vec![0u32; self.len()];
+            for (k, &id) in self.id.iter().enumerate() {
+                at[id as usize] = k as u32;
+            }
+            for (k, c) in carried.iter().enumerate() {
+                let (a, b) = (at[c.ids.0 as usize], at[c.ids.1 as usize]);
+                // The spring is kept from the lower id's side: it flips when that is the partner.
+                let (row, other, sign) = if a < b { (a, b, 1.0) } else { (b, a, -1.0) };
+                let Some(s) = new.slot(row as usize, other) else { continue };
+                touch[s] = 1;
+                if self.track_history {
+                    hist[s] = scale(c.hist, sign);
+                }
+                if self.track_kappa {
+                    kappa[s] = carried_kappa[k];
                 }
             }
         }
@@ -1195,7 +1203,8 @@ impl<L: NormalLaw> WallsOf<'_, L> {
                 vn: dot(vrel, nrm),
                 kappa: 0.0,
             };
-            let fw = contact_force::<L, Runtime>(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
+            let fw =
+                contact_force::<L, Runtime>(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
             f = add(f, fw);
             tq = add(tq, scale(cross(nrm, fw), -r));
             let wi = self.face_wall[fi];
