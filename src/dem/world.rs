@@ -3,11 +3,13 @@
 //!
 //! Each step: (1) half kick and drift of every particle; (2) if some particle moved more than
 //! half the skin since the last build, rebuild the neighbour list, carrying tangential history
-//! and κ over; (3) every listed pair computes its force once, in parallel, into its own slot;
-//! (4) every particle gathers its slots (+ as row owner, − as partner) in a fixed order, adds
-//! gravity and its wall contacts, and takes the second half kick. Wall forces are summed over
-//! fixed chunks of particles, then over chunks in order. No atomics, no thread-dependent
-//! reductions.
+//! and κ over; (3) every listed pair computes its force once: on one thread summed straight
+//! into the two particles' sums, on several in parallel into its own slot, which (4) every
+//! particle then gathers (+ as row owner, − as partner) in the same fixed order; (5) the
+//! particles in the wall list add their wall contacts; (6) the second half kick. Wall forces
+//! are summed over fixed chunks of particles, then over chunks in order. No atomics, no
+//! thread-dependent reductions. [`World::run`] takes (6) of one step and (1) of the next in one
+//! pass, with the same bits as single steps.
 
 use rayon::prelude::*;
 
