@@ -1,7 +1,7 @@
 //! Engine tests against closed-form mechanics: restitution, equilibrium overlap, the 5/7 rolling
 //! law, momentum conservation, wall forces, brute-force contact sets and determinism.
 
-use super::vec3::{norm2, sub};
+use super::vec3::{Vec3, norm2, sub};
 use super::world::ContactState;
 use super::*;
 use crate::geometry::sphere_volume;
@@ -205,33 +205,54 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
     }
 }
 
-#[test]
-fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs() {
-    // `batch` steps per call: 1 is `step()`; longer runs fuse one step's kick with the next
-    // one's drift, which must not change a bit (forces and torques included).
-    let run = |threads: usize, batch: u64| {
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| {
-            let (bodies, walls) = dense(3000, 5);
+/// The state after 1000 dense steps taken `batch` at a time on `threads` threads: every bit of
+/// positions, velocities, forces and torques, the rebuild count and the wall forces. `volume`:
+/// the volume law with every damping term and the lowest layer driven axially (the kernel's
+/// and the kick's choices read at run time); otherwise the spring-only Hooke law (fixed at
+/// compile time).
+fn dense_state(threads: usize, batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    pool.install(|| {
+        let (bodies, walls) = dense(3000, 5);
+        let bits = |bodies: Vec<Body>| -> Vec<u64> {
+            bodies
+                .iter()
+                .flat_map(|b| b.x.into_iter().chain(b.v).chain(b.w).chain(b.f).chain(b.t))
+                .map(f64::to_bits)
+                .collect()
+        };
+        if volume {
+            let low: Vec<bool> = bodies.iter().map(|b| b.x[2] < 4.9).collect();
+            let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1 };
+            let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.4, gamma_t_per_ms: 0.1, gamma_rel_per_ms: 0.05 };
+            let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
+            w.drive_axial(&low, 0.01);
+            for _ in 0..1000 / batch {
+                w.run(batch).unwrap();
+            }
+            (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
+        } else {
             let mut w = hooke_world(bodies, &walls);
             for _ in 0..1000 / batch {
                 w.run(batch).unwrap();
             }
-            let bits: Vec<u64> = w
-                .bodies()
-                .iter()
-                .flat_map(|b| b.x.into_iter().chain(b.v).chain(b.w).chain(b.f).chain(b.t))
-                .map(f64::to_bits)
-                .collect();
-            (bits, w.diagnostics().rebuilds, w.wall_forces().to_vec())
-        })
-    };
-    let one = run(1, 1);
-    assert!(one.1 > 1, "the run must rebuild its list");
-    assert_eq!(one, run(2, 1));
-    assert_eq!(one, run(1, 1));
-    assert_eq!(one, run(1, 250));
-    assert_eq!(one, run(2, 1000));
+            (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
+        }
+    })
+}
+
+#[test]
+fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs() {
+    // `batch` steps per call: 1 is `step()`; longer runs fuse one step's kick with the next
+    // one's drift, which must not change a bit.
+    for volume in [false, true] {
+        let one = dense_state(1, 1, volume);
+        assert!(one.1 > 1, "the run must rebuild its list (volume law: {volume})");
+        assert_eq!(one, dense_state(2, 1, volume), "2 threads (volume law: {volume})");
+        assert_eq!(one, dense_state(1, 1, volume), "rerun (volume law: {volume})");
+        assert_eq!(one, dense_state(1, 250, volume), "runs of 250 (volume law: {volume})");
+        assert_eq!(one, dense_state(2, 1000, volume), "one run on 2 threads (volume law: {volume})");
+    }
 }
 
 #[test]

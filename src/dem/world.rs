@@ -402,7 +402,6 @@ impl<L: NormalLaw> World<L> {
         self.wall_start = Vec::new();
         self.wall_face = Vec::new();
         self.wall_hist = Vec::new();
-        self.wall_owner = Vec::new();
         let same: Vec<u32> = (0..self.len() as u32).collect();
         self.rebuild_wall_list(&same);
         Ok(())
@@ -569,7 +568,8 @@ impl<L: NormalLaw> World<L> {
     }
 
     /// Restores stored contact states (see [`World::contact_states`]): the listed pairs that
-    /// touch get their κ and spring; the forces are recomputed. Refuses ids out of range.
+    /// touch get their κ and spring (a pair given twice: the later one); the forces are
+    /// recomputed. Refuses ids out of range.
     pub fn restore_contacts(&mut self, states: &[ContactState]) -> Result<()> {
         let n = self.len() as u32;
         let mut carried = Vec::with_capacity(states.len());
@@ -586,10 +586,6 @@ impl<L: NormalLaw> World<L> {
             carried.push(Carried { ids: (c.i, c.j), hist: c.spring });
             kappa.push(c.kappa);
         }
-        let mut order: Vec<usize> = (0..carried.len()).collect();
-        order.sort_unstable_by_key(|&k| carried[k].ids);
-        let carried: Vec<Carried> = order.iter().map(|&k| carried[k]).collect();
-        let kappa = order.iter().map(|&k| kappa[k]).collect();
         self.rebuild_from(carried, kappa);
         self.forces_and_kick(0.0, false);
         Ok(())
@@ -742,7 +738,8 @@ impl<L: NormalLaw> World<L> {
         self.rebuild_from(carried, carried_kappa);
     }
 
-    /// Rebuilds the lists, giving the pairs in `carried` (distinct; κ in `carried_kappa`
+    /// Rebuilds the lists, giving the pairs in `carried` (in any order, a repeated pair's later
+    /// entry winning; κ in `carried_kappa`
     /// when κ is tracked) their state.
     fn rebuild_from(&mut self, carried: Vec<Carried>, carried_kappa: Vec<f64>) {
         self.slots = Vec::new();
@@ -909,14 +906,8 @@ impl<L: NormalLaw> World<L> {
     /// wall contacts of the particles in the wall list and records the total force on each wall
     /// (summed over fixed chunks of particles, then over chunks in order).
     fn gather_and_walls(&mut self, serial: bool) {
-        let g = self.params.gravity;
-        let at = WallsOf {
-            law: &self.law,
-            tang: &self.wall_tang,
-            faces: &self.faces,
-            face_wall: &self.face_wall,
-            dt: self.params.dt_ms,
-        };
+        let (g, dt) = (self.params.gravity, self.params.dt_ms);
+        let (law, tang, faces, face_wall) = (&self.law, &self.wall_tang, &self.faces, &self.face_wall);
         let (list, slots, xr, mass, vw) = (&self.list, &self.slots, &self.xr, &self.mass, &self.vw);
         let (wall_start, wall_face, owners) = (&self.wall_start, &self.wall_face, &self.wall_owner);
         let walls = self.walls;
@@ -940,34 +931,54 @@ impl<L: NormalLaw> World<L> {
                 let wall_base = wall_start[a] as usize;
                 let first = owners.partition_point(|&o| (o as usize) < a);
                 let last = owners.partition_point(|&o| (o as usize) < a + ft.len());
-                for (k, ftk) in ft.iter_mut().enumerate().filter(|_| !serial) {
-                    let i = a + k;
-                    let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
-                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
-                        f = sub(f, slots[s as usize].f);
-                        tq = add(tq, slots[s as usize].nxf);
+                if !serial {
+                    for (k, ftk) in ft.iter_mut().enumerate() {
+                        let i = a + k;
+                        let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
+                        for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                            f = sub(f, slots[s as usize].f);
+                            tq = add(tq, slots[s as usize].nxf);
+                        }
+                        for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                            f = add(f, slot.f);
+                            tq = add(tq, slot.nxf);
+                        }
+                        // Torque −r (n × F) for both partners of a pair.
+                        *ftk = [f, scale(tq, -xr[i][3])];
                     }
-                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
-                        f = add(f, slot.f);
-                        tq = add(tq, slot.nxf);
-                    }
-                    // Torque −r (n × F) for both partners of a pair.
-                    *ftk = [f, scale(tq, -xr[i][3])];
                 }
+                let mut dummy = [0.0; 3];
                 for &o in &owners[first..last] {
                     let i = o as usize;
-                    let entries = wall_start[i] as usize..wall_start[i + 1] as usize;
-                    let local = entries.start - wall_base..entries.end - wall_base;
-                    let wh = if wh.is_empty() { &mut [][..] } else { &mut wh[local] };
-                    at.add(
-                        &xr[i],
-                        &vw[i],
-                        mass[i][0],
-                        &wall_face[entries],
-                        wh,
-                        &mut ft[i - a],
-                        &mut wall_sum,
-                    );
+                    let (p, m, [v, w]) = (xr[i], mass[i][0], vw[i]);
+                    let (x, r) = ([p[0], p[1], p[2]], p[3]);
+                    let [mut f, mut tq] = ft[i - a];
+                    for e in wall_start[i] as usize..wall_start[i + 1] as usize {
+                        let fi = wall_face[e] as usize;
+                        let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
+                        let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
+                            // The contact ended (or never began): no history.
+                            *xi = [0.0; 3];
+                            continue;
+                        };
+                        let vrel = sub(v, u);
+                        let geom = ContactGeom {
+                            h,
+                            dist: r - h,
+                            ri: r,
+                            rj: f64::INFINITY,
+                            m_eff: m,
+                            vn: dot(vrel, nrm),
+                            kappa: 0.0,
+                        };
+                        let fw =
+                            contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
+                        f = add(f, fw);
+                        tq = add(tq, scale(cross(nrm, fw), -r));
+                        let wi = face_wall[fi];
+                        wall_sum[wi] = sub(wall_sum[wi], fw);
+                    }
+                    ft[i - a] = [f, tq];
                 }
                 wall_sum
             })
@@ -1115,8 +1126,7 @@ impl Kick {
     /// velocity `fixed` wins, NaN: free); with `drift`, then v += F/m·Δt/2, ω += T/I·Δt/2, x += vΔt and
     /// `ft` reset to gravity for the next force pass. Returns |v|² after the kick and the
     /// squared displacement from the rebuild reference `x0` (0 without `drift`). Works on
-    /// copies, each record stored once: a load that straddles two recent stores to a record
-    /// cannot be forwarded and stalls. `AXIAL`: whether `fixed` may be a number; `kick`:
+    /// copies and stores each record once. `AXIAL`: whether `fixed` may be a number; `kick`:
     /// whether `kick_dt` ≠ 0.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
@@ -1154,65 +1164,6 @@ impl Kick {
         }
         *vwk = [v, w];
         (v2, d2)
-    }
-}
-
-/// What the wall contacts of a particle need: the wall law, the faces and the wall each
-/// belongs to, and Δt.
-struct WallsOf<'a, L: NormalLaw> {
-    law: &'a L,
-    tang: &'a Tangential,
-    faces: &'a [Face],
-    face_wall: &'a [usize],
-    dt: f64,
-}
-
-impl<L: NormalLaw> WallsOf<'_, L> {
-    /// Adds to `fti` (force, torque) the contacts of a particle (centre and radius `p`,
-    /// velocities `vw`, mass `m`) with the faces `entries` of its wall list, whose springs are
-    /// `wh` (empty without springs), and the reactions to `wall_sum`.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn add(
-        &self,
-        p: &[f64; 4],
-        vw: &[Vec3; 2],
-        m: f64,
-        entries: &[u32],
-        wh: &mut [Vec3],
-        fti: &mut [Vec3; 2],
-        wall_sum: &mut [Vec3],
-    ) {
-        let (x, r) = ([p[0], p[1], p[2]], p[3]);
-        let [v, w] = *vw;
-        let [mut f, mut tq] = *fti;
-        let mut dummy = [0.0; 3];
-        for (e, &fi) in entries.iter().enumerate() {
-            let fi = fi as usize;
-            let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e] };
-            let Some((h, nrm, u)) = self.faces[fi].contact(x, r) else {
-                // The contact ended (or never began): no history.
-                *xi = [0.0; 3];
-                continue;
-            };
-            let vrel = sub(v, u);
-            let geom = ContactGeom {
-                h,
-                dist: r - h,
-                ri: r,
-                rj: f64::INFINITY,
-                m_eff: m,
-                vn: dot(vrel, nrm),
-                kappa: 0.0,
-            };
-            let fw =
-                contact_force::<L, Runtime>(self.law, self.tang, &geom, nrm, vrel, scale(w, r), xi, self.dt);
-            f = add(f, fw);
-            tq = add(tq, scale(cross(nrm, fw), -r));
-            let wi = self.face_wall[fi];
-            wall_sum[wi] = sub(wall_sum[wi], fw);
-        }
-        *fti = [f, tq];
     }
 }
 
