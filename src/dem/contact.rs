@@ -132,14 +132,16 @@ pub(crate) struct Side<'a> {
     pub(crate) inv_m: f64,
 }
 
-/// The force on `bi` from `bj` and n × F, for a pair that touches (see [`touching_in_row`]);
-/// updates the pair's tangential spring `xi`.
+/// The force on `bi` from `bj` and n × F, for a pair that touches, with its centre distance D
+/// and 1/D from [`RowSorter::sort`]; updates the pair's tangential spring `xi`.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     law: &L,
     tang: &Tangential,
     bi: Side<'_>,
     bj: Side<'_>,
+    [dist, inv_dist]: [f64; 2],
     xi: &mut Vec3,
     kappa: f64,
     dt: f64,
@@ -147,8 +149,7 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     let (pi, pj) = (bi.xr, bj.xr);
     let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
     let cut = pi[3] + pj[3];
-    let dist = norm2(d).sqrt();
-    let n = scale(d, 1.0 / dist);
+    let n = scale(d, inv_dist);
     let ([vi, wi], [vj, wj]) = (*bi.vw, *bj.vw);
     let vrel = sub(vi, vj);
     let g = ContactGeom {
@@ -180,14 +181,18 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
 #[derive(Default)]
 pub(crate) struct RowSorter {
     hits: Vec<u32>,
+    /// The centre distance D and 1/D of each hit.
+    dist: Vec<[f64; 2]>,
     ended: Vec<u32>,
 }
 
 impl RowSorter {
     /// For the row of particle `x` (`row` holds the partners, `touch` their flags from the last
-    /// force pass, slots numbered from `first`): the slots that overlap now and those that
-    /// ended; updates `touch`. The pass is branch-free, so the force pass that follows has no
-    /// unpredictable branch.
+    /// force pass, slots numbered from `first`): the slots that overlap now with their centre
+    /// distances D and 1/D, and the slots that ended; updates `touch`. The pass is
+    /// branch-free, so the force pass that follows has no unpredictable branch, and it takes
+    /// the square root and the division of every listed pair, where they overlap each other
+    /// (in the kernel they would wait on each other, pair after pair).
     #[inline(always)]
     pub(crate) fn sort(
         &mut self,
@@ -196,9 +201,10 @@ impl RowSorter {
         first: usize,
         row: &[u32],
         touch: &mut [u8],
-    ) -> (&[u32], &[u32]) {
+    ) -> (&[u32], &[[f64; 2]], &[u32]) {
         if self.hits.len() < row.len() {
             self.hits.resize(row.len(), 0);
+            self.dist.resize(row.len(), [0.0; 2]);
             self.ended.resize(row.len(), 0);
         }
         let (mut n, mut m) = (0, 0);
@@ -206,15 +212,18 @@ impl RowSorter {
             let p = &xr[j as usize];
             let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
             let cut = x[3] + p[3];
-            let now = u8::from(norm2(d) < cut * cut);
+            let d2 = norm2(d);
+            let now = u8::from(d2 < cut * cut);
             let s = (first + k) as u32;
+            let dist = d2.sqrt();
+            self.dist[n] = [dist, 1.0 / dist];
             self.hits[n] = s;
             self.ended[m] = s;
             n += usize::from(now);
             m += usize::from(*t & !now);
             *t = now;
         }
-        (&self.hits[..n], &self.ended[..m])
+        (&self.hits[..n], &self.dist[..n], &self.ended[..m])
     }
 }
 

@@ -12,6 +12,7 @@
 
 use rayon::prelude::*;
 
+use super::slices::refill;
 use super::vec3::{Vec3, norm2, sub};
 
 /// At most this many size levels; smaller particles share the last one.
@@ -60,7 +61,9 @@ impl NeighbourList {
         if self.lo_start.len() == n + 1 {
             return;
         }
-        let mut lo_start = vec![0u32; n + 1];
+        // Into the arrays of the last build (see [`build_into`]).
+        let (lo_start, lo_slot) = (&mut self.lo_start, &mut self.lo_slot);
+        refill(lo_start, n + 1, 0);
         for &j in &self.partner {
             lo_start[j as usize + 1] += 1;
         }
@@ -68,13 +71,11 @@ impl NeighbourList {
             lo_start[i + 1] += lo_start[i];
         }
         let mut fill = lo_start.clone();
-        let mut lo_slot = vec![0u32; self.partner.len()];
+        refill(lo_slot, self.partner.len(), 0);
         for (s, &j) in self.partner.iter().enumerate() {
             lo_slot[fill[j as usize] as usize] = s as u32;
             fill[j as usize] += 1;
         }
-        self.lo_start = lo_start;
-        self.lo_slot = lo_slot;
     }
 
     /// The slot of pair (i, j), i < j, if listed.
@@ -132,9 +133,28 @@ fn centre(s: &[f64; 4]) -> Vec3 {
 /// Builds the half list of all pairs of spheres `xr` ([x, y, z, r], mm) closer than
 /// r_i + r_j + `skin`.
 pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
+    let mut list = NeighbourList::default();
+    build_into(xr, skin, &mut list, |_| ());
+    list
+}
+
+/// [`build`] into `list`, reusing its arrays: an engine that rebuilds its list hundreds of
+/// times keeps the same allocations, so that the heap does not fragment (the freed and
+/// reallocated arrays of a rebuild otherwise leave holes that the process's resident memory
+/// keeps). `last` sees the old list once the search is done and its grids are freed, just
+/// before the arrays are refilled (what it returns is returned): the moment where taking
+/// what the old list holds costs the least memory. The transposed index is cleared.
+pub fn build_into<T>(
+    xr: &[[f64; 4]],
+    skin: f64,
+    list: &mut NeighbourList,
+    last: impl FnOnce(&NeighbourList) -> T,
+) -> T {
     let n = xr.len();
     if n == 0 {
-        return NeighbourList { row_start: vec![0], ..Default::default() };
+        let out = last(list);
+        *list = NeighbourList { row_start: vec![0], ..Default::default() };
+        return out;
     }
     let d_max = 2.0 * xr.iter().map(|s| s[3]).fold(0.0, f64::max);
     let level_of = |ri: f64| {
@@ -196,8 +216,8 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
     // looks only forward (cells after its own in storage order, and in its own cell particles
     // with a larger index), so each pair is met once; both ranges hold both cells, because the
     // reach covers the pair's cut-off. Found in parallel over fixed blocks of particles into
-    // one flat buffer per block: (i, j) pairs.
-    let search = |i: usize, out: &mut Vec<(u32, u32)>| {
+    // one flat buffer of partners j per block, with each searching particle's count.
+    let search = |i: usize, out: &mut Vec<u32>| {
         let a = level[i] as usize;
         let (xi, ri) = (centre(&xr[i]), xr[i][3]);
         for (b, g) in grids.iter().enumerate().take(a + 1) {
@@ -219,7 +239,7 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
                         let p = &g.pts[k];
                         let cut = ri + p[3] + skin;
                         if norm2(sub(xi, centre(p))) < cut * cut {
-                            out.push((i as u32, g.items[k]));
+                            out.push(g.items[k]);
                         }
                     };
                     if b == a && from == own {
@@ -239,39 +259,61 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
             }
         }
     };
-    let found: Vec<Vec<(u32, u32)>> = (0..n)
+    let found: Vec<(usize, Vec<u32>, Vec<u32>)> = (0..n)
         .step_by(BLOCK)
         .collect::<Vec<_>>()
         .into_par_iter()
         .map(|a| {
-            let mut out = Vec::new();
+            let (mut counts, mut out) = (Vec::with_capacity(BLOCK), Vec::new());
             for i in a..(a + BLOCK).min(n) {
+                let before = out.len();
                 search(i, &mut out);
+                counts.push((out.len() - before) as u32);
             }
-            out
+            (a, counts, out)
         })
         .collect();
+    // The grids are not needed beyond the search (nor their copy of the centres).
+    drop(grids);
+    drop(level);
+    // Every found pair (i, j), in the order found.
+    let each_pair = |f: &mut dyn FnMut(u32, u32)| {
+        for (a, counts, js) in &found {
+            let mut js = js.iter();
+            for (i, &c) in (*a as u32..).zip(counts) {
+                for &j in js.by_ref().take(c as usize) {
+                    f(i, j);
+                }
+            }
+        }
+    };
 
-    // Half list by the smaller index, rows sorted.
-    let mut row_start = vec![0u32; n + 1];
-    for &(i, j) in found.iter().flatten() {
-        row_start[i.min(j) as usize + 1] += 1;
-    }
+    let out = last(list);
+    list.lo_start.clear();
+    list.lo_slot.clear();
+
+    // Half list by the smaller index, rows sorted: counted, then filled with `row_start[row]`
+    // as the cursor, which ends at the next row's start and is shifted back.
+    let row_start = &mut list.row_start;
+    refill(row_start, n + 1, 0);
+    each_pair(&mut |i, j| row_start[i.min(j) as usize + 1] += 1);
     for i in 0..n {
         row_start[i + 1] += row_start[i];
     }
-    let mut fill = row_start.clone();
-    let mut partner = vec![0u32; row_start[n] as usize];
-    for &(i, j) in found.iter().flatten() {
+    let partner = &mut list.partner;
+    refill(partner, row_start[n] as usize, 0);
+    each_pair(&mut |i, j| {
         let (row, other) = if j > i { (i as usize, j) } else { (j as usize, i) };
-        partner[fill[row] as usize] = other;
-        fill[row] += 1;
-    }
+        partner[row_start[row] as usize] = other;
+        row_start[row] += 1;
+    });
     drop(found);
+    row_start.copy_within(0..n, 1);
+    row_start[0] = 0;
     for i in 0..n {
         partner[row_start[i] as usize..row_start[i + 1] as usize].sort_unstable();
     }
-    NeighbourList { row_start, partner, lo_start: Vec::new(), lo_slot: Vec::new() }
+    out
 }
 
 /// The number of overlapping neighbours of each sphere of `xr` ([x, y, z, r], mm).
@@ -340,13 +382,21 @@ mod tests {
 
     #[test]
     fn the_hierarchical_list_equals_brute_force_for_size_ratios_1_to_16() {
+        // One list rebuilt in place over every case, as the engine does.
+        let mut reused = NeighbourList::default();
         for (k, ratio) in [1.0, 2.0, 4.0, 8.0, 16.0].into_iter().enumerate() {
             for skin in [0.0, 0.3] {
-                let (x, r) = cloud(1500, 40.0, 1.0, ratio, k as u64);
+                let (x, r) = cloud(1500 - 100 * k, 40.0, 1.0, ratio, k as u64);
                 let xr = spheres(&x, &r);
                 let mut list = build(&xr, skin);
                 list.index_partners();
                 assert_eq!(list.pairs(), brute_force(&xr, skin), "ratio {ratio}, skin {skin}");
+                let before = reused.clone();
+                let seen = build_into(&xr, skin, &mut reused, |old| old.clone());
+                assert_eq!(seen, before, "the old list is intact when handed over");
+                assert!(reused.lo_start.is_empty(), "the transposed index is cleared");
+                reused.index_partners();
+                assert_eq!(reused, list, "rebuilt in place, ratio {ratio}, skin {skin}");
                 if skin == 0.0 {
                     // Contact counts are the brute-force pairs counted at both ends.
                     let mut want = vec![0u32; xr.len()];

@@ -1,5 +1,19 @@
-//! Slice helpers of the engine: splitting arrays into per-block parts for parallel passes, and
-//! permuting arrays in place when particles are re-sorted.
+//! Slice helpers of the engine: splitting arrays into per-block parts for parallel passes,
+//! permuting arrays in place when particles are re-sorted, and refilling an array in its own
+//! allocation.
+
+/// Sets `v` to `len` copies of `value` in its own allocation where that is large enough, and
+/// else in one an eighth larger than needed (the old one freed first, since its contents go):
+/// arrays rebuilt again and again then keep one allocation (no heap holes), without the
+/// doubling slack of `Vec`'s growth.
+pub(crate) fn refill<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
+    if v.capacity() < len {
+        *v = Vec::new();
+        v.reserve_exact(len + len / 8);
+    }
+    v.clear();
+    v.resize(len, value);
+}
 
 /// Splits `s` into consecutive parts of `lens` (an empty `s` gives empty parts: an array a law
 /// does not use).
@@ -41,7 +55,20 @@ pub(crate) fn permute_in_place<T: Copy>(v: &mut [T], src: &[u32], width: usize) 
 
 #[cfg(test)]
 mod tests {
-    use super::permute_in_place;
+    use super::{permute_in_place, refill};
+
+    #[test]
+    fn refill_keeps_a_large_enough_allocation_and_grows_by_an_eighth() {
+        let mut v = vec![7u32; 100];
+        let (ptr, cap) = (v.as_ptr(), v.capacity());
+        refill(&mut v, 60, 1);
+        assert_eq!((v.as_ptr(), v.capacity()), (ptr, cap), "the same allocation");
+        assert_eq!(v, vec![1; 60]);
+        refill(&mut v, 800, 2);
+        // An eighth above the need (`reserve_exact` may round up, but not double).
+        assert!(v.len() == 800 && (900..1000).contains(&v.capacity()), "capacity {}", v.capacity());
+        assert!(v.iter().all(|&x| x == 2));
+    }
 
     #[test]
     fn in_place_permutation_matches_a_copying_gather() {

@@ -210,9 +210,15 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 /// the volume law with every damping term and the lowest layer driven axially (the kernel's
 /// and the kick's choices read at run time); otherwise the spring-only Hooke law (fixed at
 /// compile time).
-fn dense_state(threads: usize, batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-    pool.install(|| {
+/// The state after 1000 steps of a dense set, taken in runs of `batch` steps, the k-th run on
+/// `threads[k % threads.len()]` threads.
+fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
+    let pools: Vec<_> =
+        threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
+    let run = |w: &mut (dyn FnMut() -> crate::Result<()> + Send), k: usize| {
+        pools[k % pools.len()].install(|| w().unwrap())
+    };
+    pools[0].install(|| {
         let (bodies, walls) = dense(3000, 5);
         let bits = |bodies: Vec<Body>| -> Vec<u64> {
             bodies
@@ -227,14 +233,14 @@ fn dense_state(threads: usize, batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<
             let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.4, gamma_t_per_ms: 0.1, gamma_rel_per_ms: 0.05 };
             let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
             w.drive_axial(&low, 0.01);
-            for _ in 0..1000 / batch {
-                w.run(batch).unwrap();
+            for k in 0..(1000 / batch) as usize {
+                run(&mut || w.run(batch), k);
             }
             (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
         } else {
             let mut w = hooke_world(bodies, &walls);
-            for _ in 0..1000 / batch {
-                w.run(batch).unwrap();
+            for k in 0..(1000 / batch) as usize {
+                run(&mut || w.run(batch), k);
             }
             (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
         }
@@ -246,12 +252,15 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
     // `batch` steps per call: 1 is `step()`; longer runs fuse one step's kick with the next
     // one's drift, which must not change a bit.
     for volume in [false, true] {
-        let one = dense_state(1, 1, volume);
+        let one = dense_state(&[1], 1, volume);
         assert!(one.1 > 1, "the run must rebuild its list (volume law: {volume})");
-        assert_eq!(one, dense_state(2, 1, volume), "2 threads (volume law: {volume})");
-        assert_eq!(one, dense_state(1, 1, volume), "rerun (volume law: {volume})");
-        assert_eq!(one, dense_state(1, 250, volume), "runs of 250 (volume law: {volume})");
-        assert_eq!(one, dense_state(2, 1000, volume), "one run on 2 threads (volume law: {volume})");
+        assert_eq!(one, dense_state(&[2], 1, volume), "2 threads (volume law: {volume})");
+        assert_eq!(one, dense_state(&[1], 1, volume), "rerun (volume law: {volume})");
+        assert_eq!(one, dense_state(&[1], 250, volume), "runs of 250 (volume law: {volume})");
+        assert_eq!(one, dense_state(&[2], 1000, volume), "one run on 2 threads (volume law: {volume})");
+        // The two force passes handing over between rebuilds (contacts that end on one
+        // thread must not leave forces in the slots of the parallel pass).
+        assert_eq!(one, dense_state(&[2, 1], 5, volume), "1 and 2 threads by turns (volume law: {volume})");
     }
 }
 

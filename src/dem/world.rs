@@ -18,7 +18,7 @@ use super::contact::{
 };
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
-use super::slices::{permute_in_place, split_blocks};
+use super::slices::{permute_in_place, refill, split_blocks};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 use super::walls::{Face, Wall};
 use crate::{Error, Result};
@@ -546,8 +546,8 @@ impl<L: NormalLaw> World<L> {
 
     /// The contacts that touch now, with κ and spring, sorted by ids.
     pub fn contact_states(&self) -> Vec<ContactState> {
-        let (carried, kappa) = self.carried(true);
-        carried
+        let (carried, kappa) = touching_contacts(&self.list, &self.touch, &self.hist, &self.kappa, &self.id);
+        let mut states: Vec<ContactState> = carried
             .iter()
             .enumerate()
             .map(|(k, c)| ContactState {
@@ -556,7 +556,10 @@ impl<L: NormalLaw> World<L> {
                 kappa: kappa.get(k).copied().unwrap_or(0.0),
                 spring: c.hist,
             })
-            .collect()
+            .collect();
+        // Each pair is listed once, so the order is total.
+        states.sort_unstable_by_key(|c| (c.i, c.j));
+        states
     }
 
     /// Bonds (touching contacts with κ > 0) now.
@@ -586,7 +589,7 @@ impl<L: NormalLaw> World<L> {
             carried.push(Carried { ids: (c.i, c.j), hist: c.spring });
             kappa.push(c.kappa);
         }
-        self.rebuild_from(carried, kappa);
+        self.rebuild_from(Some((carried, kappa)));
         self.forces_and_kick(0.0, false);
         Ok(())
     }
@@ -650,32 +653,6 @@ impl<L: NormalLaw> World<L> {
         worst
     }
 
-    /// The contacts that touched at the last force pass, by particle ids, sorted by them if
-    /// `sorted`: what a rebuild carries over (a listed pair that does not touch has no history
-    /// to keep).
-    fn carried(&self, sorted: bool) -> (Vec<Carried>, Vec<f64>) {
-        let list = &self.list;
-        let mut out = Vec::new();
-        // Rows of the particles the list was built for (particles added since have none).
-        for i in 0..list.row_start.len().saturating_sub(1) {
-            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
-                if self.touch[s] == 0 {
-                    continue;
-                }
-                let (a, b) = (self.id[i], self.id[list.partner[s] as usize]);
-                let hist = if self.track_history { self.hist[s] } else { [0.0; 3] };
-                // The history is kept from the lower id's side: it flips with the order.
-                let (ids, hist) = if a < b { ((a, b), hist) } else { ((b, a), scale(hist, -1.0)) };
-                out.push((Carried { ids, hist }, if self.track_kappa { self.kappa[s] } else { 0.0 }));
-            }
-        }
-        if sorted {
-            out.sort_unstable_by_key(|c| c.0.ids);
-        }
-        let kappa = if self.track_kappa { out.iter().map(|c| c.1).collect() } else { Vec::new() };
-        (out.into_iter().map(|c| c.0).collect(), kappa)
-    }
-
     /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
     /// so that neighbours sit close in memory. Returns, for each new index, the old one.
     fn reorder(&mut self) -> Vec<u32> {
@@ -732,36 +709,46 @@ impl<L: NormalLaw> World<L> {
         self.wall_hist = hist;
     }
 
+    /// Rebuilds the lists, carrying over the contacts that touch.
     fn rebuild(&mut self) {
-        // Keep only what touches, then free the old list before the new one is made.
-        let (carried, carried_kappa) = self.carried(false);
-        self.rebuild_from(carried, carried_kappa);
+        self.rebuild_from(None);
     }
 
-    /// Rebuilds the lists, giving the pairs in `carried` (in any order, a repeated pair's later
-    /// entry winning; κ in `carried_kappa`
-    /// when κ is tracked) their state.
-    fn rebuild_from(&mut self, carried: Vec<Carried>, carried_kappa: Vec<f64>) {
-        self.slots = Vec::new();
-        self.list = NeighbourList::default();
-        self.hist = Vec::new();
-        self.kappa = Vec::new();
-        self.touch = Vec::new();
+    /// Rebuilds the lists. The pairs in `given` (contacts by ids in any order, a repeated
+    /// pair's later entry winning, and their κ when κ is tracked) get their state; without it,
+    /// the contacts that touch in the old list keep theirs.
+    fn rebuild_from(&mut self, given: Option<(Vec<Carried>, Vec<f64>)>) {
         let came_from = self.reorder();
         self.ft_is_gravity = false;
         self.rebuild_wall_list(&came_from);
+        // The ids in the old order, for reading the old list after the reorder.
+        let mut old_id = vec![0u32; if given.is_none() { came_from.len() } else { 0 }];
+        for (k, &o) in came_from.iter().enumerate().filter(|_| given.is_none()) {
+            old_id[o as usize] = self.id[k];
+        }
         drop(came_from);
         for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
             *x = [p[0] as f32, p[1] as f32, p[2] as f32];
         }
-        let new = neighbours::build(&self.xr, self.params.skin_mm);
-        let m = new.len();
-        let mut hist = if self.track_history { vec![[0.0; 3]; m] } else { Vec::new() };
-        let mut kappa = if self.track_kappa { vec![self.params.kappa_new; m] } else { Vec::new() };
-        let mut touch = vec![0u8; m];
+        // The per-slot arrays are refilled in place: the same allocations serve every rebuild
+        // (see `neighbours::build_into`). The old list's touching contacts are taken after the
+        // search, when its grids are gone (a rebuild's peak of memory).
+        let (old_touch, old_hist, old_kappa) = (&self.touch, &self.hist, &self.kappa);
+        let (carried, carried_kappa) =
+            neighbours::build_into(&self.xr, self.params.skin_mm, &mut self.list, |old| match given {
+                Some(given) => given,
+                None => touching_contacts(old, old_touch, old_hist, old_kappa, &old_id),
+            });
+        drop(old_id);
+        let (new, m, n) = (&self.list, self.list.len(), self.xr.len());
+        let (hist, kappa, touch) = (&mut self.hist, &mut self.kappa, &mut self.touch);
+        refill(hist, if self.track_history { m } else { 0 }, [0.0; 3]);
+        refill(kappa, if self.track_kappa { m } else { 0 }, self.params.kappa_new);
+        refill(touch, m, 0);
+        self.slots.clear();
         if !carried.is_empty() {
             // Each carried pair finds its slot in the short row of its lower internal index.
-            let mut at = vec![0u32; self.len()];
+            let mut at = vec![0u32; n];
             for (k, &id) in self.id.iter().enumerate() {
                 at[id as usize] = k as u32;
             }
@@ -779,10 +766,6 @@ impl<L: NormalLaw> World<L> {
                 }
             }
         }
-        self.hist = hist;
-        self.kappa = kappa;
-        self.touch = touch;
-        self.list = new;
         self.diag.rebuilds += 1;
     }
 
@@ -803,6 +786,8 @@ impl<L: NormalLaw> World<L> {
             }
         }
         self.ft_is_gravity = false;
+        // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
+        self.slots.clear();
         let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &mut self.kappa);
         let mut dummy = [0.0; 3];
         let mut rows = RowSorter::default();
@@ -810,16 +795,17 @@ impl<L: NormalLaw> World<L> {
         for i in 0..xr.len() {
             let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
             let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
-            let (hits, ended) = rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
+            let (hits, dist, ended) =
+                rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
             broken += end_contacts(ended, None, hist, kappa, kappa_new);
             let [mut fi, mut ti] = acc[i];
-            for &s in hits {
+            for (&s, &dist) in hits.iter().zip(dist) {
                 let s = s as usize;
                 let j = list.partner[s] as usize;
                 let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
                 let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, xi, kap, dt);
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
                 acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
                 fi = add(fi, f);
                 ti = add(ti, nxf);
@@ -836,7 +822,7 @@ impl<L: NormalLaw> World<L> {
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
         let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
         if self.slots.len() != list.len() {
-            self.slots = vec![Slot::default(); list.len()];
+            refill(&mut self.slots, list.len(), Slot::default());
         }
         let n = xr.len();
         let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
@@ -862,16 +848,16 @@ impl<L: NormalLaw> World<L> {
                     let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
                     let local = row.start - base..row.end - base;
-                    let (hits, ended) =
+                    let (hits, dist, ended) =
                         rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
                     broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
-                    for &k in hits {
+                    for (&k, &dist) in hits.iter().zip(dist) {
                         let k = k as usize;
                         let j = list.partner[k + base] as usize;
                         let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
                         let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, xi, kap, dt);
+                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
                         slots[k] = Slot { f, nxf };
                     }
                 }
@@ -1072,6 +1058,41 @@ impl<L: NormalLaw> World<L> {
         }
         Ok(())
     }
+}
+
+/// The contacts of `list` that touched at the last force pass (`touch`), by particle ids
+/// (`ids[i]`: the id of internal i when the list was built), in slot order, with their springs
+/// seen from the lower id (none where `hist` is empty) and their κ (in the second vector; empty
+/// where `kappa` is): what a rebuild carries over (a listed pair that does not touch has no
+/// history to keep).
+fn touching_contacts(
+    list: &NeighbourList,
+    touch: &[u8],
+    hist: &[Vec3],
+    kappa: &[f64],
+    ids: &[u32],
+) -> (Vec<Carried>, Vec<f64>) {
+    // Sized exactly: this is made while the old list is still there (the peak of a rebuild).
+    let touching = touch.iter().filter(|&&t| t != 0).count();
+    let mut out = Vec::with_capacity(touching);
+    let mut out_kappa = Vec::with_capacity(if kappa.is_empty() { 0 } else { touching });
+    // Rows of the particles the list was built for (particles added since have none).
+    for i in 0..list.row_start.len().saturating_sub(1) {
+        for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+            if touch[s] == 0 {
+                continue;
+            }
+            let (a, b) = (ids[i], ids[list.partner[s] as usize]);
+            let h = hist.get(s).copied().unwrap_or([0.0; 3]);
+            // The history is kept from the lower id's side: it flips with the order.
+            let (ids, h) = if a < b { ((a, b), h) } else { ((b, a), scale(h, -1.0)) };
+            out.push(Carried { ids, hist: h });
+            if let Some(&k) = kappa.get(s) {
+                out_kappa.push(k);
+            }
+        }
+    }
+    (out, out_kappa)
 }
 
 /// What a particle's kick and drift need besides its own state.
