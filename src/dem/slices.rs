@@ -7,12 +7,17 @@
 /// arrays rebuilt again and again then keep one allocation (no heap holes), without the
 /// doubling slack of `Vec`'s growth.
 pub(crate) fn refill<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
+    make_room(v, len);
+    v.resize(len, value);
+}
+
+/// Empties `v` and makes room for `len` elements as [`refill`] does.
+pub(crate) fn make_room<T>(v: &mut Vec<T>, len: usize) {
     if v.capacity() < len {
         *v = Vec::new();
         v.reserve_exact(len + len / 8);
     }
     v.clear();
-    v.resize(len, value);
 }
 
 /// Splits `s` into consecutive parts of `lens` (an empty `s` gives empty parts: an array a law

@@ -18,7 +18,7 @@ use super::contact::{
 };
 use super::law::{ContactGeom, NormalLaw, Tangential};
 use super::neighbours::{self, NeighbourList};
-use super::slices::{permute_in_place, refill, split_blocks};
+use super::slices::{make_room, permute_in_place, refill, split_blocks};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 use super::walls::{Face, Wall};
 use crate::{Error, Result};
@@ -176,6 +176,10 @@ pub struct World<L: NormalLaw> {
     r_min: f64,
     /// Prescribed z velocities (NaN: free), internal order; empty when none is driven axially.
     axial: Vec<f64>,
+    /// Scratch of the rebuilds: the contacts carried over (and their κ), kept between rebuilds
+    /// so that its allocation is reused (see `neighbours::build_into`).
+    #[serde(skip)]
+    carry: (Vec<Carried>, Vec<f64>),
 }
 
 impl<L: NormalLaw> World<L> {
@@ -232,6 +236,7 @@ impl<L: NormalLaw> World<L> {
             r_min,
             track_history,
             axial: Vec::new(),
+            carry: Default::default(),
         };
         drop(bodies);
         let dt_max = world.dt_max();
@@ -546,7 +551,9 @@ impl<L: NormalLaw> World<L> {
 
     /// The contacts that touch now, with κ and spring, sorted by ids.
     pub fn contact_states(&self) -> Vec<ContactState> {
-        let (carried, kappa) = touching_contacts(&self.list, &self.touch, &self.hist, &self.kappa, &self.id);
+        let mut touching = Default::default();
+        touching_contacts(&self.list, &self.touch, &self.hist, &self.kappa, &self.id, &mut touching);
+        let (carried, kappa) = touching;
         let mut states: Vec<ContactState> = carried
             .iter()
             .enumerate()
@@ -733,13 +740,17 @@ impl<L: NormalLaw> World<L> {
         // The per-slot arrays are refilled in place: the same allocations serve every rebuild
         // (see `neighbours::build_into`). The old list's touching contacts are taken after the
         // search, when its grids are gone (a rebuild's peak of memory).
-        let (old_touch, old_hist, old_kappa) = (&self.touch, &self.hist, &self.kappa);
-        let (carried, carried_kappa) =
-            neighbours::build_into(&self.xr, self.params.skin_mm, &mut self.list, |old| match given {
-                Some(given) => given,
-                None => touching_contacts(old, old_touch, old_hist, old_kappa, &old_id),
-            });
+        let (old_touch, old_hist, old_kappa, carry) = (&self.touch, &self.hist, &self.kappa, &mut self.carry);
+        neighbours::build_into(&self.xr, self.params.skin_mm, &mut self.list, |old| {
+            if given.is_none() {
+                touching_contacts(old, old_touch, old_hist, old_kappa, &old_id, carry);
+            }
+        });
         drop(old_id);
+        let (carried, carried_kappa) = match &given {
+            Some((c, k)) => (c, k),
+            None => (&self.carry.0, &self.carry.1),
+        };
         let (new, m, n) = (&self.list, self.list.len(), self.xr.len());
         let (hist, kappa, touch) = (&mut self.hist, &mut self.kappa, &mut self.touch);
         refill(hist, if self.track_history { m } else { 0 }, [0.0; 3]);
@@ -1060,10 +1071,10 @@ impl<L: NormalLaw> World<L> {
     }
 }
 
-/// The contacts of `list` that touched at the last force pass (`touch`), by particle ids
-/// (`ids[i]`: the id of internal i when the list was built), in slot order, with their springs
-/// seen from the lower id (none where `hist` is empty) and their κ (in the second vector; empty
-/// where `kappa` is): what a rebuild carries over (a listed pair that does not touch has no
+/// Fills `out` with the contacts of `list` that touched at the last force pass (`touch`), by
+/// particle ids (`ids[i]`: the id of internal i when the list was built), in slot order, with
+/// their springs seen from the lower id (none where `hist` is empty) and their κ (in the second
+/// vector; empty where `kappa` is): what a rebuild carries over (a listed pair that does not touch has no
 /// history to keep).
 fn touching_contacts(
     list: &NeighbourList,
@@ -1071,11 +1082,12 @@ fn touching_contacts(
     hist: &[Vec3],
     kappa: &[f64],
     ids: &[u32],
-) -> (Vec<Carried>, Vec<f64>) {
-    // Sized exactly: this is made while the old list is still there (the peak of a rebuild).
+    (out, out_kappa): &mut (Vec<Carried>, Vec<f64>),
+) {
+    // Counted first: this is made while the old list is still there (the peak of a rebuild).
     let touching = touch.iter().filter(|&&t| t != 0).count();
-    let mut out = Vec::with_capacity(touching);
-    let mut out_kappa = Vec::with_capacity(if kappa.is_empty() { 0 } else { touching });
+    make_room(out, touching);
+    make_room(out_kappa, if kappa.is_empty() { 0 } else { touching });
     // Rows of the particles the list was built for (particles added since have none).
     for i in 0..list.row_start.len().saturating_sub(1) {
         for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
@@ -1092,7 +1104,6 @@ fn touching_contacts(
             }
         }
     }
-    (out, out_kappa)
 }
 
 /// What a particle's kick and drift need besides its own state.
