@@ -1074,8 +1074,8 @@ impl<L: NormalLaw> World<L> {
 /// Fills `out` with the contacts of `list` that touched at the last force pass (`touch`), by
 /// particle ids (`ids[i]`: the id of internal i when the list was built), in slot order, with
 /// their springs seen from the lower id (none where `hist` is empty) and their κ (in the second
-/// vector; empty where `kappa` is): what a rebuild carries over (a listed pair that does not touch has no
-/// history to keep).
+/// vector; empty where `kappa` is): what a rebuild carries over (a listed pair that does not
+/// touch has no history to keep).
 fn touching_contacts(
     list: &NeighbourList,
     touch: &[u8],
