@@ -140,9 +140,10 @@ pub fn build(xr: &[[f64; 4]], skin: f64) -> NeighbourList {
 
 /// [`build`] into `list`, reusing its arrays: an engine that rebuilds its list hundreds of
 /// times keeps the same allocations, so that the heap fragments less (freed and reallocated
-/// arrays leave holes that the process's resident memory keeps). `last` sees the old list once the search is done and its grids are freed, just
-/// before the arrays are refilled (what it returns is returned): the moment where taking
-/// what the old list holds costs the least memory. The transposed index is cleared.
+/// arrays leave holes that the process's resident memory keeps). `last` sees the old list
+/// once the search is done and its grids are freed, just before the arrays are refilled (what
+/// it returns is returned): the moment where taking what the old list holds costs the least
+/// memory. The transposed index is cleared.
 pub fn build_into<T>(
     xr: &[[f64; 4]],
     skin: f64,

@@ -4,7 +4,7 @@
 
 /// Sets `v` to `len` copies of `value` in its own allocation where that is large enough, and
 /// else in one an eighth larger than needed (the old one freed first, since its contents go):
-/// arrays rebuilt again and again then keep one allocation (no heap holes), without the
+/// arrays rebuilt again and again then keep one allocation (fewer heap holes), without the
 /// doubling slack of `Vec`'s growth.
 pub(crate) fn refill<T: Clone>(v: &mut Vec<T>, len: usize, value: T) {
     make_room(v, len);

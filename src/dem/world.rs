@@ -729,9 +729,12 @@ impl<L: NormalLaw> World<L> {
         self.ft_is_gravity = false;
         self.rebuild_wall_list(&came_from);
         // The ids in the old order, for reading the old list after the reorder.
-        let mut old_id = vec![0u32; if given.is_none() { came_from.len() } else { 0 }];
-        for (k, &o) in came_from.iter().enumerate().filter(|_| given.is_none()) {
-            old_id[o as usize] = self.id[k];
+        let mut old_id = Vec::new();
+        if given.is_none() {
+            old_id = vec![0u32; came_from.len()];
+            for (&o, &id) in came_from.iter().zip(&self.id) {
+                old_id[o as usize] = id;
+            }
         }
         drop(came_from);
         for (x, p) in self.x_ref.iter_mut().zip(&self.xr) {
