@@ -205,13 +205,11 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
     }
 }
 
-/// The state after 1000 dense steps taken `batch` at a time on `threads` threads: every bit of
-/// positions, velocities, forces and torques, the rebuild count and the wall forces. `volume`:
-/// the volume law with every damping term and the lowest layer driven axially (the kernel's
-/// and the kick's choices read at run time); otherwise the spring-only Hooke law (fixed at
-/// compile time).
-/// The state after 1000 steps of a dense set, taken in runs of `batch` steps, the k-th run on
-/// `threads[k % threads.len()]` threads.
+/// The state after 1000 steps of a dense set (3000 particles: three chunks), taken in runs of
+/// `batch` steps, the k-th run on `threads[k % threads.len()]` threads: every bit of positions,
+/// velocities, forces and torques, the rebuild count and the wall forces. `volume`: the volume
+/// law with every damping term and the lowest layer driven axially (the kernel's and the kick's
+/// choices read at run time); otherwise the spring-only Hooke law (fixed at compile time).
 fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
     let pools: Vec<_> =
         threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();

@@ -9,7 +9,8 @@
 //! particles in the wall list add their wall contacts; (6) the second half kick. Wall forces
 //! are summed over fixed chunks of particles, then over chunks in order. No atomics, no
 //! thread-dependent reductions. [`World::run`] takes (6) of one step and (1) of the next in one
-//! pass, with the same bits as single steps.
+//! pass, with the same bits as single steps. On one thread, (3), (5) and (6) run chunk by
+//! chunk, each chunk's walls and kick right after its pair rows.
 
 use rayon::prelude::*;
 
@@ -25,6 +26,24 @@ use crate::{Error, Result};
 
 /// Particles per chunk in per-particle passes and fixed-order reductions.
 const CHUNK: usize = 1024;
+
+/// The [`WallPass`] of a world, borrowing its fields one by one (so that its particles' arrays
+/// stay free to borrow mutably).
+macro_rules! wall_pass {
+    ($w:expr) => {
+        WallPass {
+            law: &$w.law,
+            tang: &$w.wall_tang,
+            faces: &$w.faces,
+            face_wall: &$w.face_wall,
+            walls: $w.walls,
+            start: &$w.wall_start,
+            face: &$w.wall_face,
+            owners: &$w.wall_owner,
+            dt: $w.params.dt_ms,
+        }
+    };
+}
 
 /// Safety factor C of the time-step limit Δt_max = C·√(m_min/k_max). A particle pressed between
 /// two contacts of stiffness k oscillates at ω = √(2k/m); C = 0.3 keeps ωΔt ≤ 0.43, a fifth of
@@ -783,30 +802,63 @@ impl<L: NormalLaw> World<L> {
         self.diag.rebuilds += 1;
     }
 
-    /// Pair forces on one thread, summed straight into `ft` (+ for the row owner i, − for the
-    /// partner j > i): when row i is done, particle i's sums are complete. They run in the order
-    /// of the parallel gather (gravity, the pairs where i is the partner, its own row), so both
-    /// paths give the same bits.
-    fn pair_forces_serial<M: Modes>(&mut self) {
-        let dt = self.params.dt_ms;
+    /// The force pass and kick on one thread, chunk by chunk: the pair rows of a chunk, then its
+    /// wall contacts, then its kick (and drift), while the chunk's particles are still in cache.
+    /// This is valid because pair forces are summed straight into `ft` (+ for the row owner i,
+    /// − for the partner j > i): once the rows up to i are done, no later row reads or adds to
+    /// particle i. The sums run in the order of the parallel gather (gravity, the pairs where i
+    /// is the partner, its own row) and the walls' over the same chunks, so both paths give the
+    /// same bits. Returns what [`World::kick`] returns.
+    fn step_serial<M: Modes>(&mut self, k: Kick) -> (f64, f64) {
         let g = self.params.gravity;
-        let (law, tang, list) = (&self.law, &self.tang, &self.list);
-        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
-        let kappa_new = self.params.kappa_new;
         // The drift leaves gravity in `ft` (saving a pass), unless a rebuild reordered since.
         if !self.ft_is_gravity {
-            for (a, m) in self.ft.iter_mut().zip(mass) {
+            for (a, m) in self.ft.iter_mut().zip(&self.mass) {
                 *a = [scale(g, m[0]), [0.0; 3]];
             }
         }
-        self.ft_is_gravity = false;
         // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
         self.slots.clear();
+        let n = self.xr.len();
+        let mut rows = RowSorter::default();
+        let mut wall_force = vec![[0.0; 3]; self.walls];
+        let mut peaks = (0.0, 0.0);
+        for a in (0..n).step_by(CHUNK) {
+            let b = (a + CHUNK).min(n);
+            self.pair_rows_serial::<M>(a..b, &mut rows);
+            let at = wall_pass!(self);
+            let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
+            let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
+            let (xr, mass, vw) = (&self.xr, &self.mass, &self.vw);
+            for (w, f) in wall_force.iter_mut().zip(at.chunk(a, &mut self.ft[a..b], wh, xr, mass, vw)) {
+                *w = add(*w, f);
+            }
+            let axial = if self.axial.is_empty() { &[][..] } else { &self.axial[a..b] };
+            let (v2, d2) = k.chunks(KickSlices {
+                xr: &mut self.xr[a..b],
+                vw: &mut self.vw[a..b],
+                ft: &mut self.ft[a..b],
+                mass: &self.mass[a..b],
+                x_ref: &self.x_ref[a..b],
+                axial,
+            });
+            peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
+        }
+        self.wall_force = wall_force;
+        self.ft_is_gravity = k.drift;
+        peaks
+    }
+
+    /// The pair rows `rows_of` on one thread, summed into `ft` (see [`World::step_serial`]).
+    fn pair_rows_serial<M: Modes>(&mut self, rows_of: std::ops::Range<usize>, rows: &mut RowSorter) {
+        let dt = self.params.dt_ms;
+        let (law, tang, list) = (&self.law, &self.tang, &self.list);
+        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
+        let kappa_new = self.params.kappa_new;
         let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &mut self.kappa);
         let mut dummy = [0.0; 3];
-        let mut rows = RowSorter::default();
         let mut broken = 0;
-        for i in 0..xr.len() {
+        for i in rows_of {
             let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
             let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
             let (hits, dist, ended) =
@@ -888,28 +940,33 @@ impl<L: NormalLaw> World<L> {
         let dt = self.params.dt_ms;
         let k = Kick { kick_dt: kick * dt, half: 0.5 * dt, dt, g: self.params.gravity, drift };
         let serial = rayon::current_num_threads() == 1;
-        match (serial, SpringOnly::matches(&self.law, &self.tang)) {
-            (true, true) => self.pair_forces_serial::<SpringOnly>(),
-            (true, false) => self.pair_forces_serial::<Runtime>(),
-            (false, true) => self.pair_forces_parallel::<SpringOnly>(),
-            (false, false) => self.pair_forces_parallel::<Runtime>(),
-        }
-        self.gather_and_walls(serial);
-        let (v_max2, moved) = self.kick(k);
+        let (v_max2, moved) = match (serial, SpringOnly::matches(&self.law, &self.tang)) {
+            (true, true) => self.step_serial::<SpringOnly>(k),
+            (true, false) => self.step_serial::<Runtime>(k),
+            (false, spring_only) => {
+                if spring_only {
+                    self.pair_forces_parallel::<SpringOnly>();
+                } else {
+                    self.pair_forces_parallel::<Runtime>();
+                }
+                self.gather_and_walls();
+                self.kick(k)
+            }
+        };
         self.diag.v_max = v_max2.sqrt();
         moved
     }
 
-    /// Completes every particle's force and torque in `ft`: on several threads (not `serial`)
-    /// it gathers the pair slots (gravity, then the pairs where i is the partner, then its own
-    /// row: the order in which the serial pass has summed into `ft` already). Then it adds the
-    /// wall contacts of the particles in the wall list and records the total force on each wall
-    /// (summed over fixed chunks of particles, then over chunks in order).
-    fn gather_and_walls(&mut self, serial: bool) {
-        let (g, dt) = (self.params.gravity, self.params.dt_ms);
-        let (law, tang, faces, face_wall) = (&self.law, &self.wall_tang, &self.faces, &self.face_wall);
+    /// Completes every particle's force and torque in `ft` after the parallel pair pass: it
+    /// gathers the pair slots (gravity, then the pairs where i is the partner, then its own row:
+    /// the order in which the serial pass sums). Then it adds the wall contacts of the particles
+    /// in the wall list and records the total force on each wall (summed over fixed chunks of
+    /// particles, then over chunks in order).
+    fn gather_and_walls(&mut self) {
+        let g = self.params.gravity;
+        let at = wall_pass!(self);
         let (list, slots, xr, mass, vw) = (&self.list, &self.slots, &self.xr, &self.mass, &self.vw);
-        let (wall_start, wall_face, owners) = (&self.wall_start, &self.wall_face, &self.wall_owner);
+        let wall_start = &self.wall_start;
         let walls = self.walls;
         let n = xr.len();
         let wall_lens: Vec<usize> = (0..n)
@@ -927,60 +984,21 @@ impl<L: NormalLaw> World<L> {
         let partials: Vec<Vec<Vec3>> = work
             .into_par_iter()
             .map(|(a, ft, wh): (usize, &mut [[Vec3; 2]], &mut [Vec3])| {
-                let mut wall_sum = vec![[0.0; 3]; walls];
-                let wall_base = wall_start[a] as usize;
-                let first = owners.partition_point(|&o| (o as usize) < a);
-                let last = owners.partition_point(|&o| (o as usize) < a + ft.len());
-                if !serial {
-                    for (k, ftk) in ft.iter_mut().enumerate() {
-                        let i = a + k;
-                        let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
-                        for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
-                            f = sub(f, slots[s as usize].f);
-                            tq = add(tq, slots[s as usize].nxf);
-                        }
-                        for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
-                            f = add(f, slot.f);
-                            tq = add(tq, slot.nxf);
-                        }
-                        // Torque −r (n × F) for both partners of a pair.
-                        *ftk = [f, scale(tq, -xr[i][3])];
+                for (k, ftk) in ft.iter_mut().enumerate() {
+                    let i = a + k;
+                    let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
+                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                        f = sub(f, slots[s as usize].f);
+                        tq = add(tq, slots[s as usize].nxf);
                     }
-                }
-                let mut dummy = [0.0; 3];
-                for &o in &owners[first..last] {
-                    let i = o as usize;
-                    let (p, m, [v, w]) = (xr[i], mass[i][0], vw[i]);
-                    let (x, r) = ([p[0], p[1], p[2]], p[3]);
-                    let [mut f, mut tq] = ft[i - a];
-                    for e in wall_start[i] as usize..wall_start[i + 1] as usize {
-                        let fi = wall_face[e] as usize;
-                        let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
-                        let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
-                            // The contact ended (or never began): no history.
-                            *xi = [0.0; 3];
-                            continue;
-                        };
-                        let vrel = sub(v, u);
-                        let geom = ContactGeom {
-                            h,
-                            dist: r - h,
-                            ri: r,
-                            rj: f64::INFINITY,
-                            m_eff: m,
-                            vn: dot(vrel, nrm),
-                            kappa: 0.0,
-                        };
-                        let fw =
-                            contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
-                        f = add(f, fw);
-                        tq = add(tq, scale(cross(nrm, fw), -r));
-                        let wi = face_wall[fi];
-                        wall_sum[wi] = sub(wall_sum[wi], fw);
+                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                        f = add(f, slot.f);
+                        tq = add(tq, slot.nxf);
                     }
-                    ft[i - a] = [f, tq];
+                    // Torque −r (n × F) for both partners of a pair.
+                    *ftk = [f, scale(tq, -xr[i][3])];
                 }
-                wall_sum
+                at.chunk(a, ft, wh, xr, mass, vw)
             })
             .collect();
         self.wall_force = vec![[0.0; 3]; walls];
@@ -1006,13 +1024,7 @@ impl<L: NormalLaw> World<L> {
             .enumerate()
             .map(|(c, (xr, vw, ft, mass, x_ref))| {
                 let axial = if axial.is_empty() { &[][..] } else { &axial[c * CHUNK..c * CHUNK + xr.len()] };
-                // Each uniform choice its own loop, so that the loop bodies have no branch.
-                match (axial.is_empty(), k.kick_dt != 0.0, k.drift) {
-                    (true, true, true) => k.chunk::<false, true, true>(xr, vw, ft, mass, x_ref, axial),
-                    (true, true, false) => k.chunk::<false, true, false>(xr, vw, ft, mass, x_ref, axial),
-                    (true, false, true) => k.chunk::<false, false, true>(xr, vw, ft, mass, x_ref, axial),
-                    _ => k.chunk::<true, true, true>(xr, vw, ft, mass, x_ref, axial),
-                }
+                k.chunks(KickSlices { xr, vw, ft, mass, x_ref, axial })
             })
             .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
         self.ft_is_gravity = k.drift;
@@ -1123,22 +1135,36 @@ struct Kick {
     drift: bool,
 }
 
+/// The particles of one chunk, as a kick reads and writes them (`axial`: empty when no particle
+/// is driven axially).
+struct KickSlices<'a> {
+    xr: &'a mut [[f64; 4]],
+    vw: &'a mut [[Vec3; 2]],
+    ft: &'a mut [[Vec3; 2]],
+    mass: &'a [[f64; 3]],
+    x_ref: &'a [[f32; 3]],
+    axial: &'a [f64],
+}
+
 impl Kick {
+    /// [`Kick::chunk`] with the choices of this kick made at compile time where they are uniform.
+    fn chunks(&self, p: KickSlices<'_>) -> (f64, f64) {
+        // Each uniform choice its own loop, so that the loop bodies have no branch.
+        match (p.axial.is_empty(), self.kick_dt != 0.0, self.drift) {
+            (true, true, true) => self.chunk::<false, true, true>(p),
+            (true, true, false) => self.chunk::<false, true, false>(p),
+            (true, false, true) => self.chunk::<false, false, true>(p),
+            _ => self.chunk::<true, true, true>(p),
+        }
+    }
+
     /// [`Kick::one`] over a chunk of particles, with the choices made at compile time: `AXIAL`
     /// (read prescribed axial velocities from `axial`), `KICK` (`kick_dt` ≠ 0) and `DRIFT`;
     /// the general case `<true, true, true>` reads them at run time. Returns the largest
     /// squared speed and squared displacement (∞ if any is NaN).
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(
-        &self,
-        xr: &mut [[f64; 4]],
-        vw: &mut [[Vec3; 2]],
-        ft: &mut [[Vec3; 2]],
-        mass: &[[f64; 3]],
-        x_ref: &[[f32; 3]],
-        axial: &[f64],
-    ) -> (f64, f64) {
+    fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(&self, p: KickSlices<'_>) -> (f64, f64) {
+        let KickSlices { xr, vw, ft, mass, x_ref, axial } = p;
         let (mut v_max2, mut moved, mut nan) = (0.0, 0.0, false);
         let (kick, drift) = if AXIAL { (self.kick_dt != 0.0, self.drift) } else { (KICK, DRIFT) };
         for (j, ((((p, vwk), ftk), m), x0)) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
@@ -1199,6 +1225,73 @@ impl Kick {
         }
         *vwk = [v, w];
         (v2, d2)
+    }
+}
+
+/// What the wall contacts read besides the particles: the wall law, the faces and the wall list.
+struct WallPass<'a, L> {
+    law: &'a L,
+    tang: &'a Tangential,
+    faces: &'a [Face],
+    face_wall: &'a [usize],
+    walls: usize,
+    start: &'a [u32],
+    face: &'a [u32],
+    owners: &'a [u32],
+    dt: f64,
+}
+
+impl<L: NormalLaw> WallPass<'_, L> {
+    /// Adds the wall contacts of the particles `a..a + ft.len()` to their forces and torques
+    /// `ft` (`wh`: the springs of their wall-list entries, empty without a spring); returns the
+    /// chunk's force on each wall.
+    fn chunk(
+        &self,
+        a: usize,
+        ft: &mut [[Vec3; 2]],
+        wh: &mut [Vec3],
+        xr: &[[f64; 4]],
+        mass: &[[f64; 3]],
+        vw: &[[Vec3; 2]],
+    ) -> Vec<Vec3> {
+        let (law, tang, faces, start, dt) = (self.law, self.tang, self.faces, self.start, self.dt);
+        let mut wall_sum = vec![[0.0; 3]; self.walls];
+        let wall_base = start[a] as usize;
+        let first = self.owners.partition_point(|&o| (o as usize) < a);
+        let last = self.owners.partition_point(|&o| (o as usize) < a + ft.len());
+        let mut dummy = [0.0; 3];
+        for &o in &self.owners[first..last] {
+            let i = o as usize;
+            let (p, m, [v, w]) = (xr[i], mass[i][0], vw[i]);
+            let (x, r) = ([p[0], p[1], p[2]], p[3]);
+            let [mut f, mut tq] = ft[i - a];
+            for e in start[i] as usize..start[i + 1] as usize {
+                let fi = self.face[e] as usize;
+                let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
+                let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
+                    // The contact ended (or never began): no history.
+                    *xi = [0.0; 3];
+                    continue;
+                };
+                let vrel = sub(v, u);
+                let geom = ContactGeom {
+                    h,
+                    dist: r - h,
+                    ri: r,
+                    rj: f64::INFINITY,
+                    m_eff: m,
+                    vn: dot(vrel, nrm),
+                    kappa: 0.0,
+                };
+                let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
+                f = add(f, fw);
+                tq = add(tq, scale(cross(nrm, fw), -r));
+                let wi = self.face_wall[fi];
+                wall_sum[wi] = sub(wall_sum[wi], fw);
+            }
+            ft[i - a] = [f, tq];
+        }
+        wall_sum
     }
 }
 
