@@ -5,6 +5,8 @@ mod bad_input;
 mod bench;
 mod cure;
 mod pack;
+mod pins;
+mod recipes;
 mod safety;
 mod spall1d;
 mod store;
