@@ -196,9 +196,8 @@ impl Store {
         // Several processes may write one store: wait for each other's locks (WAL lets readers
         // go on while one writes).
         conn.busy_timeout(BUSY_TIMEOUT)?;
-        conn.execute_batch(
-            "PRAGMA journal_mode = WAL; PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;",
-        )?;
+        wal_mode(&conn)?;
+        conn.execute_batch("PRAGMA synchronous = FULL; PRAGMA foreign_keys = ON;")?;
         // Migrations under the write lock, so that two processes opening a new store at once
         // do not both apply them.
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate)?;
@@ -561,6 +560,43 @@ impl Store {
 }
 
 /// The file of table `name` of object `id`, relative to the root.
+/// Puts the catalog in WAL mode, waiting up to [`BUSY_TIMEOUT`] for other openers. Switching
+/// the journal mode needs the database to itself, and SQLite answers `SQLITE_BUSY` at once
+/// instead of calling the busy handler, so several processes opening a new store together
+/// would fail ("database is locked"); they retry here until one has switched it.
+fn wal_mode(conn: &Connection) -> Result<()> {
+    let start = std::time::Instant::now();
+    let mut pause = std::time::Duration::from_millis(1);
+    loop {
+        let tried =
+            conn.query_row("PRAGMA journal_mode", [], |r| r.get::<_, String>(0)).and_then(|mode| match mode
+                .eq_ignore_ascii_case("wal")
+            {
+                true => Ok(mode),
+                false => conn.query_row("PRAGMA journal_mode = WAL", [], |r| r.get::<_, String>(0)),
+            });
+        match tried {
+            Ok(mode) if mode.eq_ignore_ascii_case("wal") => return Ok(()),
+            Ok(mode) => {
+                return Err(Error::Store(format!("the catalog refused WAL mode (it is in {mode} mode)")));
+            }
+            Err(e) if is_busy(&e) && start.elapsed() < BUSY_TIMEOUT => {
+                std::thread::sleep(pause);
+                pause = (pause * 2).min(std::time::Duration::from_millis(50));
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+}
+
+/// Whether `e` is SQLite's "busy" or "locked".
+fn is_busy(e: &rusqlite::Error) -> bool {
+    matches!(
+        e.sqlite_error_code(),
+        Some(rusqlite::ErrorCode::DatabaseBusy | rusqlite::ErrorCode::DatabaseLocked)
+    )
+}
+
 fn table_file(id: &str, name: &str) -> String {
     format!("objects/{}/{id}.{name}.parquet", &id[..2.min(id.len())])
 }

@@ -182,3 +182,30 @@ print(json.dumps({
     assert!((v["mass"].as_f64().unwrap() / a["mass_g"].as_f64().unwrap() - 1.0).abs() < 1e-12);
     assert_eq!(v["layout"], "vspec/aggregate/v1");
 }
+
+#[test]
+fn many_first_writers_open_a_new_store_at_once_and_lose_nothing() {
+    // Seen once in about 50 tries before the fix: four writers on a new store, one lost to
+    // "database is locked" (the switch to WAL does not wait for the busy timeout).
+    for round in 0..25 {
+        let dir = tempdir();
+        let writers: Vec<_> = (0..8)
+            .map(|seed| {
+                Command::new(env!("CARGO_BIN_EXE_vspec"))
+                    .args(["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x30"])
+                    .args(["--seed", &seed.to_string()])
+                    .current_dir(dir.path())
+                    .env_remove("VSPEC_STORE")
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for w in writers {
+            let out = w.wait_with_output().unwrap();
+            assert!(out.status.success(), "round {round}: {}", String::from_utf8_lossy(&out.stderr));
+        }
+        assert_eq!(vspec_json(dir.path(), &["catalog"]).as_array().unwrap().len(), 8, "round {round}");
+    }
+}
