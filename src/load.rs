@@ -796,7 +796,7 @@ impl Rig {
 
     fn radius(&self, x: &[Vec3]) -> f64 {
         let (cx, cy) = self.axis;
-        self.mid.iter().map(|&k| (x[k][0] - cx).hypot(x[k][1] - cy)).sum::<f64>()
+        self.mid.iter().map(|&k| libm::hypot(x[k][0] - cx, x[k][1] - cy)).sum::<f64>()
             / self.mid.len().max(1) as f64
     }
 

@@ -782,7 +782,7 @@ fn core_fraction(
     let volume = (bx1 - bx0) * (by1 - by0) * (hi - lo);
     let mut h = d_min / 8.0;
     if volume / (h * h * h) > 2e7 {
-        h = (volume / 2e7).cbrt();
+        h = libm::cbrt(volume / 2e7);
     }
     let dims = [((bx1 - bx0) / h) as usize + 1, ((by1 - by0) / h) as usize + 1, ((hi - lo) / h) as usize + 1];
     let at = |i: usize, a: usize| [bx0, by0, lo][a] + (i as f64 + 0.5) * h;

@@ -36,7 +36,7 @@ pub fn run(n: usize, ratio: f64, skin_mm: f64, repeats: usize, seed: u64) -> Gri
     let r: Vec<f64> =
         (0..n).map(|_| 0.5 * libm::pow(a - rng.uniform_open() * (a - b), 1.0 / (q - 3.0))).collect();
     let volume: f64 = r.iter().map(|&ri| crate::geometry::sphere_volume(ri)).sum();
-    let side = (volume / 0.3).cbrt();
+    let side = libm::cbrt(volume / 0.3);
     let x: Vec<[f64; 3]> = (0..n).map(|_| [0, 1, 2].map(|_| side * rng.uniform_open())).collect();
     // Sorted along a space-filling curve, as the world keeps its particles.
     let ids: Vec<u32> = (0..n as u32).collect();

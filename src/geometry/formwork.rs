@@ -294,6 +294,27 @@ impl Section {
     }
 }
 
+/// The formwork spec of a clone of `shape` (`cube`, `cylinder` or `prism`, the latter as
+/// `prism` = `regular:N`) with cross-section `area_mm2`, mm². The side of a regular N-gon of
+/// area A is √(4 A tan(π/N) / N); `tan` is `libm`'s, so the spec (which goes into recipes) is
+/// the same on every platform.
+pub fn clone_spec(shape: &str, prism: &str, area_mm2: f64) -> Result<String> {
+    Ok(match shape {
+        "cube" => format!("cube:{:?}", area_mm2.sqrt()),
+        "cylinder" => format!("cylinder:{:?}", (4.0 * area_mm2 / PI).sqrt()),
+        "prism" => {
+            let n: usize = match prism.split(':').collect::<Vec<_>>().as_slice() {
+                ["regular", n] => n.parse().ok().filter(|&n| n >= 3),
+                _ => None,
+            }
+            .ok_or_else(|| Error::invalid("prism", prism, "regular:N with N ≥ 3"))?;
+            let side = (4.0 * area_mm2 * libm::tan(PI / n as f64) / n as f64).sqrt();
+            format!("prism:regular:{n}:{side:?}")
+        }
+        other => return Err(Error::invalid("shapes", other, "cube, cylinder or prism")),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -314,25 +314,6 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-/// The formwork spec of `shape` with cross-section `area` mm².
-pub fn clone_spec(shape: &str, prism: &str, area: f64) -> Result<String> {
-    Ok(match shape {
-        "cube" => format!("cube:{:?}", area.sqrt()),
-        "cylinder" => format!("cylinder:{:?}", (4.0 * area / std::f64::consts::PI).sqrt()),
-        "prism" => {
-            let n: usize = match prism.split(':').collect::<Vec<_>>().as_slice() {
-                ["regular", n] => n.parse().ok().filter(|&n| n >= 3),
-                _ => None,
-            }
-            .with_context(|| format!("prism = {prism}: expected regular:N with N ≥ 3"))?;
-            // A regular N-gon of side s has area N s² / (4 tan(π/N)).
-            let side = (4.0 * area * (std::f64::consts::PI / n as f64).tan() / n as f64).sqrt();
-            format!("prism:regular:{n}:{side:?}")
-        }
-        other => bail!("shapes = {other}: expected cube, cylinder or prism"),
-    })
-}
-
 /// Runs `vspec clones`.
 pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     if !(args.area_mm2.is_finite() && args.area_mm2 > 0.0) {
@@ -348,7 +329,7 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
     };
     let mut specs = Vec::new();
     for shape in &args.shapes {
-        let spec = clone_spec(shape.trim(), &args.prism, args.area_mm2)?;
+        let spec = vspec::geometry::formwork::clone_spec(shape.trim(), &args.prism, args.area_mm2)?;
         specs.push((shape.trim().to_string(), Formwork::parse(&spec)?));
     }
     let mut store = crate::open_existing_store(root)?;

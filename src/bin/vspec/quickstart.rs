@@ -59,7 +59,7 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
     let mut clones = serde_json::Map::new();
     let (mut packed_ids, mut result_ids, mut pictures) = (Vec::new(), Vec::new(), Vec::new());
     for shape in ["cube", "cylinder", "prism"] {
-        let formwork = Formwork::parse(&pack::clone_spec(shape, "regular:3", 2500.0)?)?;
+        let formwork = Formwork::parse(&vspec::geometry::formwork::clone_spec(shape, "regular:3", 2500.0)?)?;
         let p = pack::pack_one(&mut store, &agg.id, &formwork, &pack_p)?;
         let c = cure::cure_one(&mut store, &p.id, &cure_p)?;
         let cr = &c.record.meta["cure_report"];
