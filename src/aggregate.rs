@@ -1,5 +1,5 @@
 //! Aggregate sets: spherical particles drawn from a grading curve, mass-correctly, class by
-//! class, by volume (take-and-place; reference.md §3.4–3.5), and their virtual sieve analysis.
+//! class, by volume (take-and-place; docs/REFERENCE.md §3.4–3.5), and their virtual sieve analysis.
 //!
 //! A grading curve gives mass fractions; a generator draws particles. Inside each class the
 //! diameters are drawn from the class's *number* distribution until the class's target volume is
@@ -68,10 +68,10 @@ impl Fill {
 #[serde(rename_all = "kebab-case")]
 pub enum Convention {
     /// φ is the volume fraction of *all* aggregate; the part below the cut goes to the mortar,
-    /// so the spheres fill φ·(1 − P(cut)) (reference.md §3.6 (i)). The default.
+    /// so the spheres fill φ·(1 − P(cut)) (docs/REFERENCE.md §3.6 (i)). The default.
     Total,
     /// φ is the volume fraction of the spheres alone: the curve is truncated at the cut and
-    /// renormalised (reference.md §3.6 (ii)).
+    /// renormalised (docs/REFERENCE.md §3.6 (ii)).
     Spheres,
 }
 

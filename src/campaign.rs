@@ -22,7 +22,7 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::load::Case;
-use crate::runner::{self, LoadPair, Stored};
+use crate::runner::{self, LoadPair, Runner, Stored};
 use crate::store::Store;
 use crate::store::parquet::{Column, ColumnData, write_table};
 use crate::{Error, Result};
@@ -145,7 +145,7 @@ pub struct Outcome {
 /// in parallel, stores them in order, and writes the results table to `out` + `.parquet` and
 /// `.csv`. `progress(done, total)` is called as pairs finish.
 pub fn run(
-    store: &mut Store,
+    store: &mut Runner,
     campaign: &Campaign,
     out: &Path,
     progress: &(dyn Fn(usize, usize) + Sync),

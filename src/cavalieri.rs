@@ -1,4 +1,4 @@
-//! The Cavalieri check for clones (reference.md §5): specimens packed from one aggregate set
+//! The Cavalieri check for clones (docs/REFERENCE.md §5): specimens packed from one aggregate set
 //! into sections of equal area hold the same solid volume, so their fill heights agree when
 //! the packing fraction does not depend on the shape. Two known sources of deviation are
 //! reported beside the measured difference: the wall layer, ΔH/H ≈ (1 − k_w)(d_w/2)ΔP/A with
@@ -8,11 +8,11 @@
 
 use serde::Serialize;
 
-/// Packing fraction of the wall layer relative to the bulk, de Larrard's model (reference.md §5).
+/// Packing fraction of the wall layer relative to the bulk, de Larrard's model (docs/REFERENCE.md §5).
 pub const K_WALL: f64 = 0.88;
 
 /// Tolerance on |H − H_ref|/H_ref, the fill height of each specimen against the reference's
-/// (reference.md §5: |H_shape − H_cube|/H_cube ≤ 1 %).
+/// (docs/REFERENCE.md §5: |H_shape − H_cube|/H_cube ≤ 1 %).
 pub const TOLERANCE: f64 = 0.01;
 
 /// One specimen as the check reads it.
@@ -98,7 +98,7 @@ pub struct Comparison {
     /// True if every specimen comes from the same aggregate.
     pub same_aggregate: bool,
     /// The specimens, the first one the reference of the differences (`vspec clones` lists
-    /// the cube first, so the differences are reference.md §5's H_shape/H_cube − 1).
+    /// the cube first, so the differences are docs/REFERENCE.md §5's H_shape/H_cube − 1).
     pub specimens: Vec<Compared>,
     /// The id of the reference specimen (the first).
     pub reference: String,
@@ -273,7 +273,7 @@ mod tests {
 
     #[test]
     fn the_wall_model_reproduces_the_reference_table() {
-        // reference.md §5, A = 150² mm²: circle −0.07/−0.15/−0.29 %, triangle +0.09/+0.18/+0.36 %
+        // docs/REFERENCE.md §5, A = 150² mm²: circle −0.07/−0.15/−0.29 %, triangle +0.09/+0.18/+0.36 %
         // for d_w = 4/8/16 mm, against the square (P/√A = 4).
         let a: f64 = 150.0 * 150.0;
         let p = |ratio: f64| ratio * a.sqrt();
@@ -304,7 +304,7 @@ mod tests {
         assert!(c.pass && c.same_aggregate && (c.max_rel_height_diff - 0.009).abs() < 1e-12);
         assert!((c.specimens[1].rel_height_diff - 0.009).abs() < 1e-12);
         assert!(!compare(vec![spec("a", "x", 100.0), spec("b", "x", 101.1)], 8.0).pass);
-        // reference.md §5's tolerance is on each height against the reference (the first): a
+        // docs/REFERENCE.md §5's tolerance is on each height against the reference (the first): a
         // cylinder 0.6 % below and a prism 0.7 % above the cube pass, though they differ by 1.3 %.
         let c = compare(vec![spec("a", "x", 100.0), spec("b", "x", 99.4), spec("c", "x", 100.7)], 8.0);
         assert!(c.pass && c.reference == "a" && (c.max_rel_height_diff - 0.007).abs() < 1e-12);

@@ -15,7 +15,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use crate::checkpoint::Checkpointer;
+use crate::checkpoint::{Checkpoints, Never};
 use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams, stable_dt};
 use crate::geometry::formwork::Formwork;
@@ -240,7 +240,7 @@ pub fn cure(
     p: &CureParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<(State, CureReport)> {
-    cure_with(packed, pack_k_mpa, formwork, p, progress, &mut Checkpointer::none())
+    cure_with(packed, pack_k_mpa, formwork, p, progress, &mut Never)
 }
 
 /// [`cure`], writing checkpoints through `ckpt` and resuming from its last one.
@@ -250,7 +250,7 @@ pub fn cure_with(
     formwork: &Formwork,
     p: &CureParams,
     progress: &mut dyn FnMut(&Progress),
-    ckpt: &mut Checkpointer,
+    ckpt: &mut dyn Checkpoints,
 ) -> Result<(State, CureReport)> {
     p.validate()?;
     check("pack k", pack_k_mpa, "MPa", true)?;
@@ -276,8 +276,13 @@ pub fn cure_with(
                 skin_mm: p.skin_dmin * d_min,
                 kappa_new: 0.0,
             };
-            let mut world =
-                World::new(packed.bodies(), &formwork.walls(), law_at(pack_k_mpa), p.tangential(), params)?;
+            let mut world = World::new(
+                packed.bodies(),
+                &crate::pack::walls_of(formwork),
+                law_at(pack_k_mpa),
+                p.tangential(),
+                params,
+            )?;
             // The formwork is oiled (frictionless), as in packing.
             world
                 .set_wall_tangential(Tangential { gamma_t_per_ms: p.gamma_t_per_ms, ..Default::default() })?;

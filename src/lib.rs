@@ -21,6 +21,7 @@ pub mod cavalieri;
 pub mod checkpoint;
 pub mod cure;
 pub mod dem;
+pub mod digest;
 pub mod error;
 pub mod files;
 #[cfg(test)]
@@ -28,13 +29,13 @@ mod fuzz;
 pub mod geometry;
 pub mod grading;
 pub mod load;
+pub mod objects;
 pub mod pack;
 pub mod report;
 pub mod resources;
 pub mod rng;
 pub mod runner;
 pub mod spall1d;
-pub mod spall3d;
 pub mod specimen;
 pub mod store;
 

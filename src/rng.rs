@@ -1,4 +1,4 @@
-//! The one random source: ChaCha20, seeded per named stream (DESIGN.md §3).
+//! The one random source: ChaCha20, seeded per named stream (docs/ARCHITECTURE.md, "Determinism").
 //!
 //! A stream's 256-bit key is SHA-256 of `"vspec/rng/v1\0"`, the seed (u64, little-endian) and the
 //! stream's name, so streams such as `"grading"` and `"perturb"` are independent for one seed, and

@@ -1,4 +1,4 @@
-//! Aggregate draws against reference.md §3.5–3.6 and the closed-form expectations.
+//! Aggregate draws against docs/REFERENCE.md §3.5–3.6 and the closed-form expectations.
 
 use super::*;
 use crate::grading::builtin;
@@ -21,7 +21,7 @@ fn worst_sieve_error(a: &SieveAnalysis) -> f64 {
     a.sieve.iter().filter_map(|r| r.achieved_pct.map(|x| (x - r.target_pct).abs())).fold(0.0, f64::max)
 }
 
-/// The expected count: Σ_j V_j / ((π/6)⟨d³⟩_j) (reference.md §3.6).
+/// The expected count: Σ_j V_j / ((π/6)⟨d³⟩_j) (docs/REFERENCE.md §3.6).
 fn expected_count(p: &AggregateParams) -> f64 {
     p.classes()
         .iter()
@@ -34,7 +34,7 @@ fn b16_cut_2_in_a_150_cube_gives_about_40000_spheres_on_the_curve() {
     let p = b16(2.0, Convention::Total, Within::LogUniform);
     let a = draw(&p).unwrap();
     let n = a.particles.len() as f64;
-    // reference.md §3.6: 40 049 expected; 2–4 / 4–8 / 8–16 mm: 33 226 / 5 933 / 890.
+    // docs/REFERENCE.md §3.6: 40 049 expected; 2–4 / 4–8 / 8–16 mm: 33 226 / 5 933 / 890.
     assert!((n / 40_049.0 - 1.0).abs() < 0.01, "count {n}");
     let counts: Vec<usize> = a.analysis.classes.iter().map(|c| c.count).collect();
     for (got, want, tol) in
@@ -62,7 +62,7 @@ fn the_spheres_convention_fills_phi_with_spheres() {
 
 #[test]
 fn counts_follow_the_closed_form_for_every_within_class_shape() {
-    // reference.md §3.6, cut 2 mm (i): 40 049 / 37 831 / 35 691.
+    // docs/REFERENCE.md §3.6, cut 2 mm (i): 40 049 / 37 831 / 35 691.
     for (w, want) in
         [(Within::LogUniform, 40_049.0), (Within::Fuller { q: 0.5 }, 37_831.0), (Within::Linear, 35_691.0)]
     {

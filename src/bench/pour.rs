@@ -10,9 +10,9 @@ use sha2::{Digest, Sha256};
 
 use crate::dem::vec3::norm2;
 use crate::dem::{Body, HookeLaw, NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams};
+use crate::digest::hex;
 use crate::geometry::{sphere_slab_volume, sphere_volume};
 use crate::rng::Stream;
-use crate::store::canonical::hex;
 use crate::{Error, Result};
 
 /// Which normal law the pour uses.

@@ -4,7 +4,6 @@
 
 use std::f64::consts::PI;
 
-use crate::dem::{Cylinder, Wall};
 use crate::{Error, Result};
 
 /// A formwork's cross-section, centred on the z axis, mm.
@@ -199,20 +198,6 @@ impl Formwork {
             }
         }
     }
-
-    /// The walls: a floor at z = 0 and the sides (a prism, or a cylinder for a circle).
-    pub fn walls(&self) -> Vec<Wall> {
-        let floor = Wall::plane([0.0; 3], [0.0, 0.0, 1.0]);
-        let sides = match &self.section {
-            Section::Rect { w, d } => {
-                let (x, y) = (w / 2.0, d / 2.0);
-                Wall::Prism { vertices: vec![[-x, -y], [x, -y], [x, y], [-x, y]] }
-            }
-            Section::Circle { d } => Wall::Cylinder(Cylinder { cx: 0.0, cy: 0.0, radius: d / 2.0 }),
-            Section::Polygon(v) => Wall::Prism { vertices: v.clone() },
-        };
-        vec![floor, sides]
-    }
 }
 
 impl Section {
@@ -344,7 +329,7 @@ mod tests {
 
     #[test]
     fn perimeter_over_root_area_matches_reference_for_each_shape() {
-        // reference.md §5: P/√A for circle, regular hexagon, square, rectangle 1:2, equilateral triangle.
+        // docs/REFERENCE.md §5: P/√A for circle, regular hexagon, square, rectangle 1:2, equilateral triangle.
         for (spec, want) in [
             ("cylinder:169.26", 2.0 * PI.sqrt()),
             ("prism:regular:6:10", 3.7224),
@@ -395,17 +380,10 @@ mod tests {
     }
 
     #[test]
-    fn min_width_and_walls_fit_the_section() {
+    fn min_width_fits_the_section() {
         let tri = Formwork::parse("prism:regular:3:10").unwrap();
         // The height of an equilateral triangle of side 10.
         assert!((tri.min_width_mm() - 10.0 * 3f64.sqrt() / 2.0).abs() < 1e-9);
         assert_eq!(Formwork::parse("box:40x90").unwrap().min_width_mm(), 40.0);
-        // The walls are valid and a particle at the centre touches none of the sides.
-        for spec in ["cube:100", "cylinder:100", "prism:regular:6:40", "prism:poly:0,0;30,0;15,40"] {
-            let walls = Formwork::parse(spec).unwrap().walls();
-            let faces: Vec<_> = walls.iter().flat_map(|w| w.faces().unwrap()).collect();
-            assert!(faces.iter().skip(1).all(|f| f.contact([0.0, 0.0, 50.0], 1.0).is_none()), "{spec}");
-            assert!(faces[0].contact([0.0, 0.0, 0.5], 1.0).is_some(), "{spec}: the floor");
-        }
     }
 }

@@ -1,5 +1,5 @@
 //! Geometry: contact volumes of overlapping spheres and of a sphere cut by a plane (paper
-//! Fig. 5; reference.md §2), and formwork shapes.
+//! Fig. 5; docs/REFERENCE.md §2), and formwork shapes.
 
 pub mod formwork;
 
@@ -91,7 +91,7 @@ mod tests {
 
     #[test]
     fn relative_volumes_match_the_reference_table_to_1e6() {
-        // reference.md §2: s, V_rel 1:1, 1:2, 1:∞.
+        // docs/REFERENCE.md §2: s, V_rel 1:1, 1:2, 1:∞.
         let table = [
             (0.05, 0.003688, 0.004922, 0.007250),
             (0.10, 0.014500, 0.019317, 0.028000),

@@ -1,4 +1,4 @@
-//! Built-in curves: DIN 1045-2 (Anhang L) A/B/C 8, 16, 32 (reference.md §3.2), Fuller/Andreasen
+//! Built-in curves: DIN 1045-2 (Anhang L) A/B/C 8, 16, 32 (docs/REFERENCE.md §3.2), Fuller/Andreasen
 //! `fuller:DMAX[:Q]` and Funk–Dinger `funk-dinger:DMIN:DMAX:Q`. The continuous curves are
 //! tabulated at the standard test sieves (EN 933-2) below D_max, plus D_max itself.
 
@@ -11,7 +11,7 @@ pub const STANDARD_SIEVES_MM: [f64; 11] = [0.063, 0.125, 0.25, 0.5, 1.0, 2.0, 4.
 /// The sieves of the DIN curves, mm ("32" is the 31.5 mm sieve).
 const DIN_SIEVES_MM: [f64; 8] = [0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0, 31.5];
 
-/// DIN 1045-2 curves: name, number of sieves used, % passing (reference.md §3.2).
+/// DIN 1045-2 curves: name, number of sieves used, % passing (docs/REFERENCE.md §3.2).
 const DIN: [(&str, usize, [f64; 8]); 9] = [
     ("A8", 6, [5.0, 14.0, 21.0, 36.0, 61.0, 100.0, 0.0, 0.0]),
     ("B8", 6, [11.0, 26.0, 42.0, 57.0, 74.0, 100.0, 0.0, 0.0]),

@@ -1,10 +1,10 @@
-//! Grading curves against reference.md §3.2–3.3.
+//! Grading curves against docs/REFERENCE.md §3.2–3.3.
 
 use super::*;
 
 #[test]
 fn din_curves_reproduce_the_published_k_values_and_d_sums() {
-    // reference.md §3.2 (VDZ Zement-Merkblatt B 20, Tafel 3).
+    // docs/REFERENCE.md §3.2 (VDZ Zement-Merkblatt B 20, Tafel 3).
     let table = [
         ("A8", 3.63, 537.0),
         ("B8", 2.90, 610.0),
@@ -26,7 +26,7 @@ fn din_curves_reproduce_the_published_k_values_and_d_sums() {
 
 #[test]
 fn fuller_and_funk_dinger_match_the_closed_forms() {
-    // reference.md §3.3: Fuller D = 16 at 0.25…16 mm; Funk–Dinger 0.063/16/0.37.
+    // docs/REFERENCE.md §3.3: Fuller D = 16 at 0.25…16 mm; Funk–Dinger 0.063/16/0.37.
     let f = builtin("fuller:16").unwrap();
     let want = [12.5, 17.7, 25.0, 35.4, 50.0, 70.7, 100.0];
     for (s, w) in [0.25, 0.5, 1.0, 2.0, 4.0, 8.0, 16.0].iter().zip(want) {

@@ -1,5 +1,5 @@
 //! The size distribution inside one sieve class [a, b]: sieve data fix only the mass per
-//! class, so the shape inside has to be assumed (reference.md §3.5). Each shape gives the mass
+//! class, so the shape inside has to be assumed (docs/REFERENCE.md §3.5). Each shape gives the mass
 //! fraction below d and, for sampling, the inverse CDF of the *number* distribution
 //! n(d) ∝ p_m(d)/d³, since a generator draws particles, not mass.
 
@@ -59,7 +59,7 @@ impl Within {
         d.clamp(a, b)
     }
 
-    /// The expected d³ of the number distribution on [a, b], mm³ (reference.md §3.5).
+    /// The expected d³ of the number distribution on [a, b], mm³ (docs/REFERENCE.md §3.5).
     pub fn mean_d3(&self, a: f64, b: f64) -> f64 {
         match *self {
             Self::LogUniform => 3.0 * libm::log(b / a) / (1.0 / (a * a * a) - 1.0 / (b * b * b)),
@@ -81,7 +81,7 @@ mod tests {
 
     #[test]
     fn mean_d3_of_a_factor_two_class_matches_reference() {
-        // reference.md §3.5: ⟨d³⟩ = 2.376 a³ (log-uniform), 2.515 a³ (Fuller ½), 2.667 a³ (linear).
+        // docs/REFERENCE.md §3.5: ⟨d³⟩ = 2.376 a³ (log-uniform), 2.515 a³ (Fuller ½), 2.667 a³ (linear).
         for (w, want) in SHAPES.iter().zip([2.376, 2.515, 2.667]) {
             let got = w.mean_d3(1.0, 2.0);
             assert!((got - want).abs() < 1e-3, "{}: {got}", w.name());

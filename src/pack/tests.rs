@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 
 use super::*;
-use crate::checkpoint::Policy;
+use crate::checkpoint::InMemory;
 use crate::geometry::formwork::Formwork;
 
 /// A simple cubic lattice of spheres of diameter `a` touching, `nx` × `nx` columns from −nx·a/2,
@@ -164,25 +164,25 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
     assert!(r.layers >= 2);
     // Again, with checkpoints at 1/3 and 2/3 of the steps: they change nothing, and a run that
     // resumes from the last one ends in the same bits.
-    let dir = tempfile::tempdir().unwrap();
-    let path = dir.path().join("pour.ckpt");
     let every = r.steps / 3;
-    let policy = Policy { every_steps: every, ..Default::default() };
-    let b = pack_with(
-        &d,
-        &m,
-        &f,
-        &p,
-        &mut |_| {},
-        &mut Checkpointer::new(path.clone(), "00", "pack", policy.clone()),
-    )
-    .unwrap();
+    let mut kept = InMemory { every, ..Default::default() };
+    let b = pack_with(&d, &m, &f, &p, &mut |_| {}, &mut kept).unwrap();
     assert_eq!(a.x_mm, b.x_mm);
-    assert_eq!(crate::checkpoint::header(&path).unwrap().step, 2 * every);
-    let mut resumed = Checkpointer::new(path, "00", "pack", policy);
-    let b = pack_with(&d, &m, &f, &p, &mut |_| {}, &mut resumed).unwrap();
-    assert_eq!(resumed.resumed_at(), Some(2 * every));
+    assert_eq!(kept.last.as_ref().map(|l| l.0), Some(2 * every));
+    let b = pack_with(&d, &m, &f, &p, &mut |_| {}, &mut kept).unwrap();
+    assert_eq!(kept.resumed_at, Some(2 * every));
     assert_eq!((a.x_mm.clone(), a.report.steps, a.report.layers), (b.x_mm, b.report.steps, b.report.layers));
     let c = pack(&d, &m, &f, &PackParams { seed: 6, ..p }, &mut |_| {}).unwrap();
     assert_ne!(a.x_mm, c.x_mm);
+}
+
+#[test]
+fn a_formworks_walls_hold_a_centred_particle_off_the_sides() {
+    // The walls are valid and a particle at the centre touches none of the sides.
+    for spec in ["cube:100", "cylinder:100", "prism:regular:6:40", "prism:poly:0,0;30,0;15,40"] {
+        let walls = walls_of(&Formwork::parse(spec).unwrap());
+        let faces: Vec<_> = walls.iter().flat_map(|w| w.faces().unwrap()).collect();
+        assert!(faces.iter().skip(1).all(|f| f.contact([0.0, 0.0, 50.0], 1.0).is_none()), "{spec}");
+        assert!(faces[0].contact([0.0, 0.0, 0.5], 1.0).is_some(), "{spec}: the floor");
+    }
 }

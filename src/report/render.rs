@@ -88,16 +88,7 @@ pub fn render(
     draw(path, x, d, &colors, view, legend, &what, true, width)
 }
 
-/// What a particle of a crack picture is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
-pub enum Mark {
-    /// Intact material.
-    Intact,
-    /// A particle that lost a bond during loading.
-    Cracked,
-    /// A particle in the load-application zone (drawn white, as in the paper's Fig. 9).
-    Loaded,
-}
+pub use crate::specimen::Mark;
 
 /// A crack picture in the style of the paper's Fig. 9: particles that lost a bond in red, the
 /// load-application zone white, the rest grey.

@@ -6,7 +6,7 @@ use crate::{Error, Result};
 /// What happens to the driven segment once its velocity ramp is over.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum AfterRamp {
-    /// The segment is released and moves freely (the reading used by default; reference.md
+    /// The segment is released and moves freely (the reading used by default; docs/REFERENCE.md
     /// §1.5, reading A).
     #[default]
     Release,
@@ -151,7 +151,7 @@ impl Spall1dParams {
     }
 }
 
-/// Constants derived from [`Spall1dParams`] (reference.md §1.2). Field names carry units.
+/// Constants derived from [`Spall1dParams`] (docs/REFERENCE.md §1.2). Field names carry units.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ChainConstants {
     /// Cross-section A = π d²/4, mm².
@@ -190,7 +190,7 @@ impl ChainConstants {
         let f_max_n = p.sigma_max_mpa * area_mm2;
         let k_n_per_mm = f_max_n / (lambda0 * a_mm);
         let c_mm_per_ms = (p.e_mpa / p.density_g_per_mm3).sqrt();
-        // libm: a pinned pure-Rust cos, so the limit is the same on every platform (DESIGN.md §3).
+        // libm: a pinned pure-Rust cos, so the limit is the same on every platform (docs/ARCHITECTURE.md, "Determinism").
         let half_pi_over_n = std::f64::consts::FRAC_PI_2 / n;
         let omega_max_per_ms = 2.0 * (k_n_per_mm / m_s_g).sqrt() * libm::cos(half_pi_over_n);
         Self {
@@ -221,7 +221,7 @@ mod tests {
     #[test]
     fn table1_constants_match_reference_to_six_digits() {
         let c = Spall1dParams::default().validate().unwrap();
-        // reference.md §1.2; each printed value has 7 significant digits or so.
+        // docs/REFERENCE.md §1.2; each printed value has 7 significant digits or so.
         assert!(rel(c.lambda0, 1.113553e-4) < 5e-7, "{}", c.lambda0);
         assert!(rel(c.a_mm, 1.000111) < 5e-7, "{}", c.a_mm);
         assert!(rel(c.m_s_g, 4.712389) < 5e-7, "{}", c.m_s_g);
@@ -234,7 +234,7 @@ mod tests {
 
     #[test]
     fn stiffness_identity_k_equals_ea_n_minus_1_over_l0() {
-        // k = F_max/(λ0 a) = E A (N−1)/L0 holds exactly (reference.md §1.2).
+        // k = F_max/(λ0 a) = E A (N−1)/L0 holds exactly (docs/REFERENCE.md §1.2).
         for n in [2, 3, 10, 200, 1000] {
             let p = Spall1dParams { n, ..Default::default() };
             let c = ChainConstants::new(&p);

@@ -171,7 +171,7 @@ fn a_broken_contact_only_pushes_unless_rebonding_is_asked_for() {
 
 #[test]
 fn the_ramp_drags_the_whole_bar_to_the_reference_momentum() {
-    // reference.md §1.7: reading A gives a total chain momentum of 3029.6 g·mm/ms at the end of
+    // docs/REFERENCE.md §1.7: reading A gives a total chain momentum of 3029.6 g·mm/ms at the end of
     // the ramp (mean velocity 3.21 mm/ms; the rigid-bar value would be m V = 2827).
     let p = Spall1dParams::default();
     let c = p.validate().unwrap();

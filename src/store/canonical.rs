@@ -1,4 +1,4 @@
-//! Canonical bytes and the two hashes (DESIGN.md §2–3).
+//! Canonical bytes and the two hashes (docs/ARCHITECTURE.md, "Objects and ids").
 //!
 //! **Content id** = lowercase hex SHA-256 of an object's canonical bytes, layout v1:
 //!
@@ -27,10 +27,7 @@ use sha2::{Digest, Sha256};
 
 use super::parquet::ColumnData;
 
-/// Lowercase hex of `bytes`.
-pub fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
+pub use crate::digest::hex;
 
 /// A table of an object, as its name and columns in layout order.
 pub type TableRef<'a> = (&'a str, &'a [(&'a str, ColumnData<'a>)]);

@@ -163,30 +163,24 @@ fn gc_removes_orphans_and_stale_checkpoints_only() {
     // is not a checkpoint (stale once older than the grace time; young here, so kept).
     let done = recipe(1).key();
     let open = recipe(9).key();
-    let policy = crate::checkpoint::Policy::default();
+    // The runner knows the checkpoint format; here a readable checkpoint is one that says so.
     for key in [&done, &open] {
-        crate::checkpoint::Checkpointer::new(
-            store.checkpoint_path(key).unwrap(),
-            key,
-            "test",
-            policy.clone(),
-        )
-        .save(1, &vec![1.0f64])
-        .unwrap();
+        std::fs::write(store.checkpoint_path(key).unwrap(), b"checkpoint").unwrap();
     }
+    let readable = |p: &std::path::Path| std::fs::read(p).is_ok_and(|b| b == b"checkpoint");
     std::fs::write(dir.path().join("tmp/junk"), b"x").unwrap();
-    let dry = store.gc(true, false).unwrap();
+    let dry = store.gc(true, false, &readable).unwrap();
     assert_eq!(dry.orphans, vec!["objects/ab/half.particles.parquet.tmp".to_string()]);
     assert_eq!(dry.checkpoints, vec![format!("tmp/{done}.ckpt")]);
     assert!(dir.path().join("objects/ab/half.particles.parquet.tmp").exists(), "a dry run removes nothing");
-    let r = store.gc(false, false).unwrap();
+    let r = store.gc(false, false, &readable).unwrap();
     assert_eq!(r, dry);
     assert!(r.bytes > 4);
     assert!(store.verify().unwrap().is_clean());
     assert!(store.checkpoint_path(&open).unwrap().exists());
     assert!(dir.path().join("tmp/junk").exists());
     assert_eq!(store.verify().unwrap().ok, vec![a]);
-    let all = store.gc(false, true).unwrap();
+    let all = store.gc(false, true, &readable).unwrap();
     assert_eq!(all.checkpoints.len(), 2, "{all:?}");
     assert!(!store.checkpoint_path(&open).unwrap().exists());
 }

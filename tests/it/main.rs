@@ -4,6 +4,8 @@ mod aggregate;
 mod bad_input;
 mod bench;
 mod cure;
+mod help;
+mod imports;
 mod pack;
 mod pins;
 mod recipes;

@@ -82,7 +82,7 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
     assert!(cmp["max_rel_height_diff"].as_f64().unwrap() <= 0.01, "{cmp}");
     assert_eq!(cmp["pass"], true);
     assert_eq!(cmp["specimens"].as_array().unwrap().len(), 3);
-    // The tolerance is on each height against the first's (reference.md §5); the spread
+    // The tolerance is on each height against the first's (docs/REFERENCE.md §5); the spread
     // between any two is reported beside it.
     let h: Vec<f64> =
         cmp["specimens"].as_array().unwrap().iter().map(|s| s["fill_height_mm"].as_f64().unwrap()).collect();

@@ -43,13 +43,20 @@ fn leaves(v: &Value, at: String, out: &mut Vec<String>) {
     }
 }
 
-/// Other values for the leaf `v`: a number changed, a flag flipped, another enum name, a
+/// Other values for the leaf `v` (the first that parses and passes the record's checks is
+/// taken): a number changed up or down, a flag flipped, another enum name, a
 /// value for an absent option, an array one longer.
 fn others(v: &Value) -> Vec<Value> {
     match v {
         Value::Number(n) => {
             let x = n.as_f64().unwrap();
-            vec![serde_json::json!(x * 1.5 + 1.0), serde_json::json!((x as u64) + 1)]
+            let (up, half, nudge) = (x * 1.5 + 1.0, x * 0.5, x + 1e-3);
+            vec![
+                serde_json::json!(up),
+                serde_json::json!((x as u64) + 1),
+                serde_json::json!(half),
+                serde_json::json!(nudge),
+            ]
         }
         Value::Bool(b) => vec![Value::Bool(!b)],
         Value::String(s) => NAMES.iter().filter(|n| *n != s).map(|n| Value::from(*n)).collect(),
@@ -118,7 +125,7 @@ fn every_field_of_every_parameter_record_changes_its_recipe_key() {
     let mut keys = std::collections::BTreeSet::new();
     for kind in ["compression", "tension", "drop", "cyclic", "triaxial", "spall"] {
         let case = Case::parse(&format!("kind = \"{kind}\"\n"), std::path::Path::new("case.toml")).unwrap();
-        every_field_counts(kind, &case, |c| runner::case_recipe(&c.clone().resolved()).key());
+        every_field_counts(kind, &case, |c| runner::case_recipe(c).key());
         keys.insert(runner::case_recipe(&case).key());
     }
     assert_eq!(keys.len(), 6, "two kinds share a recipe key");

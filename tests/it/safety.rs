@@ -31,7 +31,7 @@ fn checkpoint_step(store: &Path) -> Option<u64> {
         .ok()?
         .filter_map(|e| e.ok())
         .filter(|e| e.file_name().to_string_lossy().ends_with(".ckpt"))
-        .filter_map(|e| vspec::checkpoint::header(&e.path()).ok())
+        .filter_map(|e| vspec::runner::checkpoints::header(&e.path()).ok())
         .map(|h| h.step)
         .max()
 }
@@ -226,8 +226,9 @@ fn every_load_kind_resumed_from_a_checkpoint_ends_in_the_same_bits() {
     let d = dir.path();
     let (_, packed) = cube30_packed(d);
     let cured = vspec_json(d, &["cure", &packed])["id"].as_str().unwrap().to_string();
-    let mut store = vspec::store::Store::open_existing(&d.join("specimens")).unwrap();
-    store.set_checkpoints(vspec::checkpoint::Policy { every_steps: 700, ..Default::default() });
+    let store = vspec::store::Store::open_existing(&d.join("specimens")).unwrap();
+    let policy = vspec::runner::Policy { every_steps: 700, ..Default::default() };
+    let mut store = vspec::runner::Runner::new(store, policy);
     let cases = [
         "kind = \"compression\"\nmax_strain = 0.01\n",
         "kind = \"tension\"\nmax_strain = 0.004\n",

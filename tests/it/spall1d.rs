@@ -20,7 +20,7 @@ fn defaults_give_a_few_large_fragments_and_the_first_crack_at_the_reference_plac
     let dir = tempdir();
     let v = vspec_json(dir.path(), &["spall1d"]);
     let c = &v["constants"];
-    // reference.md §1.2, to 6 significant digits.
+    // docs/REFERENCE.md §1.2, to 6 significant digits.
     for (key, want) in [
         ("lambda0", 1.113553e-4),
         ("a_mm", 1.000111),

@@ -9,7 +9,7 @@ use clap::Args;
 use serde_json::json;
 use vspec::cure::{CureParams, Progress};
 use vspec::runner;
-use vspec::store::Store;
+use vspec::runner::Runner;
 
 /// Arguments of `vspec cure` (defaults: [`CureParams::default`]).
 #[derive(Args)]
@@ -72,7 +72,7 @@ impl CureArgs {
 }
 
 /// Cures with a progress line on stderr when it is a terminal.
-pub fn cure_one(store: &mut Store, id: &str, p: &CureParams) -> Result<runner::Stored> {
+pub fn cure_one(store: &mut Runner, id: &str, p: &CureParams) -> Result<runner::Stored> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
     let id = store.resolve(id)?;

@@ -8,7 +8,7 @@ use anyhow::Result;
 use clap::Args;
 use serde_json::{Value, json};
 use vspec::load::{Case, Progress};
-use vspec::runner::{self, Stored};
+use vspec::runner::{self, Runner, Stored};
 use vspec::store::Store;
 
 /// Arguments of `vspec load`.
@@ -16,13 +16,20 @@ use vspec::store::Store;
 pub struct LoadArgs {
     /// The cured specimen (id or unique prefix)
     specimen: String,
-    /// The case: a TOML file with `kind` = compression, tension, drop, cyclic or triaxial and its
-    /// parameters
+    /// The case: a TOML file with `kind` and its parameters (the kinds are listed below;
+    /// docs/LOAD_CASES.md has their parameters)
     #[arg(long, value_name = "FILE.toml")]
     case: PathBuf,
     /// Print JSON
     #[arg(long)]
     json: bool,
+}
+
+/// The load kinds, from the registry, for `vspec load --help` and `vspec campaign --help`.
+pub fn kinds_help() -> String {
+    let kinds: Vec<String> =
+        vspec::load::KINDS.iter().map(|k| format!("  {:<12} {}", k.name, k.about)).collect();
+    format!("Load kinds (`kind = \"…\"` in a case file):\n{}", kinds.join("\n"))
 }
 
 /// Arguments of `vspec results`.
@@ -40,7 +47,7 @@ pub struct ResultsArgs {
 }
 
 /// Runs a case with a progress line on stderr when it is a terminal.
-pub fn load_one(store: &mut Store, specimen: &str, case: &Case, name: &str) -> Result<Stored> {
+pub fn load_one(store: &mut Runner, specimen: &str, case: &Case, name: &str) -> Result<Stored> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
     let id = store.resolve(specimen)?;

@@ -15,6 +15,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use vspec::runner::{Policy, Runner};
 
 /// vspec: virtual concrete specimens in a reproducible database (units: g, mm, ms, N, MPa).
 #[derive(Parser)]
@@ -35,20 +36,18 @@ struct Cli {
 }
 
 /// The checkpoint policy from the command line, for every store the command opens.
-static CHECKPOINTS: std::sync::OnceLock<vspec::checkpoint::Policy> = std::sync::OnceLock::new();
+static CHECKPOINTS: std::sync::OnceLock<Policy> = std::sync::OnceLock::new();
 
-/// Opens (creating) the store at `root` with the command line's checkpoint policy.
-pub fn open_store(root: &std::path::Path) -> vspec::Result<vspec::store::Store> {
-    let mut s = vspec::store::Store::open(root)?;
-    s.set_checkpoints(CHECKPOINTS.get().cloned().unwrap_or_default());
-    Ok(s)
+/// Opens (creating) the store at `root`, to run stages with the command line's checkpoint policy.
+pub fn open_store(root: &std::path::Path) -> vspec::Result<Runner> {
+    let s = vspec::store::Store::open(root)?;
+    Ok(Runner::new(s, CHECKPOINTS.get().cloned().unwrap_or_default()))
 }
 
-/// Opens the existing store at `root` with the command line's checkpoint policy.
-pub fn open_existing_store(root: &std::path::Path) -> vspec::Result<vspec::store::Store> {
-    let mut s = vspec::store::Store::open_existing(root)?;
-    s.set_checkpoints(CHECKPOINTS.get().cloned().unwrap_or_default());
-    Ok(s)
+/// Opens the existing store at `root`, to run stages with the command line's checkpoint policy.
+pub fn open_existing_store(root: &std::path::Path) -> vspec::Result<Runner> {
+    let s = vspec::store::Store::open_existing(root)?;
+    Ok(Runner::new(s, CHECKPOINTS.get().cloned().unwrap_or_default()))
 }
 
 #[derive(Subcommand)]
@@ -67,7 +66,6 @@ enum Command {
     /// Draw an aggregate set from a grading curve (or perturb a stored one) and store it.
     #[command(allow_negative_numbers = true)]
     Aggregate(aggregate::AggregateArgs),
-    /// List the stored objects.
     /// Pour a stored aggregate into a formwork in layers under gravity and store the packed
     /// specimen (paper §5.1).
     #[command(allow_negative_numbers = true)]
@@ -81,9 +79,11 @@ enum Command {
     /// Cure a packed specimen: stiffen, ramp κ (cohesion), strip the formwork, stand (§5.2).
     #[command(allow_negative_numbers = true)]
     Cure(cure::CureArgs),
-    /// Run a load case (compression, tension, drop) on a cured specimen and store the result.
+    /// Run a load case on a cured specimen and store the result (`--help` lists the kinds).
+    #[command(after_help = load::kinds_help())]
     Load(load::LoadArgs),
     /// Run specimens × load cases; pairs already in the store are not rerun.
+    #[command(after_help = load::kinds_help())]
     Campaign(load::CampaignArgs),
     /// List stored load results.
     Results(load::ResultsArgs),
@@ -91,6 +91,7 @@ enum Command {
     Plot(plot::PlotArgs),
     /// Draw a specimen's spheres, shaded, to a PNG (like the paper's Fig. 6).
     Render(pack::RenderArgs),
+    /// List the stored objects: id prefix, kind, when it was stored, and its summary.
     Catalog(store::CatalogArgs),
     /// Show one stored object: recipe, parents, summary, files and report.
     Show(store::ShowArgs),
@@ -121,7 +122,7 @@ fn main() -> ExitCode {
         }
     };
     let root = cli.store;
-    let _ = CHECKPOINTS.set(vspec::checkpoint::Policy {
+    let _ = CHECKPOINTS.set(Policy {
         every_steps: cli.checkpoint_every,
         fresh: cli.fresh,
         notice: Some(std::sync::Arc::new(|s: &str| eprintln!("{s}"))),

@@ -11,7 +11,7 @@ use serde_json::{Value, json};
 use vspec::cavalieri::{self, Specimen};
 use vspec::geometry::formwork::Formwork;
 use vspec::pack::{PackParams, Progress};
-use vspec::runner::{self, Stored};
+use vspec::runner::{self, Runner, Stored};
 use vspec::store::Store;
 
 /// The packing protocol's flags (defaults: [`PackParams::default`]).
@@ -285,7 +285,7 @@ fn print_pack(s: &Stored) {
 }
 
 /// Packs, with a progress line on stderr when it is a terminal.
-pub fn pack_one(store: &mut Store, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
+pub fn pack_one(store: &mut Runner, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
     let agg = store.resolve(aggregate)?;

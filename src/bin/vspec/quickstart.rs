@@ -11,7 +11,7 @@ use vspec::aggregate::{AggregateParams, Convention, Fill};
 use vspec::cure::CureParams;
 use vspec::geometry::formwork::Formwork;
 use vspec::grading::{GradingCurve, Within};
-use vspec::load::{Axial, Case};
+use vspec::load::Case;
 use vspec::pack::PackParams;
 use vspec::runner;
 
@@ -54,8 +54,8 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
     say(&format!("1. aggregate {}: {}", &agg.id[..12], agg.record.summary));
     std::fs::create_dir_all(&args.out)?;
     let (pack_p, cure_p) = (PackParams::default(), CureParams::default());
-    let compression = Case::Compression(Axial::default()).resolved();
-    let tension = Case::Tension(Axial::default()).resolved();
+    let compression = Case::of_kind("compression")?;
+    let tension = Case::of_kind("tension")?;
     let mut clones = serde_json::Map::new();
     let (mut packed_ids, mut result_ids, mut pictures) = (Vec::new(), Vec::new(), Vec::new());
     for shape in ["cube", "cylinder", "prism"] {

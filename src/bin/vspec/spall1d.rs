@@ -176,7 +176,7 @@ pub fn run(root: &Path, args: Spall1dArgs) -> Result<std::process::ExitCode> {
 fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::process::ExitCode> {
     let store = crate::open_existing_store(root)?;
     let id = store.resolve(given)?;
-    let m = vspec::spall3d::match_1d(&store, &id, args.model.sigma_max_mpa)?;
+    let m = vspec::runner::match_1d(&store, &id, args.model.sigma_max_mpa)?;
     let r = spall1d::simulate(&m.params, None)?;
     let (s3, p) = (&m.spall, &m.params);
     let first1 = r.cracks.first();
@@ -215,18 +215,20 @@ fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::proc
     println!("  {:<28} {:>12} {:>12}", "", "3D", "1D");
     println!(
         "  {:<28} {:>12.1} {:>12.1}",
-        "wave speed, m/s", s3.wave_speed_mm_per_ms, r.constants.c_mm_per_ms
+        "wave speed, m/s",
+        s3.wave_speed_mm_per_ms.unwrap_or(f64::NAN),
+        r.constants.c_mm_per_ms
     );
     println!(
         "  {:<28} {:>12} {:>12}",
         "first crack, mm from the end",
-        opt(s3.first_crack_mm.is_finite().then_some(s3.first_crack_mm), 1),
+        opt(s3.first_crack_mm, 1),
         opt(first1.map(|c| c.x_mm), 1)
     );
     println!(
         "  {:<28} {:>12} {:>12}",
         "first crack, ms",
-        opt(s3.first_crack_ms.is_finite().then_some(s3.first_crack_ms), 4),
+        opt(s3.first_crack_ms, 4),
         opt(first1.map(|c| c.t_ms), 4)
     );
     println!("  {:<28} {:>12} {:>12}", "fragments", s3.fragments.len(), r.large_fragments());

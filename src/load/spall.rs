@@ -10,69 +10,216 @@
 //! F the law's normal force on the upper particle (tangential forces are left out); tension
 //! positive.
 
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
 use serde::{Deserialize, Serialize};
 
-use crate::cure::CureParams;
+use super::{
+    Common, HistoryAxes, LoadCase, Loaded, Param, Progress, Report, Sample, Specimen, broken_between, finite,
+    fit_line, marks, read_table, world_of,
+};
+use crate::checkpoint::Checkpoints;
+use crate::cure::{CureParams, check};
 use crate::dem::vec3::Vec3;
 use crate::dem::{VolumeLaw, World};
-use crate::report::render::Mark;
-use crate::specimen::{State, fragments};
+use crate::specimen::{Mark, State, fragments};
 use crate::{Error, Result};
 
-/// Parameters of the spall case. `None` takes the default.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+/// A frame of a ParaView time series: time (ms), centres (mm), and a flag per particle that
+/// has lost a bond.
+pub type Frame = (f64, Vec<Vec3>, Vec<u8>);
+
+/// The parameters as a case file gives them (`None`: the default).
+#[derive(Debug, Clone, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
+struct SpallSpec {
+    ramp_ms: Option<f64>,
+    v_mm_per_ms: Option<f64>,
+    release: Option<bool>,
+    t_end_ms: Option<f64>,
+    gauges_mm: Option<Vec<f64>>,
+    min_fragment_particles: Option<u32>,
+    striker_mass_g: Option<f64>,
+}
+
+/// The spall case, resolved.
+#[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Spall {
     /// Duration of the plate's velocity ramp, ms. Default 0.35 (Table 1's ramp).
-    pub ramp_ms: Option<f64>,
+    pub ramp_ms: f64,
     /// The plate's speed at the end of the ramp, mm/ms (= m/s). Default 1.
-    pub v_mm_per_ms: Option<f64>,
+    pub v_mm_per_ms: f64,
     /// Release the plate after the ramp (true, default) or keep it at speed.
-    pub release: Option<bool>,
+    pub release: bool,
     /// End time, ms. Default 7.
-    pub t_end_ms: Option<f64>,
-    /// Gauge positions from the loaded end, mm. Default: 20, 40, 60 and 80 % of the way from
-    /// the plate zone (one D_max) to the far end.
+    pub t_end_ms: f64,
+    /// Gauge positions from the loaded end, mm. Default (absent): 20, 40, 60 and 80 % of the
+    /// way from the plate zone (one D_max) to the far end.
     pub gauges_mm: Option<Vec<f64>>,
     /// Fragments with fewer particles are debris. Default 10.
-    pub min_fragment_particles: Option<u32>,
+    pub min_fragment_particles: u32,
     /// Striker mode: a rigid plate of this mass (g) hits the bottom end at `v_mm_per_ms`,
     /// starting 1 % of d_min below it, and is slowed by the specimen's reaction (no ramp, no
-    /// driven layer). Default: none (the ramped plate).
+    /// driven layer). Default (absent): the ramped plate.
     pub striker_mass_g: Option<f64>,
 }
 
-impl Spall {
-    /// With every default filled in.
-    pub fn resolved(&self) -> Self {
-        Self {
-            ramp_ms: Some(self.ramp_ms.unwrap_or(0.35)),
-            v_mm_per_ms: Some(self.v_mm_per_ms.unwrap_or(1.0)),
-            release: Some(self.release.unwrap_or(true)),
-            t_end_ms: Some(self.t_end_ms.unwrap_or(7.0)),
-            gauges_mm: self.gauges_mm.clone(),
-            min_fragment_particles: Some(self.min_fragment_particles.unwrap_or(10)),
-            striker_mass_g: self.striker_mass_g,
-        }
-    }
+pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
+    read_table(
+        body,
+        source,
+        |c: SpallSpec| Spall {
+            ramp_ms: c.ramp_ms.unwrap_or(0.35),
+            v_mm_per_ms: c.v_mm_per_ms.unwrap_or(1.0),
+            release: c.release.unwrap_or(true),
+            t_end_ms: c.t_end_ms.unwrap_or(7.0),
+            gauges_mm: c.gauges_mm,
+            min_fragment_particles: c.min_fragment_particles.unwrap_or(10),
+            striker_mass_g: c.striker_mass_g,
+        },
+        Spall::validate,
+    )
+}
 
-    /// Checks a resolved case.
-    pub fn validate(&self) -> Result<()> {
-        let get = |v: Option<f64>| v.unwrap_or(f64::NAN);
-        crate::cure::check("ramp_ms", get(self.ramp_ms), "ms", false)?;
-        crate::cure::check("v_mm_per_ms", get(self.v_mm_per_ms), "mm/ms", true)?;
-        crate::cure::check("t_end_ms", get(self.t_end_ms), "ms", true)?;
+impl Spall {
+    fn validate(&self) -> Result<()> {
+        check("ramp_ms", self.ramp_ms, "ms", false)?;
+        check("v_mm_per_ms", self.v_mm_per_ms, "mm/ms", true)?;
+        check("t_end_ms", self.t_end_ms, "ms", true)?;
         if let Some(m) = self.striker_mass_g {
-            crate::cure::check("striker_mass_g", m, "g", true)?;
+            check("striker_mass_g", m, "g", true)?;
         }
         let g = self.gauges_mm.as_deref().unwrap_or(&[1.0, 2.0]);
         if g.len() < 2 {
             return Err(Error::invalid("gauges_mm", format!("{g:?}"), "at least two gauge positions (mm)"));
         }
         for (k, &z) in g.iter().enumerate() {
-            crate::cure::check(&format!("gauges_mm[{k}]"), z, "mm", true)?;
+            check(&format!("gauges_mm[{k}]"), z, "mm", true)?;
         }
         Ok(())
+    }
+}
+
+impl LoadCase for Spall {
+    fn kind(&self) -> &'static str {
+        "spall"
+    }
+
+    fn fields(&self) -> Vec<(&'static str, Param)> {
+        vec![
+            ("ramp_ms", Param::F64(self.ramp_ms)),
+            ("v_mm_per_ms", Param::F64(self.v_mm_per_ms)),
+            ("release", Param::U64(self.release.into())),
+            ("t_end_ms", Param::F64(self.t_end_ms)),
+            ("gauges_mm", Param::F64s(self.gauges_mm.clone().unwrap_or_default())),
+            ("min_fragment_particles", Param::U64(self.min_fragment_particles.into())),
+            ("striker_mass_g", Param::F64(self.striker_mass_g.unwrap_or(f64::NAN))),
+        ]
+    }
+
+    fn history_axes(&self) -> HistoryAxes {
+        HistoryAxes {
+            x_label: "time, ms",
+            y_label: "stress at the first gauge, MPa (tension +)",
+            x_is_time: true,
+        }
+    }
+
+    fn run(
+        &self,
+        on: &Specimen<'_>,
+        progress: &mut dyn FnMut(&Progress),
+        ckpt: &mut dyn Checkpoints,
+    ) -> Result<Loaded> {
+        let start = Instant::now();
+        let (state, area) = (on.state, on.area_mm2);
+        let run = spall_run(
+            state,
+            on.cure,
+            area,
+            self,
+            &mut |f, broken| {
+                progress(&Progress {
+                    fraction: f,
+                    sample: Sample { broken, ..Default::default() },
+                    peak_mpa: 0.0,
+                })
+            },
+            ckpt,
+        )?;
+        let series: Vec<Sample> = run
+            .t_ms
+            .iter()
+            .zip(&run.gauge_mpa)
+            .zip(&run.broken)
+            .map(|((t, g), b)| Sample { t_ms: *t, stress_mpa: g[0], broken: *b, ..Default::default() })
+            .collect();
+        let r = &run.report;
+        let h0 = run.length_mm;
+        let mass: f64 = state.m_g.iter().sum();
+        let report = SpallCaseReport {
+            common: Common {
+                kind: "spall".into(),
+                count: state.len(),
+                h0_mm: h0,
+                area_mm2: area,
+                bonds_before: state.bonds().len(),
+                broken: run.broken.last().copied().unwrap_or(0),
+                ended_by: "t_end_ms".into(),
+                t_end_ms: run.t_ms.last().copied().unwrap_or(0.0),
+                dt_ms: run.dt_ms,
+                steps: run.steps,
+                wall_s: start.elapsed().as_secs_f64(),
+            },
+            rho_eff_g_per_mm3: mass / (area * h0),
+            wave_speed_mm_per_ms: r.wave_speed_mm_per_ms,
+            fragments: r.fragments.len(),
+            largest_fragment_mass_share: r.fragments.first().map_or(0.0, |f| f.mass_g / mass),
+            spall: r.clone(),
+        };
+        Ok(Loaded {
+            report: Box::new(report),
+            series,
+            broken_pairs: run.broken_pairs.clone(),
+            x_mm: run.x_mm.clone(),
+            marks: run.marks.clone(),
+            spall: Some(run),
+            resumed_at_step: None,
+        })
+    }
+}
+
+/// What the spall case reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SpallCaseReport {
+    /// What every case reports.
+    #[serde(flatten)]
+    pub common: Common,
+    /// Effective density mass/(A h0), g/mm³.
+    pub rho_eff_g_per_mm3: f64,
+    /// The measured wave speed, mm/ms (see [`SpallReport::wave_speed_mm_per_ms`]).
+    pub wave_speed_mm_per_ms: Option<f64>,
+    /// Fragments with at least `min_fragment_particles`.
+    pub fragments: usize,
+    /// The largest fragment's share of the mass.
+    pub largest_fragment_mass_share: f64,
+    /// Gauges, wave speed, fragments and cracks.
+    pub spall: SpallReport,
+}
+
+impl Report for SpallCaseReport {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn summary(&self, of: &str) -> String {
+        format!(
+            "spall of {of}: {} fragments, {} crack planes, {} bonds broken",
+            self.fragments,
+            self.spall.crack_positions_mm.len(),
+            self.common.broken
+        )
     }
 }
 
@@ -96,9 +243,10 @@ pub struct FragmentReport {
 pub struct SpallReport {
     /// Arrival time of the compressive front at each gauge (its stress first reaches a quarter
     /// of its own largest compression), ms.
-    pub arrival_ms: Vec<f64>,
-    /// The wave speed: the slope of gauge position against arrival time (least squares), mm/ms.
-    pub wave_speed_mm_per_ms: f64,
+    pub arrival_ms: Vec<Option<f64>>,
+    /// The wave speed: the slope of gauge position against arrival time (least squares), mm/ms
+    /// (absent with fewer than two arrivals).
+    pub wave_speed_mm_per_ms: Option<f64>,
     /// Fragments with at least `min_fragment_particles`, largest first.
     pub fragments: Vec<FragmentReport>,
     /// Particles in debris (smaller pieces).
@@ -108,12 +256,12 @@ pub struct SpallReport {
     pub crack_positions_mm: Vec<f64>,
     /// Bonds broken in each of those clusters.
     pub crack_bonds: Vec<usize>,
-    /// Striker mode: the plate's velocity at the end, mm/ms (NaN otherwise).
-    pub striker_v_end_mm_per_ms: f64,
-    /// When the first bond broke, ms (NaN: none).
-    pub first_crack_ms: f64,
+    /// Striker mode: the plate's velocity at the end, mm/ms (absent otherwise).
+    pub striker_v_end_mm_per_ms: Option<f64>,
+    /// When the first bond broke, ms (absent: none broke).
+    pub first_crack_ms: Option<f64>,
     /// Where, from the loaded end, mm.
-    pub first_crack_mm: f64,
+    pub first_crack_mm: Option<f64>,
 }
 
 /// The histories and results of a spall run.
@@ -144,7 +292,7 @@ pub struct SpallRun {
     /// Marks for a crack picture.
     pub marks: Vec<Mark>,
     /// Frames for a ParaView time series (every `t_end/20`): time, centres, lost-a-bond flags.
-    pub frames: Vec<crate::report::vtk::Frame>,
+    pub frames: Vec<Frame>,
     /// Steps, time step.
     pub steps: u64,
     /// Time step, ms.
@@ -166,23 +314,18 @@ fn sections(world: &World<VolumeLaw>, planes: &[f64], area: f64) -> Vec<f64> {
     s
 }
 
-/// Runs the spall case (resolved) on the cured `state` of cross-section `area` (mm²).
-pub fn run(
+/// Runs the spall case on the cured `state` (cured with `cure`) of cross-section `area` (mm²).
+fn spall_run(
     state: &State,
     cure: &CureParams,
     area: f64,
     c: &Spall,
-    world_of: impl Fn(&State, &CureParams) -> Result<World<VolumeLaw>>,
     progress: &mut dyn FnMut(f64, u64),
-    ckpt: &mut crate::checkpoint::Checkpointer,
+    ckpt: &mut dyn Checkpoints,
 ) -> Result<SpallRun> {
-    c.validate()?;
     let n = state.len();
-    let ramp = c.ramp_ms.unwrap_or(0.35);
-    let v = c.v_mm_per_ms.unwrap_or(1.0);
-    let release = c.release.unwrap_or(true);
-    let t_end = c.t_end_ms.unwrap_or(7.0);
-    let min_frag = c.min_fragment_particles.unwrap_or(10) as usize;
+    let (ramp, v, release, t_end) = (c.ramp_ms, c.v_mm_per_ms, c.release, c.t_end_ms);
+    let min_frag = c.min_fragment_particles as usize;
     let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
     let bottom = (0..n).map(|k| state.x_mm[k][2] - state.d_mm[k] / 2.0).fold(f64::INFINITY, f64::min);
     let top = (0..n).map(|k| state.x_mm[k][2] + state.d_mm[k] / 2.0).fold(f64::NEG_INFINITY, f64::max);
@@ -220,14 +363,14 @@ pub fn run(
         gauges_mm: gauges.clone(),
         report: SpallReport {
             arrival_ms: Vec::new(),
-            wave_speed_mm_per_ms: f64::NAN,
+            wave_speed_mm_per_ms: None,
             fragments: Vec::new(),
             debris_particles: 0,
             crack_positions_mm: Vec::new(),
             crack_bonds: Vec::new(),
-            striker_v_end_mm_per_ms: f64::NAN,
-            first_crack_ms: f64::NAN,
-            first_crack_mm: f64::NAN,
+            striker_v_end_mm_per_ms: None,
+            first_crack_ms: None,
+            first_crack_mm: None,
         },
         broken_pairs: Vec::new(),
         x_mm: Vec::new(),
@@ -273,14 +416,14 @@ pub fn run(
         }
         if step % every == 0 || step == steps {
             let broken = world.diagnostics().broken;
-            if broken > 0 && out.report.first_crack_ms.is_nan() {
-                let first = crate::load::broken_between(&bonds0, &world);
+            if broken > 0 && out.report.first_crack_ms.is_none() {
+                let first = broken_between(&bonds0, &world);
                 let x = world.bodies();
                 let z: f64 =
                     first.iter().map(|&(i, j)| 0.5 * (x[i as usize].x[2] + x[j as usize].x[2])).sum::<f64>()
                         / first.len().max(1) as f64;
-                out.report.first_crack_ms = t;
-                out.report.first_crack_mm = z - bottom;
+                out.report.first_crack_ms = Some(t);
+                out.report.first_crack_mm = Some(z - bottom);
             }
             out.t_ms.push(t);
             out.gauge_mpa.push(sections(&world, &gauge_abs, area));
@@ -292,7 +435,7 @@ pub fn run(
         }
         if step % frame_every == 0 || step == steps {
             let mut flag = vec![0u8; n];
-            for (i, j) in crate::load::broken_between(&bonds0, &world) {
+            for (i, j) in broken_between(&bonds0, &world) {
                 flag[i as usize] = 1;
                 flag[j as usize] = 1;
             }
@@ -300,7 +443,7 @@ pub fn run(
         }
     }
     if let Some((_, vs)) = striker {
-        out.report.striker_v_end_mm_per_ms = vs;
+        out.report.striker_v_end_mm_per_ms = Some(vs);
     }
     // Wave speed from the compressive front's arrival at the gauges.
     // The first time each gauge's stress reaches a quarter of its own largest compression.
@@ -308,24 +451,14 @@ pub fn run(
         .map(|g| {
             let worst = out.gauge_mpa.iter().map(|s| s[g]).fold(0.0f64, f64::min);
             if worst >= 0.0 {
-                return f64::NAN;
+                return None;
             }
-            out.t_ms
-                .iter()
-                .zip(&out.gauge_mpa)
-                .find(|(_, s)| s[g] <= 0.25 * worst)
-                .map_or(f64::NAN, |(t, _)| *t)
+            out.t_ms.iter().zip(&out.gauge_mpa).find(|(_, s)| s[g] <= 0.25 * worst).map(|(t, _)| *t)
         })
         .collect();
-    let pts: Vec<(f64, f64)> = out
-        .report
-        .arrival_ms
-        .iter()
-        .zip(&gauges)
-        .filter(|(t, _)| t.is_finite())
-        .map(|(t, z)| (*t, *z))
-        .collect();
-    out.report.wave_speed_mm_per_ms = crate::load::fit_line(&pts, 2).0;
+    let pts: Vec<(f64, f64)> =
+        out.report.arrival_ms.iter().zip(&gauges).filter_map(|(t, z)| t.map(|t| (t, *z))).collect();
+    out.report.wave_speed_mm_per_ms = finite(fit_line(&pts, 2).0);
 
     // Fragments and cracks at the end.
     let end = State::of_world(&world);
@@ -352,7 +485,7 @@ pub fn run(
             v_axial_mm_per_ms: mv / f.mass_g,
         });
     }
-    let broken_pairs = crate::load::broken_between(&bonds0, &world);
+    let broken_pairs = broken_between(&bonds0, &world);
     // Crack planes: broken bonds by their initial axial position, clustered.
     let mut zs: Vec<f64> = broken_pairs
         .iter()
@@ -371,114 +504,10 @@ pub fn run(
         out.report.crack_positions_mm.push(c.iter().sum::<f64>() / c.len() as f64);
         out.report.crack_bonds.push(c.len());
     }
-    let marks = crate::load::marks(n, &broken_pairs, &plate);
+    let marks = marks(n, &broken_pairs, &plate);
     out.broken_pairs = broken_pairs;
     out.x_mm = end.x_mm;
     out.fragment_of = fragment_of;
     out.marks = marks;
     Ok(out)
-}
-
-/// The 1D model of paper §2 matched to a stored 3D spall result: the same length, diameter,
-/// effective density, loading and end time; E = ρ_eff c² from the measured 3D wave speed; σ_max
-/// from a tension result of the same specimen (the lowest result id if several), else
-/// `sigma_max_mpa`; the dashpot δ scaled from Table 1's 10 g/ms by √(Eρ/(E₁ρ₁)) so that its
-/// ratio to the bonds' critical damping stays Table 1's; Δt a quarter of the segment transit
-/// time a/c.
-#[derive(Debug, Clone)]
-pub struct Matched {
-    /// The 1D parameters.
-    pub params: crate::spall1d::Spall1dParams,
-    /// Where σ_max came from: a tension result's id, or `flag`.
-    pub sigma_source: String,
-    /// The 3D report's `spall` block.
-    pub spall: SpallReport,
-}
-
-/// Matches the 1D model to the stored spall result `result_id` (see [`Matched`]).
-pub fn match_1d(store: &crate::store::Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
-    use crate::spall1d::{AfterRamp, Spall1dParams};
-    let rec = store.object(result_id)?;
-    let m = &rec.meta;
-    if rec.kind != "result" || m["case"]["kind"] != "spall" {
-        return Err(Error::invalid(
-            "match",
-            &rec.id,
-            format!("the id of a spall result, not a {}", rec.kind),
-        ));
-    }
-    let r = &m["report"];
-    // Read field by field: NaN (no crack, no striker) is stored as JSON null.
-    let sp = &r["spall"];
-    let f = |k: &str| sp[k].as_f64().unwrap_or(f64::NAN);
-    let floats = |k: &str| -> Vec<f64> {
-        sp[k]
-            .as_array()
-            .map(|a| a.iter().map(|v| v.as_f64().unwrap_or(f64::NAN)).collect())
-            .unwrap_or_default()
-    };
-    let spall = SpallReport {
-        arrival_ms: floats("arrival_ms"),
-        wave_speed_mm_per_ms: f("wave_speed_mm_per_ms"),
-        fragments: serde_json::from_value(sp["fragments"].clone())
-            .map_err(|e| Error::Store(format!("{}: meta report.spall.fragments: {e}", rec.id)))?,
-        debris_particles: sp["debris_particles"].as_u64().unwrap_or(0) as usize,
-        crack_positions_mm: floats("crack_positions_mm"),
-        crack_bonds: floats("crack_bonds").iter().map(|&b| b as usize).collect(),
-        striker_v_end_mm_per_ms: f("striker_v_end_mm_per_ms"),
-        first_crack_ms: f("first_crack_ms"),
-        first_crack_mm: f("first_crack_mm"),
-    };
-    let case = match serde_json::from_value::<crate::load::Case>(m["case"].clone()) {
-        Ok(crate::load::Case::Spall(c)) => c.resolved(),
-        Ok(_) => return Err(Error::invalid("match", &rec.id, "the id of a spall result")),
-        Err(e) => return Err(Error::Store(format!("{}: meta case: {e}", rec.id))),
-    };
-    let num =
-        |k: &str| r[k].as_f64().ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
-    let (length, area, rho, c) =
-        (num("h0_mm")?, num("area_mm2")?, num("rho_eff_g_per_mm3")?, spall.wave_speed_mm_per_ms);
-    if !(c.is_finite() && c > 0.0) {
-        return Err(Error::invalid("match", &rec.id, "a spall result with a measured wave speed"));
-    }
-    let specimen = m["specimen"].as_str().unwrap_or("");
-    let mut tension: Vec<(String, f64)> = store
-        .list(Some("result"))?
-        .into_iter()
-        .filter(|t| t.meta["specimen"] == specimen && t.meta["case"]["kind"] == "tension")
-        .filter_map(|t| t.meta["report"]["peak_stress_mpa"].as_f64().map(|p| (t.id.clone(), p)))
-        .collect();
-    tension.sort_by(|a, b| a.0.cmp(&b.0));
-    let (sigma, sigma_source) = match (tension.first(), sigma_max_mpa) {
-        (Some((id, p)), _) => (*p, id.clone()),
-        (None, Some(s)) => (s, "flag".to_string()),
-        (None, None) => {
-            return Err(Error::invalid(
-                "sigma-max-mpa",
-                "missing",
-                format!(
-                    "a tensile strength in MPa: specimen {} has no tension result",
-                    &specimen[..specimen.len().min(12)]
-                ),
-            ));
-        }
-    };
-    let d = Spall1dParams::default();
-    let e = rho * c * c;
-    let n = d.n;
-    let params = Spall1dParams {
-        length_mm: length,
-        diameter_mm: (4.0 * area / std::f64::consts::PI).sqrt(),
-        density_g_per_mm3: rho,
-        e_mpa: e,
-        sigma_max_mpa: sigma,
-        delta_g_per_ms: d.delta_g_per_ms * ((e * rho) / (d.e_mpa * d.density_g_per_mm3)).sqrt(),
-        dt_ms: 0.25 * (length / n as f64) / c,
-        t_end_ms: case.t_end_ms.unwrap_or(7.0),
-        ramp_ms: case.ramp_ms.unwrap_or(0.35),
-        v_mm_per_ms: case.v_mm_per_ms.unwrap_or(1.0),
-        after_ramp: if case.release.unwrap_or(true) { AfterRamp::Release } else { AfterRamp::Hold },
-        ..d
-    };
-    Ok(Matched { params, sigma_source, spall })
 }

@@ -1,0 +1,491 @@
+//! One step and many: the force pass (one thread chunk by chunk, or pair slots in parallel and
+//! a fixed-order gather), the wall contacts and the kick and drift.
+
+use rayon::prelude::*;
+
+use super::*;
+use crate::Result;
+use crate::dem::contact::{
+    Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
+};
+use crate::dem::law::{ContactGeom, NormalLaw, Tangential};
+use crate::dem::slices::{refill, split_blocks};
+use crate::dem::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
+use crate::dem::walls::Face;
+
+/// The [`WallPass`] of a world, borrowing its fields one by one (so that its particles' arrays
+/// stay free to borrow mutably).
+macro_rules! wall_pass {
+    ($w:expr) => {
+        WallPass {
+            law: &$w.law,
+            tang: &$w.wall_tang,
+            faces: &$w.faces,
+            face_wall: &$w.face_wall,
+            walls: $w.walls,
+            start: &$w.wall_start,
+            face: &$w.wall_face,
+            owners: &$w.wall_owner,
+            dt: $w.params.dt_ms,
+        }
+    };
+}
+
+impl<L: NormalLaw> World<L> {
+    /// The force pass and kick on one thread, chunk by chunk: the pair rows of a chunk, then its
+    /// wall contacts, then its kick (and drift), while the chunk's particles are still in cache.
+    /// This is valid because pair forces are summed straight into `ft` (+ for the row owner i,
+    /// − for the partner j > i): once the rows up to i are done, no later row reads or adds to
+    /// particle i. The sums run in the order of the parallel gather (gravity, the pairs where i
+    /// is the partner, its own row) and the walls' over the same chunks, so both paths give the
+    /// same bits. Returns what [`World::kick`] returns.
+    fn step_serial<M: Modes>(&mut self, k: Kick) -> (f64, f64) {
+        let g = self.params.gravity;
+        // The drift leaves gravity in `ft` (saving a pass), unless a rebuild reordered since.
+        if !self.ft_is_gravity {
+            for (a, m) in self.ft.iter_mut().zip(&self.mass) {
+                *a = [scale(g, m[0]), [0.0; 3]];
+            }
+        }
+        // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
+        self.slots.clear();
+        let n = self.xr.len();
+        let mut rows = RowSorter::default();
+        let mut wall_force = vec![[0.0; 3]; self.walls];
+        let mut peaks = (0.0, 0.0);
+        for a in (0..n).step_by(CHUNK) {
+            let b = (a + CHUNK).min(n);
+            self.pair_rows_serial::<M>(a..b, &mut rows);
+            let at = wall_pass!(self);
+            let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
+            let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
+            let (xr, mass, vw) = (&self.xr, &self.mass, &self.vw);
+            for (w, f) in wall_force.iter_mut().zip(at.chunk(a, &mut self.ft[a..b], wh, xr, mass, vw)) {
+                *w = add(*w, f);
+            }
+            let axial = if self.axial.is_empty() { &[][..] } else { &self.axial[a..b] };
+            let (v2, d2) = k.chunks(KickSlices {
+                xr: &mut self.xr[a..b],
+                vw: &mut self.vw[a..b],
+                ft: &mut self.ft[a..b],
+                mass: &self.mass[a..b],
+                x_ref: &self.x_ref[a..b],
+                axial,
+            });
+            peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
+        }
+        self.wall_force = wall_force;
+        self.ft_is_gravity = k.drift;
+        peaks
+    }
+
+    /// The pair rows `rows_of` on one thread, summed into `ft` (see [`World::step_serial`]).
+    fn pair_rows_serial<M: Modes>(&mut self, rows_of: std::ops::Range<usize>, rows: &mut RowSorter) {
+        let dt = self.params.dt_ms;
+        let (law, tang, list) = (&self.law, &self.tang, &self.list);
+        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
+        let kappa_new = self.params.kappa_new;
+        let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &mut self.kappa);
+        let mut dummy = [0.0; 3];
+        let mut broken = 0;
+        for i in rows_of {
+            let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
+            let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
+            let (hits, dist, ended) =
+                rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
+            broken += end_contacts(ended, None, hist, kappa, kappa_new);
+            let [mut fi, mut ti] = acc[i];
+            for (&s, &dist) in hits.iter().zip(dist) {
+                let s = s as usize;
+                let j = list.partner[s] as usize;
+                let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
+                let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
+                let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
+                acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
+                fi = add(fi, f);
+                ti = add(ti, nxf);
+            }
+            // Torque −r (n × F) for both partners of a pair.
+            acc[i] = [fi, scale(ti, -xr[i][3])];
+        }
+        self.diag.broken += broken;
+    }
+
+    fn pair_forces_parallel<M: Modes>(&mut self) {
+        let dt = self.params.dt_ms;
+        self.list.index_partners();
+        let (law, tang, list) = (&self.law, &self.tang, &self.list);
+        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
+        if self.slots.len() != list.len() {
+            refill(&mut self.slots, list.len(), Slot::default());
+        }
+        let n = xr.len();
+        let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
+        let lens: Vec<usize> =
+            blocks.iter().map(|&(a, b)| (list.row_start[b] - list.row_start[a]) as usize).collect();
+        let slot_parts = split_blocks(&mut self.slots, &lens);
+        let touch_parts = split_blocks(&mut self.touch, &lens);
+        let hist_parts = split_blocks(&mut self.hist, &lens);
+        let kappa_parts = split_blocks(&mut self.kappa, &lens);
+        let kappa_new = self.params.kappa_new;
+        let broken: u64 = blocks
+            .into_par_iter()
+            .zip(slot_parts)
+            .zip(touch_parts)
+            .zip(hist_parts)
+            .zip(kappa_parts)
+            .map(|(((((a, b), slots), touch), hist), kappa)| {
+                let base = list.row_start[a] as usize;
+                let mut dummy = [0.0; 3];
+                let mut rows = RowSorter::default();
+                let mut broken = 0;
+                for i in a..b {
+                    let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
+                    let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
+                    let local = row.start - base..row.end - base;
+                    let (hits, dist, ended) =
+                        rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
+                    broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
+                    for (&k, &dist) in hits.iter().zip(dist) {
+                        let k = k as usize;
+                        let j = list.partner[k + base] as usize;
+                        let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
+                        let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
+                        let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
+                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
+                        slots[k] = Slot { f, nxf };
+                    }
+                }
+                broken
+            })
+            .sum();
+        self.diag.broken += broken;
+    }
+
+    /// Computes the forces (pairs, gravity, walls) and kicks velocities by `kick`·Δt; with
+    /// `drift`, goes on to the next step's half kick and drift (see [`World::run`]) and returns
+    /// the largest squared displacement since the last rebuild (0 without).
+    pub(super) fn forces_and_kick(&mut self, kick: f64, drift: bool) -> f64 {
+        let dt = self.params.dt_ms;
+        let k = Kick { kick_dt: kick * dt, half: 0.5 * dt, dt, g: self.params.gravity, drift };
+        let serial = rayon::current_num_threads() == 1;
+        let (v_max2, moved) = match (serial, SpringOnly::matches(&self.law, &self.tang)) {
+            (true, true) => self.step_serial::<SpringOnly>(k),
+            (true, false) => self.step_serial::<Runtime>(k),
+            (false, spring_only) => {
+                if spring_only {
+                    self.pair_forces_parallel::<SpringOnly>();
+                } else {
+                    self.pair_forces_parallel::<Runtime>();
+                }
+                self.gather_and_walls();
+                self.kick(k)
+            }
+        };
+        self.diag.v_max = v_max2.sqrt();
+        moved
+    }
+
+    /// Completes every particle's force and torque in `ft` after the parallel pair pass: it
+    /// gathers the pair slots (gravity, then the pairs where i is the partner, then its own row:
+    /// the order in which the serial pass sums). Then it adds the wall contacts of the particles
+    /// in the wall list and records the total force on each wall (summed over fixed chunks of
+    /// particles, then over chunks in order).
+    fn gather_and_walls(&mut self) {
+        let g = self.params.gravity;
+        let at = wall_pass!(self);
+        let (list, slots, xr, mass, vw) = (&self.list, &self.slots, &self.xr, &self.mass, &self.vw);
+        let wall_start = &self.wall_start;
+        let walls = self.walls;
+        let n = xr.len();
+        let wall_lens: Vec<usize> = (0..n)
+            .step_by(CHUNK)
+            .map(|a| (wall_start[(a + CHUNK).min(n)] - wall_start[a]) as usize)
+            .collect();
+        let hist_parts = split_blocks(&mut self.wall_hist, &wall_lens);
+        let work: Vec<_> = self
+            .ft
+            .chunks_mut(CHUNK)
+            .zip(hist_parts)
+            .enumerate()
+            .map(|(c, (ft, wh))| (c * CHUNK, ft, wh))
+            .collect();
+        let partials: Vec<Vec<Vec3>> = work
+            .into_par_iter()
+            .map(|(a, ft, wh): (usize, &mut [[Vec3; 2]], &mut [Vec3])| {
+                for (k, ftk) in ft.iter_mut().enumerate() {
+                    let i = a + k;
+                    let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
+                    for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
+                        f = sub(f, slots[s as usize].f);
+                        tq = add(tq, slots[s as usize].nxf);
+                    }
+                    for slot in &slots[list.row_start[i] as usize..list.row_start[i + 1] as usize] {
+                        f = add(f, slot.f);
+                        tq = add(tq, slot.nxf);
+                    }
+                    // Torque −r (n × F) for both partners of a pair.
+                    *ftk = [f, scale(tq, -xr[i][3])];
+                }
+                at.chunk(a, ft, wh, xr, mass, vw)
+            })
+            .collect();
+        self.wall_force = vec![[0.0; 3]; walls];
+        for p in partials {
+            for (w, f) in p.into_iter().enumerate() {
+                self.wall_force[w] = add(self.wall_force[w], f);
+            }
+        }
+    }
+
+    /// The kick (and drift) of [`Kick::one`] for every particle, in parallel over chunks.
+    /// Returns the largest squared speed and squared displacement since the last rebuild.
+    fn kick(&mut self, k: Kick) -> (f64, f64) {
+        let axial = &self.axial;
+        let res = (
+            self.xr.par_chunks_mut(CHUNK),
+            self.vw.par_chunks_mut(CHUNK),
+            self.ft.par_chunks_mut(CHUNK),
+            self.mass.par_chunks(CHUNK),
+            self.x_ref.par_chunks(CHUNK),
+        )
+            .into_par_iter()
+            .enumerate()
+            .map(|(c, (xr, vw, ft, mass, x_ref))| {
+                let axial = if axial.is_empty() { &[][..] } else { &axial[c * CHUNK..c * CHUNK + xr.len()] };
+                k.chunks(KickSlices { xr, vw, ft, mass, x_ref, axial })
+            })
+            .reduce(|| (0.0, 0.0), |a, b| (a.0.max(b.0), a.1.max(b.1)));
+        self.ft_is_gravity = k.drift;
+        res
+    }
+
+    /// The first half kick and the drift of every particle; returns the largest squared
+    /// displacement since the last rebuild (∞ for a NaN).
+    fn drift(&mut self) -> f64 {
+        let dt = self.params.dt_ms;
+        let k = Kick { kick_dt: 0.0, half: 0.5 * dt, dt, g: self.params.gravity, drift: true };
+        self.kick(k).1
+    }
+
+    /// One velocity-Verlet step. Errors if the state becomes NaN or a particle moves more than
+    /// half the smallest radius in one step (an exploding run).
+    pub fn step(&mut self) -> Result<()> {
+        self.run(1)
+    }
+
+    /// `steps` velocity-Verlet steps, the same bits as as many calls of [`World::step`]: between
+    /// two steps of the run the second half kick of one and the first half kick and drift of
+    /// the next are taken in one pass over the particles. After an error the state is that of
+    /// the failing step, possibly drifted on.
+    pub fn run(&mut self, steps: u64) -> Result<()> {
+        if steps == 0 {
+            return Ok(());
+        }
+        let mut moved = self.drift();
+        for s in 1..=steps {
+            let dt = self.params.dt_ms;
+            for f in &mut self.faces {
+                f.advance(dt);
+            }
+            if !moved.is_finite() {
+                return Err(Error::Unstable(format!(
+                    "step {}: the state became NaN or infinite",
+                    self.diag.steps + 1
+                )));
+            }
+            let skin = self.params.skin_mm;
+            if moved > 0.25 * skin * skin || skin == 0.0 {
+                self.rebuild();
+            }
+            moved = self.forces_and_kick(0.5, s < steps);
+            self.diag.steps += 1;
+            let r_min = self.r_min;
+            if self.diag.v_max.is_nan() || self.diag.v_max * dt > 0.5 * r_min {
+                return Err(Error::Unstable(format!(
+                    "step {}: a particle moves {:.3e} mm per step (v = {:.3e} mm/ms), more than half the \
+                     smallest radius {r_min} mm: the run is unstable; reduce dt-ms or the stiffness",
+                    self.diag.steps,
+                    self.diag.v_max * dt,
+                    self.diag.v_max
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// What a particle's kick and drift need besides its own state.
+#[derive(Clone, Copy)]
+struct Kick {
+    /// The kick's share of the step times Δt (Δt/2 for the second half kick, 0 for none), ms.
+    kick_dt: f64,
+    /// Δt/2 and Δt, ms.
+    half: f64,
+    dt: f64,
+    /// Gravity, mm/ms².
+    g: Vec3,
+    /// Whether the next step's half kick and drift follow the kick.
+    drift: bool,
+}
+
+/// The particles of one chunk, as a kick reads and writes them (`axial`: empty when no particle
+/// is driven axially).
+struct KickSlices<'a> {
+    xr: &'a mut [[f64; 4]],
+    vw: &'a mut [[Vec3; 2]],
+    ft: &'a mut [[Vec3; 2]],
+    mass: &'a [[f64; 3]],
+    x_ref: &'a [[f32; 3]],
+    axial: &'a [f64],
+}
+
+impl Kick {
+    /// [`Kick::chunk`] with the choices of this kick made at compile time where they are uniform.
+    fn chunks(&self, p: KickSlices<'_>) -> (f64, f64) {
+        // Each uniform choice its own loop, so that the loop bodies have no branch.
+        match (p.axial.is_empty(), self.kick_dt != 0.0, self.drift) {
+            (true, true, true) => self.chunk::<false, true, true>(p),
+            (true, true, false) => self.chunk::<false, true, false>(p),
+            (true, false, true) => self.chunk::<false, false, true>(p),
+            _ => self.chunk::<true, true, true>(p),
+        }
+    }
+
+    /// [`Kick::one`] over a chunk of particles, with the choices made at compile time: `AXIAL`
+    /// (read prescribed axial velocities from `axial`), `KICK` (`kick_dt` ≠ 0) and `DRIFT`;
+    /// the general case `<true, true, true>` reads them at run time. Returns the largest
+    /// squared speed and squared displacement (∞ if any is NaN).
+    #[inline(always)]
+    fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(&self, p: KickSlices<'_>) -> (f64, f64) {
+        let KickSlices { xr, vw, ft, mass, x_ref, axial } = p;
+        let (mut v_max2, mut moved, mut nan) = (0.0, 0.0, false);
+        let (kick, drift) = if AXIAL { (self.kick_dt != 0.0, self.drift) } else { (KICK, DRIFT) };
+        for (j, ((((p, vwk), ftk), m), x0)) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
+        {
+            let fixed = if AXIAL && !axial.is_empty() { axial[j] } else { f64::NAN };
+            let (v2, d2) = self.one::<AXIAL>(kick, drift, p, vwk, ftk, m, x0, fixed);
+            // A comparison skips a NaN; the flag remembers it.
+            nan |= v2.is_nan() | d2.is_nan();
+            if v2 > v_max2 {
+                v_max2 = v2;
+            }
+            if d2 > moved {
+                moved = d2;
+            }
+        }
+        if nan { (f64::INFINITY, f64::INFINITY) } else { (v_max2, moved) }
+    }
+
+    /// One particle: with `kick`, v += F/m·`kick_dt`, ω += T/I·`kick_dt` (a prescribed axial
+    /// velocity `fixed` wins, NaN: free); with `drift`, then v += F/m·Δt/2, ω += T/I·Δt/2, x += vΔt and
+    /// `ft` reset to gravity for the next force pass. Returns |v|² after the kick and the
+    /// squared displacement from the rebuild reference `x0` (0 without `drift`). Works on
+    /// copies and stores each record once. `AXIAL`: whether `fixed` may be a number; `kick`:
+    /// whether `kick_dt` ≠ 0.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn one<const AXIAL: bool>(
+        &self,
+        kick: bool,
+        drift: bool,
+        p: &mut [f64; 4],
+        vwk: &mut [Vec3; 2],
+        ftk: &mut [Vec3; 2],
+        m: &[f64; 3],
+        x0: &[f32; 3],
+        fixed: f64,
+    ) -> (f64, f64) {
+        let [mut v, mut w] = *vwk;
+        let [f, t] = *ftk;
+        if kick {
+            (v, w) = (add(v, scale(f, self.kick_dt * m[1])), add(w, scale(t, self.kick_dt * m[2])));
+            if AXIAL && !fixed.is_nan() {
+                v[2] = fixed;
+            }
+        }
+        let v2 = norm2(v);
+        let mut d2 = 0.0;
+        if drift {
+            v = add(v, scale(f, self.half * m[1]));
+            if AXIAL && !fixed.is_nan() {
+                v[2] = fixed;
+            }
+            w = add(w, scale(t, self.half * m[2]));
+            *ftk = [scale(self.g, m[0]), [0.0; 3]];
+            let x = add([p[0], p[1], p[2]], scale(v, self.dt));
+            *p = [x[0], x[1], x[2], p[3]];
+            d2 = norm2(sub(x, x0.map(f64::from)));
+        }
+        *vwk = [v, w];
+        (v2, d2)
+    }
+}
+
+/// What the wall contacts read besides the particles: the wall law, the faces and the wall list.
+struct WallPass<'a, L> {
+    law: &'a L,
+    tang: &'a Tangential,
+    faces: &'a [Face],
+    face_wall: &'a [usize],
+    walls: usize,
+    start: &'a [u32],
+    face: &'a [u32],
+    owners: &'a [u32],
+    dt: f64,
+}
+
+impl<L: NormalLaw> WallPass<'_, L> {
+    /// Adds the wall contacts of the particles `a..a + ft.len()` to their forces and torques
+    /// `ft` (`wh`: the springs of their wall-list entries, empty without a spring); returns the
+    /// chunk's force on each wall.
+    fn chunk(
+        &self,
+        a: usize,
+        ft: &mut [[Vec3; 2]],
+        wh: &mut [Vec3],
+        xr: &[[f64; 4]],
+        mass: &[[f64; 3]],
+        vw: &[[Vec3; 2]],
+    ) -> Vec<Vec3> {
+        let (law, tang, faces, start, dt) = (self.law, self.tang, self.faces, self.start, self.dt);
+        let mut wall_sum = vec![[0.0; 3]; self.walls];
+        let wall_base = start[a] as usize;
+        let first = self.owners.partition_point(|&o| (o as usize) < a);
+        let last = self.owners.partition_point(|&o| (o as usize) < a + ft.len());
+        let mut dummy = [0.0; 3];
+        for &o in &self.owners[first..last] {
+            let i = o as usize;
+            let (p, m, [v, w]) = (xr[i], mass[i][0], vw[i]);
+            let (x, r) = ([p[0], p[1], p[2]], p[3]);
+            let [mut f, mut tq] = ft[i - a];
+            for e in start[i] as usize..start[i + 1] as usize {
+                let fi = self.face[e] as usize;
+                let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
+                let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
+                    // The contact ended (or never began): no history.
+                    *xi = [0.0; 3];
+                    continue;
+                };
+                let vrel = sub(v, u);
+                let geom = ContactGeom {
+                    h,
+                    dist: r - h,
+                    ri: r,
+                    rj: f64::INFINITY,
+                    m_eff: m,
+                    vn: dot(vrel, nrm),
+                    kappa: 0.0,
+                };
+                let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
+                f = add(f, fw);
+                tq = add(tq, scale(cross(nrm, fw), -r));
+                let wi = self.face_wall[fi];
+                wall_sum[wi] = sub(wall_sum[wi], fw);
+            }
+            ft[i - a] = [f, tq];
+        }
+        wall_sum
+    }
+}

@@ -1,0 +1,323 @@
+//! Uniaxial compression between platens and uniaxial tension with the end layers glued to
+//! grips: displacement-controlled to a strain, or past the peak until the stress has fallen to
+//! a fraction of it.
+
+use std::path::Path;
+use std::sync::Arc;
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+
+use super::rig::{Monotonic, Rig, branch};
+use super::{
+    Common, LoadCase, Loaded, Param, Peak, Progress, Report, Sample, Specimen, broken_between, check_end,
+    finite, marks, read_table,
+};
+use crate::checkpoint::Checkpoints;
+use crate::cure::check;
+use crate::specimen::State;
+use crate::{Error, Result};
+
+/// How a compression load is applied.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Loading {
+    /// The end layers move rigidly with the platens (fully rough platens, which confine the
+    /// ends).
+    Glued,
+    /// The particles within one D_max of each end move axially with the platens (grips) and
+    /// freely sideways (bonded, lubricated platens; the white zone of the paper's Fig. 9).
+    Lubricated,
+    /// Rigid wall plates with Coulomb friction `mu_plate` (compression only); their contacts
+    /// with the rough end faces seat gradually (the volume law's wall contact stiffens with the
+    /// overlap), which gives a toe at the start of the curve.
+    Plates,
+}
+
+impl Loading {
+    /// Its recipe value: glued 0, lubricated 1, plates 2.
+    pub(super) fn param(self) -> Param {
+        Param::F64(match self {
+            Loading::Glued => 0.0,
+            Loading::Lubricated => 1.0,
+            Loading::Plates => 2.0,
+        })
+    }
+}
+
+/// The parameters of compression and tension as a case file gives them (`None`: the default).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct AxialSpec {
+    strain_rate_per_ms: Option<f64>,
+    platen_speed_mm_per_ms: Option<f64>,
+    start_strain: Option<f64>,
+    settle_peaks: Option<u32>,
+    loading: Option<Loading>,
+    mu_plate: Option<f64>,
+    max_strain: Option<f64>,
+    stop_fraction: Option<f64>,
+}
+
+/// Compression or tension, resolved.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Axial {
+    /// Compression (true) or tension (false); the kind, not a field.
+    #[serde(skip)]
+    pub compression: bool,
+    /// Nominal strain rate: platen (grip) speed over the initial length, 1/ms. Default: none —
+    /// the speed is `platen_speed_mm_per_ms`, whatever the specimen's height.
+    pub strain_rate_per_ms: Option<f64>,
+    /// Platen (grip) speed, mm/ms, when no `strain_rate_per_ms` is given. Default 0.03 for
+    /// compression, 0.0021 for tension: a nominal 1e-3 and 7e-5 per ms on a 30 mm specimen,
+    /// and quasi-static at any height, because the number of wave transits to a given strain is
+    /// (strain · h0 / speed) / (h0 / c) = strain · c / speed (reported as `transits_to_peak`).
+    pub platen_speed_mm_per_ms: f64,
+    /// Nominal strain over which the platens accelerate linearly from rest to full speed; a
+    /// sudden start rings the specimen (its stress oscillates with the period of two axial
+    /// transits, which on tall specimens can look like a peak). Default: 2 % of `max_strain`.
+    pub start_strain: f64,
+    /// Before loading, the specimen is brought to rest with the platens held: kinetic damping
+    /// (every free velocity set to zero at each peak of the kinetic energy) for this many peaks.
+    /// A cured specimen still rings from its stripping. Default 20; 0 loads it as it is.
+    pub settle_peaks: u32,
+    /// How the load is applied (see [`Loading`]). Default lubricated.
+    pub loading: Loading,
+    /// Coulomb friction μ between the specimen and the compression plates (`loading =
+    /// "plates"`). Default 0.
+    pub mu_plate: f64,
+    /// The run ends at this nominal strain. Default 0.06 (compression), 0.01 (tension).
+    pub max_strain: f64,
+    /// … or once, past the peak and with bonds breaking, the stress has fallen to this fraction
+    /// of the peak. Default 0.7 (compression), 0.5 (tension).
+    pub stop_fraction: f64,
+}
+
+impl Axial {
+    fn resolve(a: AxialSpec, compression: bool) -> Self {
+        let (speed, max_strain, stop) = if compression { (0.03, 0.06, 0.7) } else { (0.0021, 0.01, 0.5) };
+        let max_strain = a.max_strain.unwrap_or(max_strain);
+        Self {
+            compression,
+            strain_rate_per_ms: a.strain_rate_per_ms,
+            platen_speed_mm_per_ms: a.platen_speed_mm_per_ms.unwrap_or(speed),
+            start_strain: a.start_strain.unwrap_or(0.02 * max_strain),
+            settle_peaks: a.settle_peaks.unwrap_or(20),
+            loading: a.loading.unwrap_or(Loading::Lubricated),
+            mu_plate: a.mu_plate.unwrap_or(0.0),
+            max_strain,
+            stop_fraction: a.stop_fraction.unwrap_or(stop),
+        }
+    }
+
+    fn validate(&self) -> Result<()> {
+        if !self.compression && self.loading == Loading::Plates {
+            return Err(Error::invalid("loading", "plates", "glued or lubricated grips in tension"));
+        }
+        if let Some(rate) = self.strain_rate_per_ms {
+            check("strain_rate_per_ms", rate, "1/ms", true)?;
+        }
+        check("platen_speed_mm_per_ms", self.platen_speed_mm_per_ms, "mm/ms", true)?;
+        check("mu_plate", self.mu_plate, "", false)?;
+        check_end(self.max_strain, self.stop_fraction)?;
+        let start = self.start_strain;
+        if !(start >= 0.0 && start < self.max_strain) {
+            return Err(Error::invalid("start_strain", start, "a strain ≥ 0 below max_strain"));
+        }
+        Ok(())
+    }
+}
+
+pub(super) fn parse_compression(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
+    read_table(body, source, |a| Axial::resolve(a, true), Axial::validate)
+}
+
+pub(super) fn parse_tension(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
+    read_table(body, source, |a| Axial::resolve(a, false), Axial::validate)
+}
+
+impl LoadCase for Axial {
+    fn kind(&self) -> &'static str {
+        if self.compression { "compression" } else { "tension" }
+    }
+
+    fn fields(&self) -> Vec<(&'static str, Param)> {
+        vec![
+            ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms.unwrap_or(f64::NAN))),
+            ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms)),
+            ("start_strain", Param::F64(self.start_strain)),
+            ("settle_peaks", Param::U64(self.settle_peaks.into())),
+            ("loading", self.loading.param()),
+            ("mu_plate", Param::F64(self.mu_plate)),
+            ("max_strain", Param::F64(self.max_strain)),
+            ("stop_fraction", Param::F64(self.stop_fraction)),
+        ]
+    }
+
+    fn run(
+        &self,
+        on: &Specimen<'_>,
+        progress: &mut dyn FnMut(&Progress),
+        ckpt: &mut dyn Checkpoints,
+    ) -> Result<Loaded> {
+        let start = Instant::now();
+        let (state, a) = (on.state, self);
+        /// The whole state at the top of a step, as checkpoints keep it.
+        type Axing = (Rig, Vec<Sample>, Monotonic);
+        let (mut rig, mut series, mut branch) = match ckpt.resume::<Axing>() {
+            Some(saved) => saved,
+            None => {
+                let mut rig = Rig::new(state, on.cure, on.area_mm2, a.loading, a.compression, a.mu_plate)?;
+                rig.settle(a.settle_peaks, 200_000)?;
+                let speed = match a.strain_rate_per_ms {
+                    Some(rate) => rate * rig.h0,
+                    None => a.platen_speed_mm_per_ms,
+                };
+                let every = ((a.max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
+                let mut series = Vec::new();
+                let branch = Monotonic::start(
+                    &mut rig,
+                    speed,
+                    a.start_strain,
+                    a.max_strain,
+                    a.stop_fraction,
+                    &mut series,
+                    every,
+                )?;
+                (rig, series, branch)
+            }
+        };
+        let ended_by = loop {
+            if ckpt.due(branch.step) {
+                ckpt.save(branch.step, &(&rig, &series, &branch))?;
+            }
+            if let Some(why) = branch.advance(&mut rig, &mut series, progress, &mut |_| Ok(()))? {
+                break why;
+            }
+        };
+        let (report, out) = finish_axial(state, rig, series, self.kind(), ended_by, start);
+        Ok(out.with(Box::new(report)))
+    }
+}
+
+/// What compression and tension report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AxialReport {
+    /// What every case reports.
+    #[serde(flatten)]
+    pub common: Common,
+    /// Peak stress, MPa.
+    pub peak_stress_mpa: f64,
+    /// Strain at the peak.
+    pub strain_at_peak: f64,
+    /// Young's modulus from a linear fit of stress against strain below 30 % of the peak, MPa.
+    pub e_mpa: Option<f64>,
+    /// R² of that fit.
+    pub r2_linear: Option<f64>,
+    /// Lateral over axial strain in the elastic range, at 30 % of the peak (a Poisson ratio:
+    /// positive when the section widens in compression or narrows in tension).
+    pub strain_ratio: Option<f64>,
+    /// Bonds broken up to the peak.
+    pub broken_at_peak: u64,
+    /// Effective density mass/(A h0), g/mm³.
+    pub rho_eff_g_per_mm3: f64,
+    /// Wave speed √(E/ρ_eff), mm/ms (= m/s).
+    pub wave_speed_mm_per_ms: Option<f64>,
+    /// Time to the peak over the wave transit time h0/c (quasi-static if ≥ 100).
+    pub transits_to_peak: Option<f64>,
+}
+
+impl Report for AxialReport {
+    fn common(&self) -> &Common {
+        &self.common
+    }
+    fn summary(&self, of: &str) -> String {
+        let or_nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
+        format!(
+            "{} of {of}: peak {:.4} MPa at strain {:.4}, E {:.1} MPa (R² {:.4}), {} bonds broken",
+            self.common.kind,
+            self.peak_stress_mpa,
+            self.strain_at_peak,
+            or_nan(self.e_mpa),
+            or_nan(self.r2_linear),
+            self.common.broken
+        )
+    }
+    fn peak(&self) -> Option<Peak> {
+        Some(Peak { stress_mpa: self.peak_stress_mpa, strain: self.strain_at_peak, e_mpa: self.e_mpa })
+    }
+}
+
+/// The outputs of an axial run but its report: the rig's end state, marks and broken bonds.
+pub(super) struct Ended {
+    series: Vec<Sample>,
+    broken_pairs: Vec<(u32, u32)>,
+    x_mm: Vec<crate::dem::vec3::Vec3>,
+    marks: Vec<crate::specimen::Mark>,
+}
+
+impl Ended {
+    /// The outputs with `report`.
+    pub(super) fn with(self, report: Box<dyn Report>) -> Loaded {
+        Loaded {
+            report,
+            series: self.series,
+            broken_pairs: self.broken_pairs,
+            x_mm: self.x_mm,
+            marks: self.marks,
+            spall: None,
+            resumed_at_step: None,
+        }
+    }
+
+    /// The history, for a case that reports on a part of it.
+    pub(super) fn set_series(&mut self, series: Vec<Sample>) {
+        self.series = series;
+    }
+}
+
+/// The report and outputs of an axial run on `state` that ended in `rig` with `series`.
+pub(super) fn finish_axial(
+    state: &State,
+    rig: Rig,
+    series: Vec<Sample>,
+    kind: &str,
+    ended_by: &str,
+    start: Instant,
+) -> (AxialReport, Ended) {
+    let b = branch(&series, rig.compression);
+    let at_peak = series[b.peak_k];
+    let mass: f64 = state.m_g.iter().sum();
+    let rho = mass / (rig.area * rig.h0);
+    let c = (b.e / rho).sqrt();
+    let broken_pairs = broken_between(&state.bonds(), &rig.world);
+    let last = *series.last().unwrap_or(&at_peak);
+    let n = state.len();
+    let report = AxialReport {
+        common: Common {
+            kind: kind.to_string(),
+            count: n,
+            h0_mm: rig.h0,
+            area_mm2: rig.area,
+            bonds_before: state.bonds().len(),
+            broken: rig.world.diagnostics().broken,
+            ended_by: ended_by.to_string(),
+            t_end_ms: last.t_ms,
+            dt_ms: rig.dt(),
+            steps: rig.world.diagnostics().steps,
+            wall_s: start.elapsed().as_secs_f64(),
+        },
+        peak_stress_mpa: at_peak.stress_mpa,
+        strain_at_peak: at_peak.strain,
+        e_mpa: finite(b.e),
+        r2_linear: finite(b.r2),
+        strain_ratio: finite(b.ratio),
+        broken_at_peak: at_peak.broken,
+        rho_eff_g_per_mm3: rho,
+        wave_speed_mm_per_ms: finite(c),
+        transits_to_peak: finite(at_peak.t_ms * c / rig.h0),
+    };
+    let x_mm = rig.world.bodies().iter().map(|b| b.x).collect();
+    let ended = Ended { series, marks: marks(n, &broken_pairs, &rig.loaded()), broken_pairs, x_mm };
+    (report, ended)
+}

@@ -1,0 +1,305 @@
+//! The rig of the axial cases (compression, tension, cyclic, triaxial): a specimen between
+//! platens or grips, its load zones and measurements, and a monotonic branch loaded at constant
+//! speed to a strain or past the peak.
+
+use serde::{Deserialize, Serialize};
+
+use super::{Loading, Progress, Sample, fit_line, world_of, z_extent};
+use crate::Result;
+use crate::cure::CureParams;
+use crate::dem::vec3::Vec3;
+use crate::dem::{Tangential, VolumeLaw, Wall, World};
+use crate::specimen::State;
+
+/// A specimen between platens (or grips): the world, the load zones and the measurements.
+#[derive(Serialize, Deserialize)]
+pub(super) struct Rig {
+    pub(super) world: World<VolumeLaw>,
+    pub(super) compression: bool,
+    pub(super) plates: bool,
+    pub(super) lubricated: bool,
+    pub(super) low: Vec<bool>,
+    pub(super) high: Vec<bool>,
+    pub(super) h0: f64,
+    pub(super) area: f64,
+    /// Platen displacement in the loading direction, mm, and its speed, mm/ms.
+    pub(super) disp: f64,
+    pub(super) speed: f64,
+    pub(super) t: f64,
+    pub(super) mid: Vec<usize>,
+    pub(super) axis: (f64, f64),
+    pub(super) r0: f64,
+    pub(super) stage: u32,
+}
+
+impl Rig {
+    /// The rig of `state` (cured with `cure`, cross-section `area` mm²) loaded by `loading`
+    /// in compression or tension; `mu_plate` is the plates' Coulomb friction (`plates` only).
+    pub(super) fn new(
+        state: &State,
+        cure: &CureParams,
+        area: f64,
+        loading: Loading,
+        compression: bool,
+        mu_plate: f64,
+    ) -> Result<Self> {
+        let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
+        let (bottom, top) = z_extent(state);
+        let h0 = top - bottom;
+        let mut world = world_of(state, cure)?;
+        // The load-application zones: one D_max at each end.
+        let low: Vec<bool> =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0 < bottom + d_max).collect();
+        let high: Vec<bool> =
+            state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0 > top - d_max).collect();
+        let plates = compression && loading == Loading::Plates;
+        if plates {
+            world.set_walls(&[
+                Wall::plane([0.0, 0.0, bottom], [0.0, 0.0, 1.0]),
+                Wall::plane([0.0, 0.0, top], [0.0, 0.0, -1.0]),
+            ])?;
+            let mu = mu_plate;
+            world.set_wall_tangential(Tangential {
+                mu,
+                kt_n_per_mm: if mu > 0.0 { cure.kt_n_per_mm } else { 0.0 },
+                gamma_t_per_ms: cure.gamma_t_per_ms,
+                ..Default::default()
+            })?;
+        } else {
+            world.set_walls(&[])?;
+        }
+        // Lateral strain: the middle third's mean distance from the initial axis.
+        let mass: f64 = state.m_g.iter().sum();
+        let axis = state
+            .x_mm
+            .iter()
+            .zip(&state.m_g)
+            .fold((0.0, 0.0), |(a, b), (x, m)| (a + x[0] * m / mass, b + x[1] * m / mass));
+        let mid: Vec<usize> = (0..state.len())
+            .filter(|&k| {
+                (state.x_mm[k][2] - bottom - h0 / 3.0) * (state.x_mm[k][2] - bottom - 2.0 * h0 / 3.0) < 0.0
+            })
+            .collect();
+        let mut rig = Self {
+            world,
+            compression,
+            plates,
+            lubricated: loading == Loading::Lubricated,
+            low,
+            high,
+            h0,
+            area,
+            disp: 0.0,
+            speed: 0.0,
+            t: 0.0,
+            mid,
+            axis,
+            r0: 0.0,
+            stage: 0,
+        };
+        rig.r0 = rig.radius(&state.x_mm);
+        rig.set_speed(0.0)?;
+        Ok(rig)
+    }
+
+    /// Kinetic damping with the platens held: steps until the kinetic energy has peaked
+    /// `peaks` times (at most `max_steps`), stopping every free particle at each peak. The
+    /// load's clock and displacement do not run.
+    pub(super) fn settle(&mut self, peaks: u32, max_steps: u64) -> Result<()> {
+        let (mut prev, mut rising, mut seen) = (self.world.kinetic_energy(), false, 0);
+        for _ in 0..max_steps {
+            if seen >= peaks {
+                break;
+            }
+            self.world.step()?;
+            let ke = self.world.kinetic_energy();
+            if rising && ke < prev {
+                self.world.stop_free_particles();
+                seen += 1;
+                (prev, rising) = (0.0, false);
+            } else {
+                (prev, rising) = (ke, ke > prev);
+            }
+        }
+        Ok(())
+    }
+
+    pub(super) fn radius(&self, x: &[Vec3]) -> f64 {
+        let (cx, cy) = self.axis;
+        self.mid.iter().map(|&k| libm::hypot(x[k][0] - cx, x[k][1] - cy)).sum::<f64>()
+            / self.mid.len().max(1) as f64
+    }
+
+    /// Sets the platen speed in the loading direction (negative: unloading), mm/ms.
+    pub(super) fn set_speed(&mut self, speed: f64) -> Result<()> {
+        self.speed = speed;
+        let v = if self.compression { -speed } else { speed };
+        if self.plates {
+            self.world.set_wall_velocity(1, [0.0, 0.0, v])?;
+        } else if self.lubricated {
+            self.world.drive_axial(&self.low, 0.0);
+            self.world.drive_axial(&self.high, v);
+        } else {
+            self.world.drive(&self.low, [0.0; 3]);
+            self.world.drive(&self.high, [0.0, 0.0, v]);
+        }
+        Ok(())
+    }
+
+    pub(super) fn step(&mut self) -> Result<()> {
+        self.world.step()?;
+        let dt = self.world.params.dt_ms;
+        self.t += dt;
+        self.disp += self.speed * dt;
+        Ok(())
+    }
+
+    pub(super) fn dt(&self) -> f64 {
+        self.world.params.dt_ms
+    }
+
+    /// The axial stress in the loading direction, MPa.
+    pub(super) fn stress(&self) -> f64 {
+        match (self.plates, self.compression) {
+            (true, _) => self.world.wall_forces()[1][2] / self.area,
+            (false, true) => self.world.force_on(&self.high)[2] / self.area,
+            (false, false) => -self.world.force_on(&self.high)[2] / self.area,
+        }
+    }
+
+    pub(super) fn sample(&self) -> Sample {
+        let lateral = if self.mid.is_empty() {
+            0.0
+        } else {
+            let x: Vec<Vec3> = self.world.bodies().iter().map(|b| b.x).collect();
+            self.radius(&x) / self.r0 - 1.0
+        };
+        Sample {
+            t_ms: self.t,
+            strain: self.disp / self.h0,
+            stress_mpa: self.stress(),
+            lateral_strain: lateral,
+            broken: self.world.diagnostics().broken,
+            stage: self.stage,
+        }
+    }
+
+    pub(super) fn sample_if(&self, yes: bool) -> Option<Sample> {
+        yes.then(|| self.sample())
+    }
+
+    pub(super) fn loaded(&self) -> Vec<bool> {
+        self.low.iter().zip(&self.high).map(|(a, b)| *a || *b).collect()
+    }
+}
+
+/// Peak, modulus (below 30 % of the peak) and the strain ratio of a monotonic branch.
+pub(super) struct Branch {
+    pub(super) peak_k: usize,
+    pub(super) e: f64,
+    pub(super) r2: f64,
+    pub(super) ratio: f64,
+}
+
+pub(super) fn branch(series: &[Sample], compression: bool) -> Branch {
+    let peak_k = series
+        .iter()
+        .enumerate()
+        .fold(0, |best, (k, s)| if s.stress_mpa > series[best].stress_mpa { k } else { best });
+    let peak = series[peak_k].stress_mpa;
+    let pre = &series[..=peak_k];
+    let elastic: Vec<(f64, f64)> = pre
+        .iter()
+        .filter(|s| s.stress_mpa <= 0.3 * peak)
+        .map(|s| (s.strain - series[0].strain, s.stress_mpa))
+        .collect();
+    let (e, r2) = fit_line(&elastic, 3);
+    let at = pre.iter().rev().find(|s| s.stress_mpa <= 0.3 * peak).copied().unwrap_or(series[peak_k]);
+    let de = at.strain - series[0].strain;
+    // Positive when the section widens in compression or narrows in tension.
+    let sign = if compression { 1.0 } else { -1.0 };
+    let ratio = if de > 0.0 { sign * (at.lateral_strain - series[0].lateral_strain) / de } else { f64::NAN };
+    Branch { peak_k, e, r2, ratio }
+}
+
+/// A monotonic branch in progress: `rig` loaded at constant speed until the strain reaches
+/// `max_strain` or, past the peak and with bonds breaking, the stress falls to `stop` × peak.
+#[derive(Serialize, Deserialize)]
+pub(super) struct Monotonic {
+    pub(super) peak: f64,
+    pub(super) peak_k: usize,
+    pub(super) step: u64,
+    /// Full speed, mm/ms, reached after `ramp_steps` of linear acceleration.
+    pub(super) speed: f64,
+    pub(super) ramp_steps: u64,
+    /// The platen displacement (from the rig's start) that ends the branch, mm.
+    pub(super) max_disp: f64,
+    pub(super) stop: f64,
+    pub(super) every: u64,
+}
+
+impl Monotonic {
+    /// Starts the branch: the platens accelerate from rest to `speed` (mm/ms) over the nominal
+    /// strain `start_strain`, then load until `max_strain`; the first sample goes into
+    /// `series`.
+    pub(super) fn start(
+        rig: &mut Rig,
+        speed: f64,
+        start_strain: f64,
+        max_strain: f64,
+        stop: f64,
+        series: &mut Vec<Sample>,
+        every: u64,
+    ) -> Result<Self> {
+        // Over a linear ramp of n steps the platen travels speed · dt · (n + 1) / 2.
+        let ramp_steps = (2.0 * start_strain * rig.h0 / (speed * rig.dt())).round() as u64;
+        rig.set_speed(if ramp_steps == 0 { speed } else { 0.0 })?;
+        let peak_k = series.len();
+        series.push(rig.sample());
+        let max_disp = max_strain * rig.h0;
+        Ok(Self { peak: 0.0, peak_k, step: 0, speed, ramp_steps, max_disp, stop, every })
+    }
+
+    /// One step (then `servo`); `Some(why)` once the branch has ended.
+    pub(super) fn advance(
+        &mut self,
+        rig: &mut Rig,
+        series: &mut Vec<Sample>,
+        progress: &mut dyn FnMut(&Progress),
+        servo: &mut dyn FnMut(&mut Rig) -> Result<()>,
+    ) -> Result<Option<&'static str>> {
+        if rig.disp >= self.max_disp {
+            return Ok(Some("max_strain"));
+        }
+        if self.step < self.ramp_steps {
+            rig.set_speed(self.speed * (self.step + 1) as f64 / self.ramp_steps as f64)?;
+        }
+        rig.step()?;
+        servo(rig)?;
+        self.step += 1;
+        let (step, every) = (self.step, self.every);
+        let last = rig.disp >= self.max_disp;
+        if !step.is_multiple_of(every) && !last {
+            return Ok(None);
+        }
+        let s = rig.sample();
+        series.push(s);
+        if s.stress_mpa > self.peak {
+            self.peak = s.stress_mpa;
+            self.peak_k = series.len() - 1;
+        }
+        if step.is_multiple_of(every * 20) {
+            let fraction = rig.disp / self.max_disp;
+            progress(&Progress { fraction, sample: s, peak_mpa: self.peak });
+        }
+        // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
+        if self.peak > 0.0
+            && series.len() - 1 > self.peak_k
+            && s.broken > series[self.peak_k].broken
+            && s.stress_mpa <= self.stop * self.peak
+        {
+            return Ok(Some("stop_fraction"));
+        }
+        Ok(if last { Some("max_strain") } else { None })
+    }
+}

@@ -1,0 +1,355 @@
+//! Load cases on stored cured specimens: the case's own object, the job that runs it without
+//! the store, and the result's stored form.
+
+use serde_json::json;
+
+use super::pictures::write_pictures;
+use super::{Checkpointer, Policy, Runner, Stored, memo, specimen_in_state};
+use crate::cure::CureParams;
+use crate::load::{self, Case, Param, SpallReport};
+use crate::specimen::State;
+use crate::store::canonical::{Recipe, RecipeValue};
+use crate::store::parquet::ColumnBuf;
+use crate::store::{NewObject, ObjectRecord, Store};
+use crate::{Error, Result};
+
+/// The layout tag of a load result.
+pub const RESULT_LAYOUT: &str = "vspec/result/v1";
+
+/// The recipe key of a resolved case on its own (the case is stored under it).
+pub fn case_recipe(case: &Case) -> Recipe {
+    let mut r = Recipe::new("case", 1).with("kind", RecipeValue::Str(case.kind().into()));
+    for (name, v) in case.fields() {
+        r = r.with(name, recipe_value(v));
+    }
+    r
+}
+
+/// A case parameter as a recipe value (the same bits).
+fn recipe_value(p: Param) -> RecipeValue {
+    match p {
+        Param::F64(x) => RecipeValue::F64(x),
+        Param::U64(x) => RecipeValue::U64(x),
+        Param::F64s(x) => RecipeValue::F64s(x),
+    }
+}
+
+/// The layout tag of a stored load case.
+pub const CASE_LAYOUT: &str = "vspec/case/v1";
+
+/// Stores the resolved `case` as an object of kind `case` under its own recipe key (table
+/// `fields`: `kind`, `field` (list entries as `name[k]`) and `value`), or returns the stored one.
+pub fn store_case(store: &mut Runner, case: &Case) -> Result<Stored> {
+    memo(store, &case_recipe(case), &[], |_, _| {
+        let (mut field, mut value) = (Vec::new(), Vec::new());
+        for (name, v) in case.fields() {
+            match v {
+                Param::F64(x) => {
+                    field.push(name.to_string());
+                    value.push(x);
+                }
+                Param::U64(x) => {
+                    field.push(name.to_string());
+                    value.push(x as f64);
+                }
+                Param::F64s(xs) => {
+                    for (k, x) in xs.iter().enumerate() {
+                        field.push(format!("{name}[{k}]"));
+                        value.push(*x);
+                    }
+                }
+            }
+        }
+        let summary = format!(
+            "case {}: {}",
+            case.kind(),
+            field.iter().zip(&value).map(|(f, v)| format!("{f} {v}")).collect::<Vec<_>>().join(", ")
+        );
+        Ok(NewObject {
+            kind: "case",
+            layout: CASE_LAYOUT,
+            tables: vec![(
+                "fields",
+                vec![
+                    ("kind", ColumnBuf::Str(vec![case.kind().to_string(); field.len()])),
+                    ("field", ColumnBuf::Str(field)),
+                    ("value", ColumnBuf::F64(value)),
+                ],
+            )],
+            summary,
+            meta: json!({"case": case}),
+        })
+    })
+}
+
+/// A load case to run on a stored cured specimen: everything read from the store, so that the
+/// simulation ([`LoadJob::run`]) needs no store and jobs can run in parallel.
+#[derive(Debug, Clone)]
+pub struct LoadJob {
+    /// The specimen's catalog row.
+    pub specimen: ObjectRecord,
+    /// The resolved case.
+    pub case: Case,
+    /// The case's name (its file's stem, or its kind).
+    pub case_name: String,
+    case_key: String,
+    recipe: Recipe,
+    checkpoint: std::path::PathBuf,
+    policy: Policy,
+    state: State,
+    cure: CureParams,
+    area_mm2: f64,
+}
+
+/// A (specimen, case) pair: stored already, or to be run.
+#[derive(Debug, Clone)]
+pub enum LoadPair {
+    /// The result was in the store.
+    Stored(Box<Stored>),
+    /// It must be computed.
+    Todo(Box<LoadJob>),
+}
+
+/// Looks the pair up; if absent, reads what its simulation needs. Refuses a specimen that is
+/// not cured and an invalid case. `case_name` labels the result (it is not part of the recipe:
+/// the same case under another name is the same result).
+pub fn prepare_load(store: &Runner, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadPair> {
+    let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
+    let case_key = case_recipe(case).key();
+    let recipe = Recipe::new("load", 5)
+        .with("specimen", RecipeValue::Str(rec.id.clone()))
+        .with("case", RecipeValue::Str(case_key.clone()));
+    if let Some(stored) = store.lookup(&recipe)? {
+        return Ok(LoadPair::Stored(Box::new(stored)));
+    }
+    let id = rec.id.clone();
+    let cure: CureParams = serde_json::from_value(rec.meta["cure_params"].clone())
+        .map_err(|e| Error::Store(format!("{id}: meta cure_params: {e}")))?;
+    let area_mm2 = rec.meta["formwork"]["area_mm2"]
+        .as_f64()
+        .ok_or_else(|| Error::Store(format!("{id}: meta lacks formwork.area_mm2")))?;
+    let state = crate::objects::specimen::read_state(store, &id)?;
+    Ok(LoadPair::Todo(Box::new(LoadJob {
+        specimen: rec,
+        case: case.clone(),
+        case_name: case_name.to_string(),
+        case_key,
+        checkpoint: store.checkpoint_path(&recipe.key())?,
+        policy: store.checkpoints().clone(),
+        recipe,
+        state,
+        cure,
+        area_mm2,
+    })))
+}
+
+impl LoadJob {
+    /// Runs the simulation.
+    pub fn run(&self, progress: &mut dyn FnMut(&load::Progress)) -> Result<load::Loaded> {
+        let mut ckpt =
+            Checkpointer::new(self.checkpoint.clone(), &self.recipe.key(), "load", self.policy.clone());
+        let mut out = self.case.run_with(&self.state, &self.cure, self.area_mm2, progress, &mut ckpt)?;
+        out.resumed_at_step = ckpt.resumed_at();
+        Ok(out)
+    }
+
+    /// Stores the outcome `out` of [`LoadJob::run`] as a `result` (tables `series`: `t_ms`,
+    /// `strain`, `stress_mpa`, `lateral_strain`, `broken`; and `broken`: the bonds that broke,
+    /// `i`, `j`) with the specimen as its parent, and writes its stress–strain and crack PNGs.
+    pub fn finish(self, store: &mut Runner, out: &load::Loaded) -> Result<Stored> {
+        let (rec, case) = (&self.specimen, &self.case);
+        let id = rec.id.clone();
+        let r = &out.report;
+        let shape = rec.meta["formwork"]["shape"].as_str().unwrap_or("").to_string();
+        let summary = r.summary(&format!("{} ({shape})", &id[..12]));
+        let s = &out.series;
+        let col = |f: fn(&load::Sample) -> f64| ColumnBuf::F64(s.iter().map(f).collect());
+        let object = NewObject {
+            kind: "result",
+            layout: RESULT_LAYOUT,
+            tables: vec![
+                (
+                    "series",
+                    vec![
+                        ("t_ms", col(|s| s.t_ms)),
+                        ("strain", col(|s| s.strain)),
+                        ("stress_mpa", col(|s| s.stress_mpa)),
+                        ("lateral_strain", col(|s| s.lateral_strain)),
+                        ("broken", ColumnBuf::U32(s.iter().map(|s| s.broken as u32).collect())),
+                        ("stage", ColumnBuf::U32(s.iter().map(|s| s.stage).collect())),
+                    ],
+                ),
+                (
+                    "broken",
+                    vec![
+                        ("i", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.0).collect())),
+                        ("j", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.1).collect())),
+                    ],
+                ),
+            ],
+            summary,
+            meta: json!({
+                "specimen": id,
+                "shape": shape,
+                "aggregate": rec.meta["aggregate"],
+                "case": case,
+                "case_name": self.case_name,
+                "case_key": self.case_key,
+                "report": r.to_json(),
+            }),
+        };
+        let case_id = store_case(store, case)?.id;
+        let mut object = object;
+        if let Some(sp) = &out.spall {
+            let (mut t, mut g, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+            let gauges = &sp.gauges_mm;
+            for (ti, row) in sp.t_ms.iter().zip(&sp.gauge_mpa) {
+                for (k, sg) in row.iter().enumerate() {
+                    t.push(*ti);
+                    g.push(k as u32);
+                    z.push(gauges[k]);
+                    v.push(*sg);
+                }
+            }
+            object.tables.push((
+                "gauges",
+                vec![
+                    ("t_ms", ColumnBuf::F64(t)),
+                    ("gauge", ColumnBuf::U32(g)),
+                    ("z_mm", ColumnBuf::F64(z)),
+                    ("stress_mpa", ColumnBuf::F64(v)),
+                ],
+            ));
+            let (mut t, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new());
+            for (ti, row) in sp.t_ms.iter().zip(&sp.profile_mpa) {
+                for (zk, sk) in sp.profile_z_mm.iter().zip(row) {
+                    t.push(*ti);
+                    z.push(*zk);
+                    v.push(*sk);
+                }
+            }
+            object.tables.push((
+                "profile",
+                vec![
+                    ("t_ms", ColumnBuf::F64(t)),
+                    ("z_mm", ColumnBuf::F64(z)),
+                    ("stress_mpa", ColumnBuf::F64(v)),
+                ],
+            ));
+            object.tables.push(("fragments", vec![("fragment", ColumnBuf::U32(sp.fragment_of.clone()))]));
+        }
+        object.meta["case_id"] = json!(case_id);
+        let parents = [("specimen", id.as_str()), ("case", case_id.as_str())];
+        let stored = store.commit(&self.recipe, &parents, &object, &self.checkpoint, out.resumed_at_step)?;
+        write_pictures(store, &stored.id, case, out, &self.state.d_mm, &shape)?;
+        Ok(stored)
+    }
+}
+
+/// Runs the resolved `case` on the stored cured specimen `specimen_id` and stores the result
+/// (see [`LoadJob::finish`]), or returns the stored one.
+pub fn store_loaded(
+    store: &mut Runner,
+    specimen_id: &str,
+    case: &Case,
+    case_name: &str,
+    progress: &mut dyn FnMut(&load::Progress),
+) -> Result<Stored> {
+    match prepare_load(store, specimen_id, case, case_name)? {
+        LoadPair::Stored(s) => Ok(*s),
+        LoadPair::Todo(job) => {
+            let out = job.run(progress)?;
+            job.finish(store, &out)
+        }
+    }
+}
+
+/// The 1D model of paper §2 matched to a stored 3D spall result: the same length, diameter,
+/// effective density, loading and end time; E = ρ_eff c² from the measured 3D wave speed; σ_max
+/// from a tension result of the same specimen (the lowest result id if several), else
+/// `sigma_max_mpa`; the dashpot δ scaled from Table 1's 10 g/ms by √(Eρ/(E₁ρ₁)) so that its
+/// ratio to the bonds' critical damping stays Table 1's; Δt a quarter of the segment transit
+/// time a/c.
+#[derive(Debug, Clone)]
+pub struct Matched {
+    /// The 1D parameters.
+    pub params: crate::spall1d::Spall1dParams,
+    /// Where σ_max came from: a tension result's id, or `flag`.
+    pub sigma_source: String,
+    /// The 3D report's `spall` block.
+    pub spall: SpallReport,
+}
+
+/// Matches the 1D model to the stored spall result `result_id` (see [`Matched`]).
+pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
+    use crate::spall1d::{AfterRamp, Spall1dParams};
+    let rec = store.object(result_id)?;
+    let m = &rec.meta;
+    if rec.kind != "result" || m["case"]["kind"] != "spall" {
+        return Err(Error::invalid(
+            "match",
+            &rec.id,
+            format!("the id of a spall result, not a {}", rec.kind),
+        ));
+    }
+    let r = &m["report"];
+    let spall: SpallReport = serde_json::from_value(r["spall"].clone())
+        .map_err(|e| Error::Store(format!("{}: meta report.spall: {e}", rec.id)))?;
+    let case = match Case::from_json(&m["case"]) {
+        Ok(c) if c.kind() == "spall" => c,
+        Ok(_) => return Err(Error::invalid("match", &rec.id, "the id of a spall result")),
+        Err(e) => return Err(Error::Store(format!("{}: meta case: {e}", rec.id))),
+    };
+    let field = |k: &str| case.to_json()[k].clone();
+    let num =
+        |k: &str| r[k].as_f64().ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
+    let (length, area, rho) = (num("h0_mm")?, num("area_mm2")?, num("rho_eff_g_per_mm3")?);
+    let c = match spall.wave_speed_mm_per_ms {
+        Some(c) if c > 0.0 => c,
+        _ => return Err(Error::invalid("match", &rec.id, "a spall result with a measured wave speed")),
+    };
+    let specimen = m["specimen"].as_str().unwrap_or("");
+    let mut tension: Vec<(String, f64)> = store
+        .list(Some("result"))?
+        .into_iter()
+        .filter(|t| t.meta["specimen"] == specimen && t.meta["case"]["kind"] == "tension")
+        .filter_map(|t| t.meta["report"]["peak_stress_mpa"].as_f64().map(|p| (t.id.clone(), p)))
+        .collect();
+    tension.sort_by(|a, b| a.0.cmp(&b.0));
+    let (sigma, sigma_source) = match (tension.first(), sigma_max_mpa) {
+        (Some((id, p)), _) => (*p, id.clone()),
+        (None, Some(s)) => (s, "flag".to_string()),
+        (None, None) => {
+            return Err(Error::invalid(
+                "sigma-max-mpa",
+                "missing",
+                format!(
+                    "a tensile strength in MPa: specimen {} has no tension result",
+                    &specimen[..specimen.len().min(12)]
+                ),
+            ));
+        }
+    };
+    let d = Spall1dParams::default();
+    let e = rho * c * c;
+    let n = d.n;
+    let params = Spall1dParams {
+        length_mm: length,
+        diameter_mm: (4.0 * area / std::f64::consts::PI).sqrt(),
+        density_g_per_mm3: rho,
+        e_mpa: e,
+        sigma_max_mpa: sigma,
+        delta_g_per_ms: d.delta_g_per_ms * ((e * rho) / (d.e_mpa * d.density_g_per_mm3)).sqrt(),
+        dt_ms: 0.25 * (length / n as f64) / c,
+        t_end_ms: field("t_end_ms").as_f64().unwrap_or(7.0),
+        ramp_ms: field("ramp_ms").as_f64().unwrap_or(0.35),
+        v_mm_per_ms: field("v_mm_per_ms").as_f64().unwrap_or(1.0),
+        after_ramp: if field("release").as_bool().unwrap_or(true) {
+            AfterRamp::Release
+        } else {
+            AfterRamp::Hold
+        },
+        ..d
+    };
+    Ok(Matched { params, sigma_source, spall })
+}
