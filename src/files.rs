@@ -60,6 +60,20 @@ pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
     }
 }
 
+/// Environment variable for crash tests: set to a point's name, the process aborts there (as if
+/// killed). The points: `temp-written` (a file's temporary is written, not yet renamed), and the
+/// store's `before-files`, `after-first-file`, `after-rename` and `before-commit`
+/// ([`crate::store::Store::put`]); the runner's `after-checkpoint:K`.
+pub const TEST_ABORT_ENV: &str = "VSPEC_TEST_ABORT";
+
+/// Aborts the process if [`TEST_ABORT_ENV`] names `point`. For crash tests only: the kill
+/// lands at a known point, not after a guessed delay.
+pub fn abort_point(point: &str) {
+    if std::env::var(TEST_ABORT_ENV).is_ok_and(|v| v == point) {
+        std::process::abort();
+    }
+}
+
 /// The temporary file `write_atomically` uses for `path`.
 pub fn temporary_for(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
@@ -77,6 +91,7 @@ pub fn write_atomically(path: &Path, write: impl FnOnce(&mut File) -> Result<()>
         let mut file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
         write(&mut file)?;
         file.sync_all().map_err(|e| Error::io(&tmp, e))?;
+        abort_point("temp-written");
         std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
     })();
     if result.is_err() {

@@ -25,6 +25,7 @@ use serde_json::Value;
 
 use self::canonical::{Recipe, content_id};
 use self::parquet::{ColumnBuf, ColumnData, TableBuf, read_table, write_table};
+use crate::files::abort_point;
 use crate::{Error, Result};
 
 /// The catalog's migrations, in order: (name, SQL). Never edit a landed one; add the next.
@@ -49,9 +50,8 @@ pub const GC_GRACE: std::time::Duration = std::time::Duration::from_secs(3600);
 /// The default store root, relative to the working directory.
 pub const DEFAULT_ROOT: &str = "specimens";
 
-/// Environment variable that, set to `after-rename`, aborts the process between the rename of an
-/// object's file and the catalog transaction. For crash-safety tests only.
-pub const TEST_ABORT_ENV: &str = "VSPEC_TEST_ABORT";
+/// Environment variable of the crash tests' abort points (see [`crate::files::abort_point`]).
+pub use crate::files::TEST_ABORT_ENV;
 
 /// An object a stage produced, ready to be stored.
 #[derive(Debug, Clone)]
@@ -219,6 +219,7 @@ impl Store {
             if exists {
                 return Ok(());
             }
+            abort_point("before-files");
             let dir = self.root.join("objects").join(&id[..2]);
             std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
             for (name, columns) in &object.tables {
@@ -232,14 +233,13 @@ impl Store {
                 if let Some(f) = files.last_mut() {
                     f.3 = file_sha256(&path)?;
                 }
+                abort_point("after-first-file");
             }
             // The renames must be durable before the catalog names the files.
             if let Ok(d) = std::fs::File::open(&dir) {
                 d.sync_all().map_err(|e| Error::io(&dir, e))?;
             }
-            if std::env::var(TEST_ABORT_ENV).is_ok_and(|v| v == "after-rename") {
-                std::process::abort();
-            }
+            abort_point("after-rename");
             tx.execute(
                 "INSERT INTO objects (id, kind, layout, created_utc, summary, meta_json) \
                  VALUES (?1, ?2, ?3, strftime('%Y-%m-%dT%H:%M:%fZ', 'now'), ?4, ?5)",
@@ -265,6 +265,7 @@ impl Store {
                     params![id, parent, role],
                 )?;
             }
+            abort_point("before-commit");
             Ok(tx.commit()?)
         });
         if let Err(e) = written {

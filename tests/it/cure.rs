@@ -1,6 +1,6 @@
-//! Curing and load cases through the CLI on a small B8 specimen (about 2,100 spheres): shape
-//! after stripping, Fig. 7's abrupt activation, tension to softening, a drop, the same ids on 1
-//! and 2 threads, and bad input that stores nothing.
+//! Curing and load cases through the CLI on a small B8 specimen (about 2,100 spheres), made
+//! once and copied into each test: shape after stripping and Fig. 7's abrupt activation, then
+//! one test per load kind, the same ids on 1 and 2 threads, and bad input that stores nothing.
 
 use std::path::Path;
 
@@ -55,86 +55,109 @@ fn catalog_len(dir: &Path) -> usize {
     vspec_json(dir, &["catalog"]).as_array().unwrap().len()
 }
 
-#[test]
-fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any_thread_count() {
-    let dir = tempdir();
-    let d = dir.path();
-    let packed = small_packed(d);
-    let twin = tempdir();
-    copy_dir(&d.join("specimens"), &twin.path().join("specimens"));
+/// The shared specimen of the tests below, made once: the packed id, the cured id, a store
+/// with both, and a copy of the store from before curing.
+struct Fixture {
+    packed: String,
+    cured: String,
+    cure_json: Value,
+    store: tempfile::TempDir,
+    uncured: tempfile::TempDir,
+}
 
+fn fixture() -> &'static Fixture {
+    static F: std::sync::OnceLock<Fixture> = std::sync::OnceLock::new();
+    F.get_or_init(|| {
+        let store = tempdir();
+        let packed = small_packed(store.path());
+        let uncured = tempdir();
+        copy_dir(&store.path().join("specimens"), &uncured.path().join("specimens"));
+        let cure_json = json_on(store.path(), "1", &["cure", &packed]);
+        let cured = cure_json["id"].as_str().unwrap().to_string();
+        Fixture { packed, cured, cure_json, store, uncured }
+    })
+}
+
+/// A private copy of the fixture's store (cured specimen included), and the cured id.
+fn cured_copy() -> (tempfile::TempDir, String) {
+    let f = fixture();
+    let dir = tempdir();
+    copy_dir(&f.store.path().join("specimens"), &dir.path().join("specimens"));
+    (dir, f.cured.clone())
+}
+
+/// Runs the case `toml` (written to `name`.toml) on `id` in `dir` on `threads` threads.
+fn load_case(dir: &Path, threads: &str, id: &str, name: &str, toml: &str) -> Value {
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, toml).unwrap();
+    json_on(dir, threads, &["load", id, "--case", file.to_str().unwrap()])
+}
+
+#[test]
+fn curing_keeps_the_shape_abrupt_activation_cracks_and_the_id_repeats_on_two_threads() {
+    let f = fixture();
+    let (d, cured) = (f.store.path(), &f.cure_json);
     // Curing with the default slow ramp: bonds form, the specimen shrinks and keeps its shape.
-    let cured = json_on(d, "1", &["cure", &packed]);
-    let id = cured["id"].as_str().unwrap().to_string();
     assert_eq!(cured["keeps_shape"], true, "{cured}");
-    assert!(num(&cured, "max_deformation_mm") < 0.01 * num(&cured, "d_min_mm"));
+    assert!(num(cured, "max_deformation_mm") < 0.01 * num(cured, "d_min_mm"));
     let (before, after, lost) =
-        (num(&cured, "contacts_before"), num(&cured, "contacts_after"), num(&cured, "contacts_lost"));
+        (num(cured, "contacts_before"), num(cured, "contacts_after"), num(cured, "contacts_lost"));
     assert!(after > before && lost < 0.05 * after, "{cured}");
-    assert!(num(&cured, "shrinkage_axial") > 0.0 && num(&cured, "shrinkage_lateral") > 0.0);
+    assert!(num(cured, "shrinkage_axial") > 0.0 && num(cured, "shrinkage_lateral") > 0.0);
     // Fig. 7: switching cohesion on at once cracks the specimen: several times the losses.
-    let abrupt = json_on(d, "1", &["cure", &packed, "--ramp-ms", "0"]);
+    let scratch = tempdir();
+    copy_dir(&d.join("specimens"), &scratch.path().join("specimens"));
+    let abrupt = json_on(scratch.path(), "1", &["cure", &f.packed, "--ramp-ms", "0"]);
     assert!(num(&abrupt, "contacts_lost") > 3.0 * lost, "abrupt {} vs slow {lost}", abrupt["contacts_lost"]);
     // keeps_shape judges the held body (≥ 3 bonds); the loose rest is a small share of a well
     // cured specimen and several times larger in the cracked one.
-    let loose = num(&cured, "loose_particles");
-    assert!(loose > 0.0 && loose < 0.1 * num(&cured, "count"), "{cured}");
+    let loose = num(cured, "loose_particles");
+    assert!(loose > 0.0 && loose < 0.1 * num(cured, "count"), "{cured}");
     assert!(num(&abrupt, "loose_particles") > 2.0 * loose, "{abrupt}");
     // The same cured id on two threads, in a copy of the store made before curing.
-    let cured2 = json_on(twin.path(), "2", &["cure", &packed]);
-    assert_eq!(cured2["id"], cured["id"]);
+    let twin = tempdir();
+    copy_dir(&f.uncured.path().join("specimens"), &twin.path().join("specimens"));
+    let cured2 = json_on(twin.path(), "2", &["cure", &f.packed]);
+    assert_eq!(cured2["id"], f.cure_json["id"]);
     assert_eq!(cured2["already_stored"], false);
+}
 
-    // Tension: linear, then a peak, then softening with bonds breaking after the peak.
-    let ten = d.join("tension.toml");
-    std::fs::write(&ten, "kind = \"tension\"\n").unwrap();
-    let t = json_on(d, "1", &["load", &id, "--case", ten.to_str().unwrap()]);
+#[test]
+fn tension_is_linear_then_softens_quasi_statically_and_repeats_on_two_threads() {
+    let (dir, id) = cured_copy();
+    let d = dir.path();
+    let t = load_case(d, "1", &id, "tension", "kind = \"tension\"\n");
     assert!(num(&t, "peak_stress_mpa") > 0.0 && num(&t, "r2_linear") >= 0.99, "{t}");
     assert_eq!(t["ended_by"], "stop_fraction");
     assert!(num(&t, "broken") > num(&t, "broken_at_peak"));
     assert!(num(&t, "transits_to_peak") >= 100.0, "the default rate is not quasi-static: {t}");
-    for png in ["stress_strain_png", "cracks_png"] {
-        assert!(Path::new(t[png].as_str().unwrap()).exists() || d.join(t[png].as_str().unwrap()).exists());
+    for key in ["keeps_shape", "fragments", "stages"] {
+        assert!(t.get(key).is_none(), "tension reports {key}, which does not apply: {t}");
     }
-    let t2 = json_on(twin.path(), "2", &["load", &id, "--case", ten.to_str().unwrap()]);
+    for png in ["stress_strain_png", "cracks_png"] {
+        assert!(d.join(t[png].as_str().unwrap()).exists(), "{png}");
+    }
+    let (twin, _) = cured_copy();
+    let t2 = load_case(twin.path(), "2", &id, "tension", "kind = \"tension\"\n");
     assert_eq!(t2["id"], t["id"]);
     // A second run is a lookup.
-    assert_eq!(json_on(d, "1", &["load", &id, "--case", ten.to_str().unwrap()])["already_stored"], true);
+    assert_eq!(load_case(d, "1", &id, "tension", "kind = \"tension\"\n")["already_stored"], true);
+}
 
-    // Compression (defaults: lubricated bonded platens): linear to 30 % of the peak, a peak,
-    // softening; bonds break before and after the peak; stronger than in tension.
-    let comp = d.join("compression.toml");
-    std::fs::write(&comp, "kind = \"compression\"\n").unwrap();
-    let c = json_on(d, "1", &["load", &id, "--case", comp.to_str().unwrap()]);
+#[test]
+fn compression_peaks_softens_and_is_stronger_than_tension_and_compare_takes_results() {
+    let (dir, id) = cured_copy();
+    let d = dir.path();
+    // Defaults: lubricated bonded platens. Linear to 30 % of the peak, a peak, softening; bonds
+    // break before and after the peak; stronger than in tension.
+    let c = load_case(d, "1", &id, "compression", "kind = \"compression\"\n");
     assert!(num(&c, "r2_linear") >= 0.99 && num(&c, "e_mpa") > 0.0, "{c}");
     assert_eq!(c["ended_by"], "stop_fraction", "no softening: {c}");
     assert!(num(&c, "broken_at_peak") > 0.0 && num(&c, "broken") > num(&c, "broken_at_peak"));
     assert!(num(&c, "transits_to_peak") >= 100.0, "{c}");
+    let t = load_case(d, "1", &id, "tension", "kind = \"tension\"\n");
     let ratio = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa");
     assert!(ratio > 2.0, "compression/tension = {ratio}");
-
-    // Cyclic compression to growing amplitudes leaves growing residual strains; confinement
-    // raises the peak (triaxial, two runs to 1 % strain).
-    let cyc = d.join("cyclic.toml");
-    std::fs::write(&cyc, "kind = \"cyclic\"\namplitudes = [0.004, 0.008]\n").unwrap();
-    let cy = json_on(d, "1", &["load", &id, "--case", cyc.to_str().unwrap()]);
-    let st = cy["stages"].as_array().unwrap();
-    assert_eq!(st.len(), 2);
-    let (r0, r1) = (num(&st[0], "residual_strain"), num(&st[1], "residual_strain"));
-    assert!(r0 >= 0.0 && r1 > r0 && r1 < 0.008, "{cy}");
-    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa"));
-    let tri = d.join("triaxial.toml");
-    std::fs::write(&tri, "kind = \"triaxial\"\nconfining_mpa = [0.0, 0.05]\nmax_strain = 0.01\n").unwrap();
-    let tr = json_on(d, "1", &["load", &id, "--case", tri.to_str().unwrap()]);
-    let st = tr["stages"].as_array().unwrap();
-    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa") + 0.05, "{tr}");
-
-    // A drop from 100 mm leaves one piece with at least 95 % of the mass.
-    let drop = d.join("drop.toml");
-    std::fs::write(&drop, "kind = \"drop\"\nheight_mm = 100\n").unwrap();
-    let dr = json_on(d, "1", &["load", &id, "--case", drop.to_str().unwrap()]);
-    assert!(num(&dr, "largest_fragment_mass_share") >= 0.95, "{dr}");
-
     // compare takes results too: clones on strength and stiffness (here two cases of one).
     let cmp = vspec_json(d, &["compare", t["id"].as_str().unwrap(), c["id"].as_str().unwrap()]);
     assert_eq!(
@@ -144,11 +167,45 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let rel = num(&cmp, "max_rel_peak_diff");
     let want = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa") - 1.0;
     assert!((rel - want.abs()).abs() < 1e-9, "{cmp}");
+}
 
-    // Spall: the compressive front passes the gauges in order; the id repeats on two threads.
-    let sp = d.join("spall.toml");
-    std::fs::write(&sp, "kind = \"spall\"\nv_mm_per_ms = 1.0\nramp_ms = 0.05\nt_end_ms = 1.0\n").unwrap();
-    let s1 = json_on(d, "1", &["load", &id, "--case", sp.to_str().unwrap()]);
+#[test]
+fn cyclic_compression_leaves_growing_residual_strains() {
+    let (dir, id) = cured_copy();
+    let cy = load_case(dir.path(), "1", &id, "cyclic", "kind = \"cyclic\"\namplitudes = [0.004, 0.008]\n");
+    let st = cy["stages"].as_array().unwrap();
+    assert_eq!(st.len(), 2);
+    let (r0, r1) = (num(&st[0], "residual_strain"), num(&st[1], "residual_strain"));
+    assert!(r0 >= 0.0 && r1 > r0 && r1 < 0.008, "{cy}");
+    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa"));
+    assert_eq!(num(&cy, "residual_strain"), r1);
+}
+
+#[test]
+fn triaxial_confinement_raises_the_peak() {
+    let (dir, id) = cured_copy();
+    let toml = "kind = \"triaxial\"\nconfining_mpa = [0.0, 0.05]\nmax_strain = 0.01\n";
+    let tr = load_case(dir.path(), "1", &id, "triaxial", toml);
+    let st = tr["stages"].as_array().unwrap();
+    assert!(num(&st[1], "peak_stress_mpa") > num(&st[0], "peak_stress_mpa") + 0.05, "{tr}");
+    assert!(num(&st[0], "loading_modulus_mpa") > 0.0, "{tr}");
+}
+
+#[test]
+fn a_drop_from_100_mm_leaves_one_piece_with_most_of_the_mass() {
+    let (dir, id) = cured_copy();
+    let dr = load_case(dir.path(), "1", &id, "drop", "kind = \"drop\"\nheight_mm = 100\n");
+    assert!(num(&dr, "largest_fragment_mass_share") >= 0.95, "{dr}");
+    assert!(dr["keeps_shape"].is_boolean() && dr.get("peak_stress_mpa").is_none(), "{dr}");
+}
+
+#[test]
+fn spall_fronts_pass_the_gauges_in_order_a_striker_slows_and_the_1d_model_matches() {
+    let (dir, id) = cured_copy();
+    let d = dir.path();
+    // The compressive front passes the gauges in order; the id repeats on two threads.
+    let toml = "kind = \"spall\"\nv_mm_per_ms = 1.0\nramp_ms = 0.05\nt_end_ms = 1.0\n";
+    let s1 = load_case(d, "1", &id, "spall", toml);
     let arrivals: Vec<f64> =
         s1["spall"]["arrival_ms"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
     assert!(arrivals.windows(2).all(|w| w[1] > w[0]), "{arrivals:?}");
@@ -162,27 +219,38 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let index = std::fs::read_to_string(&pvd).unwrap_or_else(|e| panic!("{}: {e}", pvd.display()));
     assert!(index.matches("<DataSet").count() >= 20, "{index}");
     // Striker mode: a 100 g plate at 2 m/s is slowed by the specimen.
-    let st = d.join("striker.toml");
-    std::fs::write(&st, "kind = \"spall\"\nstriker_mass_g = 100\nv_mm_per_ms = 2.0\nt_end_ms = 0.5\n")
-        .unwrap();
-    let sk = json_on(d, "1", &["load", &id, "--case", st.to_str().unwrap()]);
+    let toml = "kind = \"spall\"\nstriker_mass_g = 100\nv_mm_per_ms = 2.0\nt_end_ms = 0.5\n";
+    let sk = load_case(d, "1", &id, "striker", toml);
     let v_end = num(&sk["spall"], "striker_v_end_mm_per_ms");
     assert!(v_end < 2.0 && v_end > -2.0, "{sk}");
-
-    // The 1D model matched to it: E from the 3D wave speed, σ_max from the tension result.
+    // The 1D model matched to it: E from the 3D wave speed, σ_max from a tension result.
+    let t = load_case(d, "1", &id, "tension", "kind = \"tension\"\nmax_strain = 0.004\n");
     let side = vspec_json(d, &["spall1d", "--match", s1["id"].as_str().unwrap()]);
     assert_eq!(side["sigma_max_source"], t["id"], "{side}");
     let (c3, c1) = (num(&side["wave_speed_mm_per_ms"], "3d"), num(&side["wave_speed_mm_per_ms"], "1d"));
     assert!((c3 - c1).abs() < 1e-6 * c3, "{side}");
     assert!((num(&side["params_1d"], "sigma_max_mpa") - num(&t, "peak_stress_mpa")).abs() < 1e-12);
     assert!(vspec_fails(d, &["spall1d", "--match", t["id"].as_str().unwrap()]).contains("spall result"));
-    let s2 = json_on(twin.path(), "2", &["load", &id, "--case", sp.to_str().unwrap()]);
+    let (twin, _) = cured_copy();
+    let s2 = load_case(
+        twin.path(),
+        "2",
+        &id,
+        "spall",
+        "kind = \"spall\"\nv_mm_per_ms = 1.0\nramp_ms = 0.05\nt_end_ms = 1.0\n",
+    );
     assert_eq!(s2["id"], s1["id"]);
+}
 
-    let listed = vspec_json(d, &["results", "--specimen", &id]);
-    assert_eq!(listed.as_array().unwrap().len(), 7);
+#[test]
+fn results_list_by_specimen_and_case_cases_are_parents_and_bad_input_stores_nothing() {
+    let (dir, id) = cured_copy();
+    let d = dir.path();
+    let packed = fixture().packed.clone();
+    let t = load_case(d, "1", &id, "tension", "kind = \"tension\"\nmax_strain = 0.004\n");
+    load_case(d, "1", &id, "drop", "kind = \"drop\"\nafter_ms = 1\n");
+    assert_eq!(vspec_json(d, &["results", "--specimen", &id]).as_array().unwrap().len(), 2);
     assert_eq!(vspec_json(d, &["results", "--case", "tension"]).as_array().unwrap().len(), 1);
-
     // Bad input: one line, non-zero exit, nothing stored.
     let bad = |name: &str, text: &str| {
         let p = d.join(name);
@@ -192,6 +260,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     let kind = bad("kind.toml", "kind = \"shear\"\n");
     let key = bad("key.toml", "kind = \"compression\"\nrate = 1e-3\n");
     let rate = bad("rate.toml", "kind = \"compression\"\nstrain_rate_per_ms = 0\n");
+    let ten = d.join("tension.toml");
     let n = catalog_len(d);
     for (args, expect) in [
         (vec!["load", id.as_str(), "--case", kind.as_str()], "shear"),
@@ -209,7 +278,7 @@ fn cured_specimens_keep_shape_soften_in_tension_survive_a_drop_and_repeat_on_any
     assert_eq!(catalog_len(d), n, "a refused command stored something");
     // Each case is stored once under its own recipe key and is a parent of its results.
     let cases = vspec_json(d, &["catalog", "--kind", "case"]);
-    assert_eq!(cases.as_array().unwrap().len(), 7, "{cases}");
+    assert_eq!(cases.as_array().unwrap().len(), 2, "{cases}");
     let shown = vspec_json(d, &["show", t["id"].as_str().unwrap()]);
     let parents = shown["parents"].as_array().unwrap();
     assert!(

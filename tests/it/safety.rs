@@ -1,10 +1,10 @@
-//! "Your data is safe": runs killed with SIGKILL resume from their checkpoints to the same bytes;
-//! writers killed at random leave a store that verifies; four writers at once lose nothing; a
-//! full disk fails cleanly.
+//! "Your data is safe": runs killed after a checkpoint resume from it to the same bytes; a write
+//! killed at any point of the store's write leaves a store that verifies; four writers at once
+//! lose nothing; a full disk fails cleanly. Kills land at known points through the abort hook
+//! (`VSPEC_TEST_ABORT`), not after a guessed delay.
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::{Duration, Instant};
 
 use serde_json::Value;
 
@@ -36,46 +36,34 @@ fn checkpoint_step(store: &Path) -> Option<u64> {
         .max()
 }
 
-/// Runs `vspec args` in `dir`, killing it with SIGKILL `kills` times, each once a checkpoint
-/// newer than the last kill's has appeared; then lets it finish. Returns the final JSON and
-/// how many of the reruns said they resumed.
+/// Runs `vspec args` in `dir` `kills` times with the abort hook `after-checkpoint:1` (each run
+/// dies right after its first new checkpoint, as if killed there), then lets it finish. Returns
+/// the final JSON and how many of the runs said they resumed.
 fn run_with_kills(dir: &Path, args: &[&str], kills: usize, env: &[(&str, &str)]) -> (Value, usize) {
-    let (mut killed_at, mut resumed) = (None::<u64>, 0);
+    let mut resumed = 0;
     let mut all = args.to_vec();
     all.push("--json");
-    for _ in 0..kills {
-        let mut child = spawn(dir, &all, env);
-        let start = Instant::now();
-        loop {
-            if let Some(s) = checkpoint_step(&dir.join("specimens"))
-                && killed_at.is_none_or(|k| s > k)
-            {
-                let _ = child.kill(); // SIGKILL
-                killed_at = Some(s);
-                break;
-            }
-            if child.try_wait().unwrap().is_some() || start.elapsed() > Duration::from_secs(120) {
-                break;
-            }
-            std::thread::sleep(Duration::from_millis(5));
+    let run = |abort: Option<&str>| {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_vspec"));
+        cmd.args(&all).envs(env.iter().copied()).current_dir(dir).env_remove("VSPEC_STORE");
+        if let Some(point) = abort {
+            cmd.env(vspec::store::TEST_ABORT_ENV, point);
         }
-        let out = child.wait_with_output().unwrap();
+        cmd.output().unwrap()
+    };
+    for k in 0..kills {
+        let out = run(Some("after-checkpoint:1"));
+        assert!(!out.status.success(), "{all:?}: run {k} was to die after its first checkpoint");
         resumed += String::from_utf8_lossy(&out.stderr).contains("resuming") as usize;
     }
-    let out = Command::new(env!("CARGO_BIN_EXE_vspec"))
-        .args(&all)
-        .envs(env.iter().copied())
-        .current_dir(dir)
-        .env_remove("VSPEC_STORE")
-        .output()
-        .unwrap();
+    let out = run(None);
     assert!(out.status.success(), "{all:?}: {}", String::from_utf8_lossy(&out.stderr));
     resumed += String::from_utf8_lossy(&out.stderr).contains("resuming") as usize;
     (serde_json::from_slice(&out.stdout).unwrap(), resumed)
 }
 
 #[test]
-fn runs_killed_with_sigkill_resume_to_the_same_bytes() {
+fn runs_killed_after_a_checkpoint_resume_to_the_same_bytes() {
     // 756 spheres (B8 cut 2) in a 30 mm cube: pack, cure, compression and a two-case campaign,
     // once straight through and once killed three times per stage.
     let (plain, killed) = (tempdir(), tempdir());
@@ -97,8 +85,7 @@ fn runs_killed_with_sigkill_resume_to_the_same_bytes() {
         let mut load = vec!["load", &cured, "--case", "comp.toml"];
         load.extend(every);
         let (l, rl) = run_with_kills(dir, &load, kills, &[]);
-        // The campaign adds tension and a spall to the stored compression; one thread, so that
-        // the kills land in one pair after another has been stored.
+        // The campaign adds tension and a spall to the stored compression, on one thread.
         std::fs::write(
             dir.join("camp.toml"),
             format!(
@@ -128,42 +115,40 @@ fn runs_killed_with_sigkill_resume_to_the_same_bytes() {
 }
 
 #[test]
-fn writers_killed_at_fifty_random_moments_leave_a_store_that_verifies() {
-    let dir = tempdir();
-    let mut rng = vspec::rng::Stream::new(7, "kills");
-    let mut stored_before = 0;
-    for i in 0..50 {
-        // Alternately a small set (often finishes) and a large one (killed while drawing or
-        // writing), killed after 0–250 ms.
-        let fill = if i % 2 == 0 { "cube:100" } else { "cube:250" };
-        let cut = if i % 2 == 0 { "4" } else { "1" };
-        let delay = (rng.uniform_open() * 250.0) as u64;
-        let seed = i.to_string();
-        let mut child = spawn(
-            dir.path(),
-            &["aggregate", "--grading", "B16", "--cut-mm", cut, "--fill", fill, "--seed", &seed],
-            &[],
-        );
-        std::thread::sleep(Duration::from_millis(delay));
-        let _ = child.kill();
-        let _ = child.wait();
-        if !dir.path().join("specimens/catalog.sqlite").exists() {
-            continue;
-        }
-        let out = vspec(dir.path(), &["verify", "--json"]);
-        let r: Value = serde_json::from_slice(&out.stdout).unwrap();
-        assert!(out.status.success(), "kill {i} after {delay} ms: {r}");
-        assert!(r["mismatch"].as_array().unwrap().is_empty() && r["missing"].as_array().unwrap().is_empty());
-        let n = r["ok"].as_array().unwrap().len();
-        assert!(n >= stored_before, "kill {i}: objects were lost");
-        stored_before = n;
+fn a_write_killed_at_every_point_leaves_a_consistent_store_and_a_rerun_completes() {
+    // A cure stores two tables (particles, contacts): the kill lands, through the abort hook,
+    // while a table's temporary is written, before any file, after the first file, after every
+    // rename, and before the catalog's commit.
+    for point in ["temp-written", "before-files", "after-first-file", "after-rename", "before-commit"] {
+        let dir = tempdir();
+        let d = dir.path();
+        let agg =
+            vspec_json(d, &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100"]);
+        let agg = agg["id"].as_str().unwrap().to_string();
+        let packed = vspec_json(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30"]);
+        let packed = packed["id"].as_str().unwrap().to_string();
+        let before = vspec_json(d, &["catalog"]);
+        // No checkpoint (0 steps and a minute of wall time): the hook meets the store's write.
+        let cure = ["cure", packed.as_str(), "--checkpoint-every", "0"];
+        let out = Command::new(env!("CARGO_BIN_EXE_vspec"))
+            .args(cure)
+            .env(vspec::store::TEST_ABORT_ENV, point)
+            .current_dir(d)
+            .env_remove("VSPEC_STORE")
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{point}: the process must have died");
+        let v = vspec_json(d, &["verify"]);
+        assert_eq!(v["consistent"], true, "{point}: {v}");
+        assert_eq!(vspec_json(d, &["catalog"]), before, "{point}: nothing half-stored is listed");
+        // The same command again stores the object; gc takes any orphan, and the store is clean.
+        let c = vspec_json(d, &cure);
+        assert_eq!(c["already_stored"], false, "{point}");
+        vspec_json(d, &["gc"]);
+        let v = vspec_json(d, &["verify"]);
+        assert_eq!(v["clean"], true, "{point}: {v}");
+        assert_eq!(v["ok"].as_array().unwrap().len(), 3, "{point}: {v}");
     }
-    assert!(stored_before > 5, "some writes completed: {stored_before}");
-    // gc takes the orphans away, and the store is clean.
-    let g = vspec_json(dir.path(), &["gc"]);
-    let v = vspec_json(dir.path(), &["verify"]);
-    assert_eq!(v["clean"], true, "{v} after gc {g}");
-    assert_eq!(v["ok"].as_array().unwrap().len(), stored_before);
 }
 
 #[test]
@@ -189,13 +174,27 @@ fn four_writers_at_once_lose_no_row_and_never_see_a_locked_database() {
 
 #[test]
 fn a_full_disk_gives_one_clear_line_and_leaves_the_store_as_it_was() {
-    // A 200 kB tmpfs in a private mount namespace (root, or an unprivileged user namespace).
+    // A 200 kB tmpfs in a private mount namespace: as root (`unshare -m`), or in an unprivileged
+    // user namespace (`unshare -rm`). Where CI requires it (VSPEC_REQUIRE_TMPFS=1, set by
+    // .ci/run) a machine that can do neither fails the test instead of skipping it.
     let dir = tempdir();
-    let ok = Command::new("unshare").args(["-rm", "true"]).status().is_ok_and(|s| s.success());
-    if !ok {
-        eprintln!("SKIPPED: cannot mount a tmpfs here (unshare -rm failed)");
+    let probe = "mkdir -p probe && mount -t tmpfs -o size=16k tmpfs probe";
+    let can = |flags: &str| {
+        Command::new("unshare")
+            .args([flags, "sh", "-c", probe])
+            .current_dir(dir.path())
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    let Some(flags) = ["-m", "-rm"].into_iter().find(|f| can(f)) else {
+        let required = std::env::var("VSPEC_REQUIRE_TMPFS").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "VSPEC_REQUIRE_TMPFS=1 but neither `unshare -m` nor `unshare -rm` can mount a tmpfs here"
+        );
+        eprintln!("skipped: cannot mount a tmpfs here (.ci/run requires it)");
         return;
-    }
+    };
     let bin = env!("CARGO_BIN_EXE_vspec");
     let script = format!(
         "set -e; mkdir -p disk; mount -t tmpfs -o size=200k tmpfs disk; cd disk
@@ -207,7 +206,7 @@ fn a_full_disk_gives_one_clear_line_and_leaves_the_store_as_it_was() {
          find specimens -type f | sort > ../files.txt"
     );
     let out =
-        Command::new("unshare").args(["-rm", "sh", "-c", &script]).current_dir(dir.path()).output().unwrap();
+        Command::new("unshare").args([flags, "sh", "-c", &script]).current_dir(dir.path()).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let read = |f: &str| std::fs::read_to_string(dir.path().join(f)).unwrap();
     assert_ne!(read("big.rc").trim(), "0", "the big write must fail");
@@ -266,13 +265,14 @@ fn fresh_ignores_the_checkpoint_of_a_killed_run() {
     let dir = tempdir();
     let d = dir.path();
     let (_, packed) = cube30_packed(d);
-    let mut child = spawn(d, &["cure", &packed, "--checkpoint-every", "300"], &[]);
-    let start = Instant::now();
-    while checkpoint_step(&d.join("specimens")).is_none() && start.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let _ = child.kill();
-    let _ = child.wait();
+    let out = spawn(
+        d,
+        &["cure", &packed, "--checkpoint-every", "300"],
+        &[(vspec::store::TEST_ABORT_ENV, "after-checkpoint:1")],
+    )
+    .wait_with_output()
+    .unwrap();
+    assert!(!out.status.success(), "the run was to die after its first checkpoint");
     assert!(checkpoint_step(&d.join("specimens")).is_some(), "the killed run left a checkpoint");
     let out = vspec(d, &["cure", &packed, "--fresh", "--json"]);
     assert!(out.status.success());

@@ -2,7 +2,6 @@
 //! and readability of the Parquet files by other tools.
 
 use std::process::{Command, Stdio};
-use std::time::Duration;
 
 use serde_json::Value;
 
@@ -118,36 +117,6 @@ fn a_crash_between_file_and_catalog_leaves_only_an_orphan() {
     assert_eq!(v["already_stored"], false);
     let (r, _) = verify_report(dir.path());
     assert_eq!(r["clean"], true, "{r}");
-}
-
-#[test]
-fn sigkill_during_a_store_write_leaves_a_consistent_store() {
-    let dir = tempdir();
-    // A set of about 10^6 particles takes long enough to be killed at various points.
-    for (i, delay_ms) in [0u64, 30, 60, 90, 120, 150, 200, 300].iter().enumerate() {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_vspec"))
-            .args(["aggregate", "--grading", "B16", "--cut-mm", "1", "--fill", "cube:250"])
-            .args(["--seed", &i.to_string()])
-            .current_dir(dir.path())
-            .stdout(Stdio::null())
-            .stderr(Stdio::null())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(Duration::from_millis(*delay_ms));
-        let _ = child.kill(); // SIGKILL on Unix
-        let _ = child.wait();
-        if !dir.path().join("specimens/catalog.sqlite").exists() {
-            continue; // killed before the store was created
-        }
-        let (r, _) = verify_report(dir.path());
-        assert!(r["mismatch"].as_array().unwrap().is_empty(), "after {delay_ms} ms: {r}");
-        assert!(
-            r["missing"].as_array().unwrap().is_empty(),
-            "a row without its file after {delay_ms} ms: {r}"
-        );
-        let cat = vspec(dir.path(), &["catalog", "--json"]);
-        assert!(cat.status.success(), "the store must open after {delay_ms} ms");
-    }
 }
 
 #[test]
