@@ -132,7 +132,7 @@ impl Particles {
 }
 
 /// One row of the sieve analysis.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SieveRow {
     /// Sieve opening, mm.
     pub sieve_mm: f64,
@@ -144,7 +144,7 @@ pub struct SieveRow {
 }
 
 /// One modelled sieve class.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassRow {
     /// Class index (see [`Particles::class`]).
     pub class: u16,
@@ -162,7 +162,7 @@ pub struct ClassRow {
 }
 
 /// The virtual sieve analysis of a set.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SieveAnalysis {
     /// Number of particles.
     pub count: usize,

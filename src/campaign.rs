@@ -22,6 +22,9 @@ use rayon::prelude::*;
 use serde::Deserialize;
 
 use crate::load::Case;
+use crate::objects::meta_of;
+use crate::objects::result::ResultMeta;
+use crate::objects::specimen::{SpecimenMeta, SpecimenState};
 use crate::runner::{self, LoadPair, Runner, Stored};
 use crate::store::Store;
 use crate::store::parquet::{Column, ColumnData, write_table};
@@ -103,18 +106,22 @@ impl Campaign {
         let mut out: Vec<String> = Vec::new();
         for given in &self.specimens {
             let id = store.resolve(given)?;
-            runner::specimen_in_state(store, &id, "specimens", "cured")?;
+            runner::specimen_meta(store, &id, "specimens", SpecimenState::Cured)?;
             if !out.contains(&id) {
                 out.push(id);
             }
         }
-        let all = store.list(Some("specimen"))?;
+        let mut all = Vec::new();
+        for rec in store.list(Some("specimen"))? {
+            let meta: SpecimenMeta = meta_of(&rec, "specimen", "specimens")?;
+            all.push((rec.id, meta));
+        }
         for given in &self.clones_of {
             let agg = store.resolve(given)?;
             let mut found: Vec<(String, String)> = all
                 .iter()
-                .filter(|r| r.meta["state"] == "cured" && r.meta["aggregate"] == agg.as_str())
-                .map(|r| (r.meta["formwork"]["shape"].as_str().unwrap_or("").to_string(), r.id.clone()))
+                .filter(|(_, m)| m.state == SpecimenState::Cured && m.aggregate == agg)
+                .map(|(id, m)| (m.formwork.shape.clone(), id.clone()))
                 .collect();
             if found.is_empty() {
                 return Err(Error::invalid("clones_of", &agg, "an aggregate with cured specimens"));
@@ -187,16 +194,16 @@ pub fn run(
 
 /// Writes the results table (one row per result) as `<out>.parquet` and `<out>.csv`.
 pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
-    let text = |f: &dyn Fn(&Stored) -> String| results.iter().map(f).collect::<Vec<String>>();
-    let num = |k: &str| {
-        results.iter().map(|s| s.record.meta["report"][k].as_f64().unwrap_or(f64::NAN)).collect::<Vec<f64>>()
-    };
+    let metas: Vec<ResultMeta> =
+        results.iter().map(|s| meta_of(&s.record, "result", "results")).collect::<Result<_>>()?;
+    let text = |f: &dyn Fn(&ResultMeta) -> String| metas.iter().map(f).collect::<Vec<String>>();
+    let num = |k: &str| metas.iter().map(|m| m.number(k).unwrap_or(f64::NAN)).collect::<Vec<f64>>();
     let strs = [
-        ("result", text(&|s| s.id.clone())),
-        ("specimen", text(&|s| s.record.meta["specimen"].as_str().unwrap_or("").to_string())),
-        ("shape", text(&|s| s.record.meta["shape"].as_str().unwrap_or("").to_string())),
-        ("case", text(&|s| s.record.meta["case_name"].as_str().unwrap_or("").to_string())),
-        ("case_key", text(&|s| s.record.meta["case_key"].as_str().unwrap_or("").to_string())),
+        ("result", results.iter().map(|s| s.id.clone()).collect::<Vec<String>>()),
+        ("specimen", text(&|m| m.specimen.clone())),
+        ("shape", text(&|m| m.shape.clone())),
+        ("case", text(&|m| m.case_name.clone())),
+        ("case_key", text(&|m| m.case_key.clone())),
     ];
     let keys = [
         "peak_stress_mpa",

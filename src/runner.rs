@@ -16,10 +16,13 @@ pub mod stages;
 use std::ops::{Deref, DerefMut};
 use std::path::{Path, PathBuf};
 
+use crate::Result;
 use crate::checkpoint::Checkpoints;
+pub use crate::objects::aggregate::read_particles as aggregate_particles;
+use crate::objects::specimen::{SpecimenMeta, SpecimenState};
+pub use crate::objects::specimen::{shape_name, specimen_spheres};
 use crate::store::canonical::Recipe;
 use crate::store::{GcReport, NewObject, ObjectRecord, Store};
-use crate::{Error, Result};
 pub use checkpoints::{Checkpointer, Policy};
 pub use loads::{LoadJob, LoadPair, Matched, case_recipe, match_1d, prepare_load, store_case, store_loaded};
 pub use pictures::picture_path;
@@ -124,14 +127,15 @@ pub fn memo(
     run.commit(recipe, parents, &object, &path, ckpt.resumed_at())
 }
 
-/// A stored specimen's catalog row, refused unless its state is `state`.
-pub fn specimen_in_state(store: &Store, id: &str, field: &str, state: &str) -> Result<ObjectRecord> {
+/// The full id and metadata of the stored specimen `id` (a prefix will do), refused (naming
+/// `field`) unless it is a specimen in `state`.
+pub fn specimen_meta(
+    store: &Store,
+    id: &str,
+    field: &str,
+    state: SpecimenState,
+) -> Result<(String, SpecimenMeta)> {
     let rec = store.object(id)?;
-    let have = rec.meta["state"].as_str().unwrap_or("");
-    if rec.kind != "specimen" || have != state {
-        let what =
-            if rec.kind == "specimen" { format!("a {have} specimen") } else { format!("a {}", rec.kind) };
-        return Err(Error::invalid(field, &rec.id, format!("the id of a {state} specimen, not {what}")));
-    }
-    Ok(rec)
+    let meta = SpecimenMeta::of(&rec, field, state)?;
+    Ok((rec.id, meta))
 }

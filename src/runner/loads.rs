@@ -1,20 +1,18 @@
 //! Load cases on stored cured specimens: the case's own object, the job that runs it without
 //! the store, and the result's stored form.
 
-use serde_json::json;
-
 use super::pictures::write_pictures;
-use super::{Checkpointer, Policy, Runner, Stored, memo, specimen_in_state};
+use super::{Checkpointer, Policy, Runner, Stored, memo, specimen_meta};
 use crate::cure::CureParams;
 use crate::load::{self, Case, Param, SpallReport};
+use crate::objects::case::case_object;
+use crate::objects::meta_of;
+use crate::objects::result::{ResultMeta, result_object};
+use crate::objects::specimen::{SpecimenMeta, SpecimenState, read_state};
 use crate::specimen::State;
+use crate::store::Store;
 use crate::store::canonical::{Recipe, RecipeValue};
-use crate::store::parquet::ColumnBuf;
-use crate::store::{NewObject, ObjectRecord, Store};
 use crate::{Error, Result};
-
-/// The layout tag of a load result.
-pub const RESULT_LAYOUT: &str = "vspec/result/v1";
 
 /// The recipe key of a resolved case on its own (the case is stored under it).
 pub fn case_recipe(case: &Case) -> Recipe {
@@ -34,60 +32,20 @@ fn recipe_value(p: Param) -> RecipeValue {
     }
 }
 
-/// The layout tag of a stored load case.
-pub const CASE_LAYOUT: &str = "vspec/case/v1";
-
-/// Stores the resolved `case` as an object of kind `case` under its own recipe key (table
-/// `fields`: `kind`, `field` (list entries as `name[k]`) and `value`), or returns the stored one.
+/// Stores the resolved `case` as an object of kind `case` under its own recipe key
+/// ([`crate::objects::case`]), or returns the stored one.
 pub fn store_case(store: &mut Runner, case: &Case) -> Result<Stored> {
-    memo(store, &case_recipe(case), &[], |_, _| {
-        let (mut field, mut value) = (Vec::new(), Vec::new());
-        for (name, v) in case.fields() {
-            match v {
-                Param::F64(x) => {
-                    field.push(name.to_string());
-                    value.push(x);
-                }
-                Param::U64(x) => {
-                    field.push(name.to_string());
-                    value.push(x as f64);
-                }
-                Param::F64s(xs) => {
-                    for (k, x) in xs.iter().enumerate() {
-                        field.push(format!("{name}[{k}]"));
-                        value.push(*x);
-                    }
-                }
-            }
-        }
-        let summary = format!(
-            "case {}: {}",
-            case.kind(),
-            field.iter().zip(&value).map(|(f, v)| format!("{f} {v}")).collect::<Vec<_>>().join(", ")
-        );
-        Ok(NewObject {
-            kind: "case",
-            layout: CASE_LAYOUT,
-            tables: vec![(
-                "fields",
-                vec![
-                    ("kind", ColumnBuf::Str(vec![case.kind().to_string(); field.len()])),
-                    ("field", ColumnBuf::Str(field)),
-                    ("value", ColumnBuf::F64(value)),
-                ],
-            )],
-            summary,
-            meta: json!({"case": case}),
-        })
-    })
+    memo(store, &case_recipe(case), &[], |_, _| Ok(case_object(case)))
 }
 
 /// A load case to run on a stored cured specimen: everything read from the store, so that the
 /// simulation ([`LoadJob::run`]) needs no store and jobs can run in parallel.
 #[derive(Debug, Clone)]
 pub struct LoadJob {
-    /// The specimen's catalog row.
-    pub specimen: ObjectRecord,
+    /// The specimen's id.
+    pub specimen_id: String,
+    /// Its catalog metadata.
+    pub specimen: SpecimenMeta,
     /// The resolved case.
     pub case: Case,
     /// The case's name (its file's stem, or its kind).
@@ -114,23 +72,20 @@ pub enum LoadPair {
 /// not cured and an invalid case. `case_name` labels the result (it is not part of the recipe:
 /// the same case under another name is the same result).
 pub fn prepare_load(store: &Runner, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadPair> {
-    let rec = specimen_in_state(store, specimen_id, "specimen", "cured")?;
+    let (id, specimen) = specimen_meta(store, specimen_id, "specimen", SpecimenState::Cured)?;
     let case_key = case_recipe(case).key();
     let recipe = Recipe::new("load", 5)
-        .with("specimen", RecipeValue::Str(rec.id.clone()))
+        .with("specimen", RecipeValue::Str(id.clone()))
         .with("case", RecipeValue::Str(case_key.clone()));
     if let Some(stored) = store.lookup(&recipe)? {
         return Ok(LoadPair::Stored(Box::new(stored)));
     }
-    let id = rec.id.clone();
-    let cure: CureParams = serde_json::from_value(rec.meta["cure_params"].clone())
-        .map_err(|e| Error::Store(format!("{id}: meta cure_params: {e}")))?;
-    let area_mm2 = rec.meta["formwork"]["area_mm2"]
-        .as_f64()
-        .ok_or_else(|| Error::Store(format!("{id}: meta lacks formwork.area_mm2")))?;
-    let state = crate::objects::specimen::read_state(store, &id)?;
+    let cure = *specimen.cure(&id)?;
+    let area_mm2 = specimen.formwork.area_mm2;
+    let state = read_state(store, &id)?;
     Ok(LoadPair::Todo(Box::new(LoadJob {
-        specimen: rec,
+        specimen_id: id,
+        specimen,
         case: case.clone(),
         case_name: case_name.to_string(),
         case_key,
@@ -157,88 +112,22 @@ impl LoadJob {
     /// `strain`, `stress_mpa`, `lateral_strain`, `broken`; and `broken`: the bonds that broke,
     /// `i`, `j`) with the specimen as its parent, and writes its stress–strain and crack PNGs.
     pub fn finish(self, store: &mut Runner, out: &load::Loaded) -> Result<Stored> {
-        let (rec, case) = (&self.specimen, &self.case);
-        let id = rec.id.clone();
+        let (specimen, case, id) = (&self.specimen, &self.case, self.specimen_id.clone());
         let r = &out.report;
-        let shape = rec.meta["formwork"]["shape"].as_str().unwrap_or("").to_string();
+        let shape = specimen.formwork.shape.clone();
         let summary = r.summary(&format!("{} ({shape})", &id[..12]));
-        let s = &out.series;
-        let col = |f: fn(&load::Sample) -> f64| ColumnBuf::F64(s.iter().map(f).collect());
-        let object = NewObject {
-            kind: "result",
-            layout: RESULT_LAYOUT,
-            tables: vec![
-                (
-                    "series",
-                    vec![
-                        ("t_ms", col(|s| s.t_ms)),
-                        ("strain", col(|s| s.strain)),
-                        ("stress_mpa", col(|s| s.stress_mpa)),
-                        ("lateral_strain", col(|s| s.lateral_strain)),
-                        ("broken", ColumnBuf::U32(s.iter().map(|s| s.broken as u32).collect())),
-                        ("stage", ColumnBuf::U32(s.iter().map(|s| s.stage).collect())),
-                    ],
-                ),
-                (
-                    "broken",
-                    vec![
-                        ("i", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.0).collect())),
-                        ("j", ColumnBuf::U32(out.broken_pairs.iter().map(|p| p.1).collect())),
-                    ],
-                ),
-            ],
-            summary,
-            meta: json!({
-                "specimen": id,
-                "shape": shape,
-                "aggregate": rec.meta["aggregate"],
-                "case": case,
-                "case_name": self.case_name,
-                "case_key": self.case_key,
-                "report": r.to_json(),
-            }),
-        };
         let case_id = store_case(store, case)?.id;
-        let mut object = object;
-        if let Some(sp) = &out.spall {
-            let (mut t, mut g, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-            let gauges = &sp.gauges_mm;
-            for (ti, row) in sp.t_ms.iter().zip(&sp.gauge_mpa) {
-                for (k, sg) in row.iter().enumerate() {
-                    t.push(*ti);
-                    g.push(k as u32);
-                    z.push(gauges[k]);
-                    v.push(*sg);
-                }
-            }
-            object.tables.push((
-                "gauges",
-                vec![
-                    ("t_ms", ColumnBuf::F64(t)),
-                    ("gauge", ColumnBuf::U32(g)),
-                    ("z_mm", ColumnBuf::F64(z)),
-                    ("stress_mpa", ColumnBuf::F64(v)),
-                ],
-            ));
-            let (mut t, mut z, mut v) = (Vec::new(), Vec::new(), Vec::new());
-            for (ti, row) in sp.t_ms.iter().zip(&sp.profile_mpa) {
-                for (zk, sk) in sp.profile_z_mm.iter().zip(row) {
-                    t.push(*ti);
-                    z.push(*zk);
-                    v.push(*sk);
-                }
-            }
-            object.tables.push((
-                "profile",
-                vec![
-                    ("t_ms", ColumnBuf::F64(t)),
-                    ("z_mm", ColumnBuf::F64(z)),
-                    ("stress_mpa", ColumnBuf::F64(v)),
-                ],
-            ));
-            object.tables.push(("fragments", vec![("fragment", ColumnBuf::U32(sp.fragment_of.clone()))]));
-        }
-        object.meta["case_id"] = json!(case_id);
+        let meta = ResultMeta {
+            specimen: id.clone(),
+            shape: shape.clone(),
+            aggregate: specimen.aggregate.clone(),
+            case: case.clone(),
+            case_name: self.case_name.clone(),
+            case_key: self.case_key.clone(),
+            report: r.to_json(),
+            case_id: case_id.clone(),
+        };
+        let object = result_object(out, &meta, summary);
         let parents = [("specimen", id.as_str()), ("case", case_id.as_str())];
         let stored = store.commit(&self.recipe, &parents, &object, &self.checkpoint, out.resumed_at_step)?;
         write_pictures(store, &stored.id, case, out, &self.state.d_mm, &shape)?;
@@ -284,37 +173,39 @@ pub struct Matched {
 pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
     use crate::spall1d::{AfterRamp, Spall1dParams};
     let rec = store.object(result_id)?;
-    let m = &rec.meta;
-    if rec.kind != "result" || m["case"]["kind"] != "spall" {
+    let not_spall =
+        || Error::invalid("match", &rec.id, format!("the id of a spall result, not a {}", rec.kind));
+    if rec.kind != "result" {
+        return Err(not_spall());
+    }
+    let m: ResultMeta = meta_of(&rec, "result", "match")?;
+    if m.case.kind() != "spall" {
         return Err(Error::invalid(
             "match",
             &rec.id,
-            format!("the id of a spall result, not a {}", rec.kind),
+            format!("the id of a spall result, not a {} one", m.case.kind()),
         ));
     }
-    let r = &m["report"];
-    let spall: SpallReport = serde_json::from_value(r["spall"].clone())
+    let spall: SpallReport = serde_json::from_value(m.report["spall"].clone())
         .map_err(|e| Error::Store(format!("{}: meta report.spall: {e}", rec.id)))?;
-    let case = match Case::from_json(&m["case"]) {
-        Ok(c) if c.kind() == "spall" => c,
-        Ok(_) => return Err(Error::invalid("match", &rec.id, "the id of a spall result")),
-        Err(e) => return Err(Error::Store(format!("{}: meta case: {e}", rec.id))),
-    };
-    let field = |k: &str| case.to_json()[k].clone();
-    let num =
-        |k: &str| r[k].as_f64().ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
+    let field = |k: &str| m.case.to_json()[k].clone();
+    let num = |k: &str| m.number(k).ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
     let (length, area, rho) = (num("h0_mm")?, num("area_mm2")?, num("rho_eff_g_per_mm3")?);
     let c = match spall.wave_speed_mm_per_ms {
         Some(c) if c > 0.0 => c,
         _ => return Err(Error::invalid("match", &rec.id, "a spall result with a measured wave speed")),
     };
-    let specimen = m["specimen"].as_str().unwrap_or("");
-    let mut tension: Vec<(String, f64)> = store
-        .list(Some("result"))?
-        .into_iter()
-        .filter(|t| t.meta["specimen"] == specimen && t.meta["case"]["kind"] == "tension")
-        .filter_map(|t| t.meta["report"]["peak_stress_mpa"].as_f64().map(|p| (t.id.clone(), p)))
-        .collect();
+    let specimen = m.specimen.as_str();
+    let mut tension: Vec<(String, f64)> = Vec::new();
+    for t in store.list(Some("result"))? {
+        let tm: ResultMeta = meta_of(&t, "result", "result")?;
+        if tm.specimen == specimen
+            && tm.case.kind() == "tension"
+            && let Some(p) = tm.number("peak_stress_mpa")
+        {
+            tension.push((t.id.clone(), p));
+        }
+    }
     tension.sort_by(|a, b| a.0.cmp(&b.0));
     let (sigma, sigma_source) = match (tension.first(), sigma_max_mpa) {
         (Some((id, p)), _) => (*p, id.clone()),

@@ -1,21 +1,20 @@
-//! Aggregates, packs and cures: their recipes, their stored forms, and the memoized calls.
+//! Aggregates, packs and cures: their recipes and the memoized calls. Their stored forms are in
+//! `crate::objects`.
 
-use serde_json::{Value, json};
-
-use super::{Runner, Stored, memo, specimen_in_state};
-use crate::aggregate::{self, Aggregate, AggregateParams, Particles};
+use super::{Runner, Stored, memo, specimen_meta};
+use crate::Result;
+use crate::aggregate::{self, AggregateParams};
 use crate::cure::{self, CureParams};
 use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
+use crate::objects::aggregate::{AggregateMeta, Perturb, aggregate_object, read_particles};
+use crate::objects::meta_of;
+use crate::objects::specimen::{
+    FormworkMeta, SpecimenMeta, SpecimenState, cured_object, packed_object, read_packed, shape_name,
+};
 use crate::pack::{self, PackParams};
-use crate::specimen::State;
+use crate::store::ObjectRecord;
 use crate::store::canonical::{Recipe, RecipeValue};
-use crate::store::parquet::ColumnBuf;
-use crate::store::{NewObject, ObjectRecord, Store};
-use crate::{Error, Result};
-
-/// The layout tag of an aggregate's canonical bytes and Parquet metadata.
-pub const AGGREGATE_LAYOUT: &str = "vspec/aggregate/v1";
 
 /// The recipe of a draw: every input that changes the particles.
 pub fn aggregate_recipe(p: &AggregateParams) -> Recipe {
@@ -33,103 +32,45 @@ pub fn aggregate_recipe(p: &AggregateParams) -> Recipe {
         .with("seed", RecipeValue::U64(p.seed))
 }
 
-/// The stored form of an aggregate: table `particles` (`id` u32, `d_mm`, `m_g` f64, `class` u16).
-fn aggregate_object(
-    params: &AggregateParams,
-    a: &Aggregate,
-    fill: &str,
-    perturb: Option<Value>,
-) -> NewObject {
-    let p = &a.particles;
-    let n = p.len();
-    let an = &a.analysis;
-    let mut summary = format!(
-        "{} cut {} mm, {fill}, φ {} {}, {}, seed {}: {n} spheres, {:.2}–{:.2} mm",
-        params.grading.name,
-        params.cut_mm,
-        params.phi,
-        params.convention.name(),
-        params.within.name(),
-        params.seed,
-        an.d_min_mm,
-        an.d_max_mm
-    );
-    if let Some(pt) = &perturb {
-        summary.push_str(&format!(", perturbed ±{}% (seed {})", pt["pct"], pt["seed"]));
-    }
-    let meta = json!({
-        "params": params,
-        "fill": fill,
-        "analysis": an,
-        "perturb": perturb,
-    });
-    NewObject {
-        kind: "aggregate",
-        layout: AGGREGATE_LAYOUT,
-        tables: vec![(
-            "particles",
-            vec![
-                ("id", ColumnBuf::U32((0..n as u32).collect())),
-                ("d_mm", ColumnBuf::F64(p.d_mm.clone())),
-                ("m_g", ColumnBuf::F64(p.m_g.clone())),
-                ("class", ColumnBuf::U16(p.class.clone())),
-            ],
-        )],
-        summary,
-        meta,
-    }
-}
-
 /// Draws an aggregate set and stores it, or returns the stored one. `fill` says how the volume
 /// was given (e.g. `cube:150`), for the summary.
 pub fn store_aggregate(store: &mut Runner, params: &AggregateParams, fill: &str) -> Result<Stored> {
     params.validate()?;
     memo(store, &aggregate_recipe(params), &[], |_, _| {
         let a = aggregate::draw(params)?;
-        Ok(aggregate_object(params, &a, fill, None))
+        let meta = AggregateMeta {
+            params: params.clone(),
+            fill: fill.to_string(),
+            analysis: a.analysis.clone(),
+            perturb: None,
+        };
+        Ok(aggregate_object(&a, &meta))
     })
 }
 
-/// The parameters an aggregate was drawn with, from its catalog row.
-pub fn aggregate_params(record: &ObjectRecord) -> Result<AggregateParams> {
-    if record.kind != "aggregate" {
-        return Err(Error::invalid("from", &record.id, format!("an aggregate, not a {}", record.kind)));
-    }
-    serde_json::from_value(record.meta["params"].clone())
-        .map_err(|e| Error::Store(format!("{}: meta params: {e}", record.id)))
-}
-
-/// The particles of a stored aggregate.
-pub fn aggregate_particles(store: &Store, id: &str) -> Result<Particles> {
-    let t = store.read(id, "particles")?;
-    match (t.column("d_mm"), t.column("m_g"), t.column("class")) {
-        (Some(ColumnBuf::F64(d)), Some(ColumnBuf::F64(m)), Some(ColumnBuf::U16(c))) => {
-            Ok(Particles { d_mm: d.clone(), m_g: m.clone(), class: c.clone() })
-        }
-        _ => Err(Error::Store(format!("{id}: particles table lacks d_mm, m_g or class"))),
-    }
+/// The catalog metadata of a stored aggregate (`field` names the argument that gave its id).
+pub fn aggregate_meta(record: &ObjectRecord, field: &str) -> Result<AggregateMeta> {
+    meta_of(record, "aggregate", field)
 }
 
 /// A perturbed copy of the stored aggregate `parent_id` (see [`aggregate::perturb`]), stored
 /// with the parent as its `source`.
 pub fn store_perturbed(store: &mut Runner, parent_id: &str, pct: f64, seed: u64) -> Result<Stored> {
     let parent = store.object(parent_id)?;
-    let params = aggregate_params(&parent)?;
+    let source = aggregate_meta(&parent, "from")?;
     aggregate::check_perturb(pct)?;
     let recipe = Recipe::new("perturb", 1)
         .with("source", RecipeValue::Str(parent_id.to_string()))
         .with("pct", RecipeValue::F64(pct))
         .with("seed", RecipeValue::U64(seed));
-    let fill = parent.meta["fill"].as_str().unwrap_or("").to_string();
     memo(store, &recipe, &[("source", parent_id)], |store, _| {
-        let particles = aggregate_particles(store, parent_id)?;
-        let a = aggregate::perturb(&particles, &params, pct, seed)?;
-        Ok(aggregate_object(&params, &a, &fill, Some(json!({"pct": pct, "seed": seed, "source": parent_id}))))
+        let particles = read_particles(store, parent_id)?;
+        let a = aggregate::perturb(&particles, &source.params, pct, seed)?;
+        let perturb = Some(Perturb { pct, seed, source: parent_id.to_string() });
+        let meta = AggregateMeta { analysis: a.analysis.clone(), perturb, ..source.clone() };
+        Ok(aggregate_object(&a, &meta))
     })
 }
-
-/// The layout tag of a specimen's canonical bytes.
-pub const SPECIMEN_LAYOUT: &str = "vspec/specimen/v1";
 
 /// The recipe of a pack: the aggregate, the formwork spec and every protocol parameter.
 pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> Recipe {
@@ -158,20 +99,8 @@ pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> R
         .with("seed", RecipeValue::U64(p.seed))
 }
 
-/// The shape name of a formwork (`cube`, `box`, `cylinder`, `prism`).
-pub fn shape_name(formwork: &Formwork) -> &'static str {
-    let head = formwork.spec.split(':').next().unwrap_or("");
-    match head {
-        "cube" => "cube",
-        "box" => "box",
-        "cylinder" => "cylinder",
-        _ => "prism",
-    }
-}
-
-/// Packs the stored aggregate `aggregate_id` into `formwork` and stores the `packed`
-/// specimen (table `particles`: `id` u32 = the aggregate's particle id, `x_mm`, `y_mm`, `z_mm`,
-/// `d_mm`, `m_g`), or returns the stored one. `progress` sees the pour as it runs.
+/// Packs the stored aggregate `aggregate_id` into `formwork` and stores the `packed` specimen
+/// ([`crate::objects::specimen`]), or returns the stored one. `progress` sees the pour as it runs.
 pub fn store_packed(
     store: &mut Runner,
     aggregate_id: &str,
@@ -180,80 +109,36 @@ pub fn store_packed(
     progress: &mut dyn FnMut(&pack::Progress),
 ) -> Result<Stored> {
     let parent = store.object(aggregate_id)?;
-    if parent.kind != "aggregate" {
-        return Err(Error::invalid(
-            "aggregate",
-            aggregate_id,
-            format!("an aggregate id, not a {}", parent.kind),
-        ));
-    }
+    aggregate_meta(&parent, "aggregate")?;
     p.validate()?;
     let recipe = pack_recipe(&parent.id, formwork, p);
     let agg_id = parent.id.clone();
     memo(store, &recipe, &[("aggregate", &agg_id)], |store, ckpt| {
-        let particles = aggregate_particles(store, &agg_id)?;
+        let particles = read_particles(store, &agg_id)?;
         let packed = pack::pack_with(&particles.d_mm, &particles.m_g, formwork, p, progress, ckpt)?;
-        let n = packed.x_mm.len();
         let r = &packed.report;
         let summary = format!(
-            "packed {} ({}) of {}: {n} spheres, fill height {:.2} mm, φ_bulk {:.4}, seed {}",
+            "packed {} ({}) of {}: {} spheres, fill height {:.2} mm, φ_bulk {:.4}, seed {}",
             formwork.spec,
             shape_name(formwork),
             &agg_id[..12],
+            packed.x_mm.len(),
             r.measures.fill_height_mm,
             r.measures.phi_bulk,
             p.seed
         );
-        let meta = json!({
-            "state": "packed",
-            "aggregate": agg_id,
-            "formwork": {
-                "spec": formwork.spec,
-                "shape": shape_name(formwork),
-                "area_mm2": formwork.area_mm2(),
-                "perimeter_mm": formwork.perimeter_mm(),
-                "height_mm": formwork.height_mm,
-            },
-            "params": p,
-            "report": r,
-        });
-        let col = |a: usize| ColumnBuf::F64(packed.x_mm.iter().map(|x| x[a]).collect());
-        Ok(NewObject {
-            kind: "specimen",
-            layout: SPECIMEN_LAYOUT,
-            tables: vec![(
-                "particles",
-                vec![
-                    ("id", ColumnBuf::U32((0..n as u32).collect())),
-                    ("x_mm", col(0)),
-                    ("y_mm", col(1)),
-                    ("z_mm", col(2)),
-                    ("d_mm", ColumnBuf::F64(packed.d_mm.clone())),
-                    ("m_g", ColumnBuf::F64(packed.m_g.clone())),
-                ],
-            )],
-            summary,
-            meta,
-        })
+        let meta = SpecimenMeta {
+            state: SpecimenState::Packed,
+            aggregate: agg_id.clone(),
+            formwork: FormworkMeta::of(formwork),
+            params: *p,
+            report: r.clone(),
+            packed: None,
+            cure_params: None,
+            cure_report: None,
+        };
+        Ok(packed_object(&packed, &meta, summary))
     })
-}
-
-/// Centres (mm) and diameters (mm) of a stored specimen, in particle id order.
-pub fn specimen_spheres(store: &Store, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f64>)> {
-    sphere_columns(&store.read(id, "particles")?, id)
-}
-
-/// Centres and diameters from a specimen's `particles` table (`id` names it in errors).
-fn sphere_columns(t: &crate::store::parquet::TableBuf, id: &str) -> Result<(Vec<[f64; 3]>, Vec<f64>)> {
-    match (t.column("x_mm"), t.column("y_mm"), t.column("z_mm"), t.column("d_mm")) {
-        (
-            Some(ColumnBuf::F64(x)),
-            Some(ColumnBuf::F64(y)),
-            Some(ColumnBuf::F64(z)),
-            Some(ColumnBuf::F64(d)),
-        ) => Ok((x.iter().zip(y).zip(z).map(|((a, b), c)| [*a, *b, *c]).collect(), d.clone())),
-        _ => Err(Error::Store(format!("{id}: particles table lacks x_mm, y_mm, z_mm or d_mm"))),
-    }
 }
 
 /// The recipe of a cure: the packed specimen and every protocol parameter.
@@ -278,39 +163,22 @@ pub fn cure_recipe(packed_id: &str, p: &CureParams) -> Recipe {
 }
 
 /// Cures the stored packed specimen `packed_id` and stores the `cured` specimen (tables
-/// `particles` and `contacts`, see [`State::tables`]) with the packed one as its parent, or
-/// returns the stored one.
+/// `particles` and `contacts`) with the packed one as its parent, or returns the stored one.
 pub fn store_cured(
     store: &mut Runner,
     packed_id: &str,
     p: &CureParams,
     progress: &mut dyn FnMut(&cure::Progress),
 ) -> Result<Stored> {
-    let rec = specimen_in_state(store, packed_id, "specimen", "packed")?;
+    let (id, packed_meta) = specimen_meta(store, packed_id, "specimen", SpecimenState::Packed)?;
     p.validate()?;
-    let recipe = cure_recipe(&rec.id, p);
-    let id = rec.id.clone();
+    let recipe = cure_recipe(&id, p);
     memo(store, &recipe, &[("packed", &id)], |store, ckpt| {
-        let formwork = Formwork::parse(rec.meta["formwork"]["spec"].as_str().unwrap_or(""))?;
-        let pack_k = rec.meta["params"]["k_mpa"]
-            .as_f64()
-            .ok_or_else(|| Error::Store(format!("{id}: meta lacks params.k_mpa")))?;
-        let table = store.read(&id, "particles")?;
-        let (x, d) = sphere_columns(&table, &id)?;
-        let m = match table.column("m_g") {
-            Some(ColumnBuf::F64(m)) => m.clone(),
-            _ => return Err(Error::Store(format!("{id}: particles table lacks m_g"))),
-        };
-        let n = x.len();
-        let packed = State {
-            x_mm: x,
-            d_mm: d,
-            m_g: m,
-            v: vec![[0.0; 3]; n],
-            w: vec![[0.0; 3]; n],
-            contacts: Vec::new(),
-        };
-        let (cured, report) = cure::cure_with(&packed, pack_k, &formwork, p, progress, ckpt)?;
+        let formwork = Formwork::parse(&packed_meta.formwork.spec)?;
+        let packed = read_packed(store, &id)?;
+        let n = packed.len();
+        let (cured, report) =
+            cure::cure_with(&packed, packed_meta.params.k_mpa, &formwork, p, progress, ckpt)?;
         let summary = format!(
             "cured {} ({}) k {} MPa κ {} ramp {} ms: {n} spheres, {} bonds, {} lost, keeps shape: {}",
             formwork.spec,
@@ -322,17 +190,13 @@ pub fn store_cured(
             report.contacts_lost,
             report.keeps_shape
         );
-        let mut meta = rec.meta.clone();
-        meta["state"] = json!("cured");
-        meta["packed"] = json!(id);
-        meta["cure_params"] = json!(p);
-        meta["cure_report"] = json!(report);
-        Ok(NewObject {
-            kind: "specimen",
-            layout: SPECIMEN_LAYOUT,
-            tables: crate::objects::specimen::state_tables(&cured),
-            summary,
-            meta,
-        })
+        let meta = SpecimenMeta {
+            state: SpecimenState::Cured,
+            packed: Some(id.clone()),
+            cure_params: Some(*p),
+            cure_report: Some(report),
+            ..packed_meta.clone()
+        };
+        Ok(cured_object(&cured, &meta, summary))
     })
 }

@@ -8,6 +8,7 @@ use clap::{Args, ValueEnum};
 use serde_json::{Value, json};
 use vspec::aggregate::{AggregateParams, Convention, Fill};
 use vspec::grading::{GradingCurve, Within};
+use vspec::objects::aggregate::AggregateMeta;
 use vspec::runner::{self, Stored};
 
 /// Arguments of `vspec aggregate`.
@@ -104,76 +105,62 @@ fn params(args: &AggregateArgs) -> Result<(AggregateParams, String)> {
 
 /// The JSON report of a stored aggregate: the sieve analysis at the top level plus id, recipe
 /// key, parameters and file.
-pub fn aggregate_json(s: &Stored) -> Value {
-    let meta = &s.record.meta;
+pub fn aggregate_json(s: &Stored) -> Result<Value> {
+    let meta = runner::aggregate_meta(&s.record, "id")?;
     let mut out = json!({
         "id": s.id,
         "already_stored": s.already_stored,
         "recipe_key": s.recipe_key,
         "summary": s.record.summary,
-        "grading": meta["params"]["grading"]["name"],
-        "fill": meta["fill"],
-        "fill_volume_mm3": meta["params"]["volume_mm3"],
-        "params": meta["params"],
-        "perturb": meta["perturb"],
+        "grading": meta.params.grading.name,
+        "fill": meta.fill,
+        "fill_volume_mm3": meta.params.volume_mm3,
+        "params": meta.params,
+        "perturb": meta.perturb,
         "parents": s.record.parents,
         "file": s.record.tables.first().map(|t| t.file.clone()),
     });
-    if let (Some(o), Some(a)) = (out.as_object_mut(), meta["analysis"].as_object()) {
-        for (k, v) in a {
-            o.insert(k.clone(), v.clone());
-        }
+    if let (Some(o), Value::Object(a)) = (out.as_object_mut(), serde_json::to_value(&meta.analysis)?) {
+        o.extend(a);
     }
-    out
+    Ok(out)
 }
 
-/// Prints the sieve analysis of an aggregate's meta.
-pub fn print_analysis(meta: &Value) {
-    let a = &meta["analysis"];
-    let num = |v: &Value| v.as_f64().unwrap_or(f64::NAN);
+/// Prints the sieve analysis of an aggregate.
+pub fn print_analysis(meta: &AggregateMeta) {
+    let a = &meta.analysis;
     println!("{:>10}  {:>9}  {:>10}  {:>7}", "sieve mm", "target %", "achieved %", "diff");
-    for r in a["sieve"].as_array().into_iter().flatten() {
-        match r["achieved_pct"].as_f64() {
-            Some(x) => println!(
-                "{:>10}  {:>9.2}  {:>10.2}  {:>+7.2}",
-                num(&r["sieve_mm"]),
-                num(&r["target_pct"]),
-                x,
-                x - num(&r["target_pct"])
-            ),
-            None => println!(
-                "{:>10}  {:>9.2}  {:>10}  (below the cut: mortar)",
-                num(&r["sieve_mm"]),
-                num(&r["target_pct"]),
-                "—"
-            ),
+    for r in &a.sieve {
+        match r.achieved_pct {
+            Some(x) => {
+                println!("{:>10}  {:>9.2}  {:>10.2}  {:>+7.2}", r.sieve_mm, r.target_pct, x, x - r.target_pct)
+            }
+            None => {
+                println!("{:>10}  {:>9.2}  {:>10}  (below the cut: mortar)", r.sieve_mm, r.target_pct, "—")
+            }
         }
     }
     println!("classes (largest first):");
-    for c in a["classes"].as_array().into_iter().flatten() {
+    for c in &a.classes {
         println!(
             "  {:>16}: {:>8} spheres, {:.6e} mm³ (target {:.6e} mm³)",
-            format!("{}–{} mm", num(&c["lo_mm"]), num(&c["hi_mm"])),
-            c["count"].as_u64().unwrap_or(0),
-            num(&c["volume_mm3"]),
-            num(&c["target_volume_mm3"])
+            format!("{}–{} mm", c.lo_mm, c.hi_mm),
+            c.count,
+            c.volume_mm3,
+            c.target_volume_mm3
         );
     }
     println!(
         "count {} spheres, d = {:.3}–{:.3} mm, volume {:.6e} mm³, mass {:.1} g",
-        a["count"],
-        num(&a["d_min_mm"]),
-        num(&a["d_max_mm"]),
-        num(&a["volume_mm3"]),
-        num(&a["mass_g"])
+        a.count, a.d_min_mm, a.d_max_mm, a.volume_mm3, a.mass_g
     );
     println!(
         "spheres fill {:.4} of {:.6e} mm³; fines below the cut (P = {:.2} %) to mortar: {:.4}; mortar in all: {:.4}",
-        num(&a["sphere_fraction"]),
-        num(&meta["params"]["volume_mm3"]),
-        num(&a["passing_at_cut_pct"]),
-        num(&a["fines_to_mortar_fraction"]),
-        num(&a["mortar_fraction"])
+        a.sphere_fraction,
+        meta.params.volume_mm3,
+        a.passing_at_cut_pct,
+        a.fines_to_mortar_fraction,
+        a.mortar_fraction
     );
 }
 
@@ -193,12 +180,12 @@ pub fn run(root: &Path, args: AggregateArgs) -> Result<ExitCode> {
         }
     };
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&aggregate_json(&stored))?);
+        println!("{}", serde_json::to_string_pretty(&aggregate_json(&stored)?)?);
     } else {
         let state = if stored.already_stored { "already stored" } else { "stored" };
         println!("{state}: aggregate {}", stored.id);
         println!("{}", stored.record.summary);
-        print_analysis(&stored.record.meta);
+        print_analysis(&runner::aggregate_meta(&stored.record, "id")?);
     }
     Ok(ExitCode::SUCCESS)
 }

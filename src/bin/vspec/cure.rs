@@ -4,10 +4,11 @@ use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vspec::cure::{CureParams, Progress};
+use vspec::objects::specimen::{SpecimenMeta, SpecimenState};
 use vspec::runner;
 use vspec::runner::Runner;
 
@@ -99,13 +100,16 @@ pub fn cure_one(store: &mut Runner, id: &str, p: &CureParams) -> Result<runner::
 }
 
 /// The cure report as JSON.
-pub fn cure_json(s: &runner::Stored) -> serde_json::Value {
-    let mut out = json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step, "packed": s.record.meta["packed"]});
-    if let (Some(o), Some(r)) = (out.as_object_mut(), s.record.meta["cure_report"].as_object()) {
-        o.extend(r.clone());
-        o.insert("params".into(), s.record.meta["cure_params"].clone());
+pub fn cure_json(s: &runner::Stored) -> Result<serde_json::Value> {
+    let m = SpecimenMeta::of(&s.record, "id", SpecimenState::Cured)?;
+    let mut out = json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step, "packed": m.packed});
+    if let (Some(o), serde_json::Value::Object(r)) =
+        (out.as_object_mut(), serde_json::to_value(m.cure_report)?)
+    {
+        o.extend(r);
+        o.insert("params".into(), serde_json::to_value(m.cure_params)?);
     }
-    out
+    Ok(out)
 }
 
 /// Runs `vspec cure`.
@@ -115,29 +119,29 @@ pub fn run(root: &Path, args: CureArgs) -> Result<ExitCode> {
     let mut store = crate::open_existing_store(root)?;
     let s = cure_one(&mut store, &args.id, &p)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&cure_json(&s))?);
+        println!("{}", serde_json::to_string_pretty(&cure_json(&s)?)?);
         return Ok(ExitCode::SUCCESS);
     }
-    let r = &s.record.meta["cure_report"];
-    let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+    let m = SpecimenMeta::of(&s.record, "id", SpecimenState::Cured)?;
+    let r = m.cure_report.context("a cured specimen without its cure report")?;
     println!("{} {}", if s.already_stored { "already stored:" } else { "stored" }, s.id);
     println!("  {}", s.record.summary);
     println!(
         "  contacts: {} before the κ ramp, {} intact bonds after; {} lost during curing ({} after stripping)",
-        r["contacts_before"], r["contacts_after"], r["contacts_lost"], r["lost_after_strip"]
+        r.contacts_before, r.contacts_after, r.contacts_lost, r.lost_after_strip
     );
     println!(
         "  shrinkage: axial {:.3} ‰, lateral {:.3} ‰",
-        1000.0 * f("shrinkage_axial"),
-        1000.0 * f("shrinkage_lateral")
+        1000.0 * r.shrinkage_axial,
+        1000.0 * r.shrinkage_lateral
     );
     println!(
         "  after stripping: largest displacement {:.4} mm, largest deformation {:.5} mm (1 % of d_min = {:.4} mm): keeps shape: {}",
-        f("max_displacement_mm"),
-        f("max_deformation_mm"),
-        0.01 * f("d_min_mm"),
-        r["keeps_shape"]
+        r.max_displacement_mm,
+        r.max_deformation_mm,
+        0.01 * r.d_min_mm,
+        r.keeps_shape
     );
-    println!("  {} steps of {:.3e} ms in {:.1} s wall", r["steps"], f("dt_ms"), f("wall_s"));
+    println!("  {} steps of {:.3e} ms in {:.1} s wall", r.steps, r.dt_ms, r.wall_s);
     Ok(ExitCode::SUCCESS)
 }

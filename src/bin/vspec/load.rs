@@ -8,6 +8,8 @@ use anyhow::Result;
 use clap::Args;
 use serde_json::{Value, json};
 use vspec::load::{Case, Progress};
+use vspec::objects::meta_of;
+use vspec::objects::result::ResultMeta;
 use vspec::runner::{self, Runner, Stored};
 use vspec::store::Store;
 
@@ -75,28 +77,29 @@ pub fn load_one(store: &mut Runner, specimen: &str, case: &Case, name: &str) -> 
 }
 
 /// A result as JSON: id, specimen, case and the report's keys.
-pub fn result_json(store: &Store, s: &Stored) -> Value {
-    let m = &s.record.meta;
+pub fn result_json(store: &Store, s: &Stored) -> Result<Value> {
+    let m: ResultMeta = meta_of(&s.record, "result", "id")?;
     let mut out = json!({
         "id": s.id,
         "already_stored": s.already_stored,
         "resumed_at_step": s.resumed_at_step,
-        "specimen": m["specimen"],
-        "shape": m["shape"],
-        "case": m["case"],
-        "case_name": m["case_name"],
+        "specimen": m.specimen,
+        "shape": m.shape,
+        "case": m.case,
+        "case_name": m.case_name,
         "stress_strain_png": runner::picture_path(store, &s.id, "stress_strain"),
         "cracks_png": runner::picture_path(store, &s.id, "cracks"),
     });
-    if let (Some(o), Some(r)) = (out.as_object_mut(), m["report"].as_object()) {
+    if let (Some(o), Some(r)) = (out.as_object_mut(), m.report.as_object()) {
         o.extend(r.clone());
     }
-    out
+    Ok(out)
 }
 
 /// Prints a result in a few lines.
-pub fn print_result(store: &Store, s: &Stored) {
-    let r = &s.record.meta["report"];
+pub fn print_result(store: &Store, s: &Stored) -> Result<()> {
+    let m: ResultMeta = meta_of(&s.record, "result", "id")?;
+    let r = &m.report;
     let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
     println!("{} {}", if s.already_stored { "already stored:" } else { "stored" }, s.id);
     println!("  {}", s.record.summary);
@@ -149,7 +152,7 @@ pub fn print_result(store: &Store, s: &Stored) {
                     g("confining_mpa"),
                     g("peak_stress_mpa"),
                     1000.0 * g("strain_at_peak"),
-                    g("unloading_modulus_mpa"),
+                    g("loading_modulus_mpa"),
                     st["broken"]
                 );
             }
@@ -158,6 +161,7 @@ pub fn print_result(store: &Store, s: &Stored) {
     println!("  {} steps of {:.3e} ms in {:.1} s wall", r["steps"], f("dt_ms"), f("wall_s"));
     println!("  pictures: {}", runner::picture_path(store, &s.id, "stress_strain").display());
     println!("            {}", runner::picture_path(store, &s.id, "cracks").display());
+    Ok(())
 }
 
 /// Runs `vspec load`.
@@ -168,9 +172,9 @@ pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
         args.case.file_stem().map_or_else(|| case.kind().to_string(), |s| s.to_string_lossy().to_string());
     let s = load_one(&mut store, &args.specimen, &case, &name)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&result_json(&store, &s))?);
+        println!("{}", serde_json::to_string_pretty(&result_json(&store, &s)?)?);
     } else {
-        print_result(&store, &s);
+        print_result(&store, &s)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -181,18 +185,18 @@ pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
     let specimen = args.specimen.as_deref().map(|s| store.resolve(s)).transpose()?;
     let mut rows = Vec::new();
     for rec in store.list(Some("result"))? {
-        let m = &rec.meta;
-        if specimen.as_deref().is_some_and(|s| m["specimen"] != s)
-            || args.case.as_deref().is_some_and(|c| m["case_name"] != c && m["case"]["kind"] != c)
+        let m: ResultMeta = meta_of(&rec, "result", "id")?;
+        if specimen.as_deref().is_some_and(|s| m.specimen != s)
+            || args.case.as_deref().is_some_and(|c| m.case_name != c && m.case.kind() != c)
         {
             continue;
         }
-        let r = &m["report"];
+        let r = &m.report;
         rows.push(json!({
             "id": rec.id,
-            "specimen": m["specimen"],
-            "shape": m["shape"],
-            "case": m["case_name"],
+            "specimen": m.specimen,
+            "shape": m.shape,
+            "case": m.case_name,
             "peak_stress_mpa": r["peak_stress_mpa"],
             "strain_at_peak": r["strain_at_peak"],
             "e_mpa": r["e_mpa"],
@@ -263,7 +267,7 @@ pub fn campaign(root: &Path, args: CampaignArgs) -> Result<ExitCode> {
         eprintln!();
     }
     if args.json {
-        let rows: Vec<Value> = o.results.iter().map(|s| result_json(&store, s)).collect();
+        let rows: Vec<Value> = o.results.iter().map(|s| result_json(&store, s)).collect::<Result<_>>()?;
         let v = json!({
             "results": rows,
             "computed": o.computed,

@@ -5,11 +5,14 @@ use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Result, bail};
 use clap::Args;
 use serde_json::{Value, json};
 use vspec::cavalieri::{self, Specimen};
 use vspec::geometry::formwork::Formwork;
+use vspec::objects::meta_of;
+use vspec::objects::result::ResultMeta;
+use vspec::objects::specimen::{SpecimenMeta, SpecimenState};
 use vspec::pack::{PackParams, Progress};
 use vspec::runner::{self, Runner, Stored};
 use vspec::store::Store;
@@ -159,18 +162,16 @@ fn draw_specimen(
     width: usize,
 ) -> Result<()> {
     let rec = store.object(id)?;
-    if rec.kind != "specimen" {
-        bail!("id = {id}: expected a specimen, not a {}", rec.kind);
-    }
+    let meta: SpecimenMeta = meta_of(&rec, "specimen", "id")?;
     let (x, d) = runner::specimen_spheres(store, id)?;
     let r: Vec<f64> = d.iter().map(|d| d / 2.0).collect();
     let contacts = vspec::dem::neighbours::contact_counts(&vspec::dem::neighbours::spheres(&x, &r));
     let legend = format!(
         "{} {} {} ({}), {} particles",
         &id[..12],
-        rec.meta["state"].as_str().unwrap_or(""),
-        rec.meta["formwork"]["spec"].as_str().unwrap_or(""),
-        rec.meta["formwork"]["shape"].as_str().unwrap_or(""),
+        meta.state.name(),
+        meta.formwork.spec,
+        meta.formwork.shape,
         x.len()
     );
     vspec::report::render::render(png, &x, &d, &contacts, view, coloring, &legend, width)?;
@@ -238,50 +239,41 @@ fn progress_bar(label: &str) -> impl FnMut(&Progress) + '_ {
 }
 
 /// The report of a stored pack as JSON: the contract keys first.
-fn pack_json(s: &Stored) -> Value {
-    let r = &s.record.meta["report"];
+fn pack_json(s: &Stored) -> Result<Value> {
+    let m: SpecimenMeta = meta_of(&s.record, "specimen", "id")?;
     let mut out =
         json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step});
-    if let (Value::Object(o), Value::Object(rep)) = (&mut out, r) {
-        for (k, v) in rep {
-            o.insert(k.clone(), v.clone());
-        }
-        o.insert("formwork".into(), s.record.meta["formwork"].clone());
-        o.insert("aggregate".into(), s.record.meta["aggregate"].clone());
+    if let (Value::Object(o), Value::Object(rep)) = (&mut out, serde_json::to_value(&m.report)?) {
+        o.extend(rep);
+        o.insert("formwork".into(), serde_json::to_value(&m.formwork)?);
+        o.insert("aggregate".into(), m.aggregate.clone().into());
     }
-    out
+    Ok(out)
 }
 
-fn print_pack(s: &Stored) {
-    let r = &s.record.meta["report"];
-    let f = |k: &str| r[k].as_f64().unwrap_or(f64::NAN);
+fn print_pack(s: &Stored) -> Result<()> {
+    let m: SpecimenMeta = meta_of(&s.record, "specimen", "id")?;
+    let (r, ms) = (&m.report, &m.report.measures);
     println!("{} {}", if s.already_stored { "already stored:" } else { "stored" }, s.id);
     println!("  {}", s.record.summary);
     println!(
         "  {} particles, {} lost, {} layers; fill height {:.2} mm (surface {:.2} mm)",
-        r["count"],
-        r["lost"],
-        r["layers"],
-        f("fill_height_mm"),
-        f("surface_height_mm")
+        r.count, ms.lost, r.layers, ms.fill_height_mm, ms.surface_height_mm
     );
     println!(
         "  φ_bulk {:.4}, φ_slab {:.4} (±{:.2} %), φ_global {:.4}; {:.2} contacts/particle; max overlap {:.2} % of d",
-        f("phi_bulk"),
-        f("phi_slab"),
-        100.0 * f("phi_slab_stat_rel"),
-        f("phi_global"),
-        f("coordination"),
-        100.0 * f("max_overlap_rel")
+        ms.phi_bulk,
+        ms.phi_slab,
+        100.0 * ms.phi_slab_stat_rel,
+        r.phi_global,
+        r.coordination,
+        100.0 * r.max_overlap_rel
     );
     println!(
         "  settled after {:.1} ms simulated ({} steps of {:.4} ms) in {:.1} s wall, {:.3e} particle-steps/s",
-        f("settle_ms"),
-        r["steps"],
-        f("dt_ms"),
-        f("wall_s"),
-        f("particle_steps_per_s")
+        r.settle_ms, r.steps, r.dt_ms, r.wall_s, r.particle_steps_per_s
     );
+    Ok(())
 }
 
 /// Packs, with a progress line on stderr when it is a terminal.
@@ -307,9 +299,9 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
     let mut store = crate::open_existing_store(root)?;
     let s = pack_one(&mut store, &args.aggregate, &formwork, &p)?;
     if args.protocol.json {
-        println!("{}", serde_json::to_string_pretty(&pack_json(&s))?);
+        println!("{}", serde_json::to_string_pretty(&pack_json(&s)?)?);
     } else {
-        print_pack(&s);
+        print_pack(&s)?;
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -348,9 +340,9 @@ pub fn clones(root: &Path, args: ClonesArgs) -> Result<ExitCode> {
             let s = pack_one(&mut store, &agg, f, &PackParams { seed, ..p })?;
             ids.insert(shape.clone(), Value::String(s.id.clone()));
             all.push(s.id[..12].to_string());
-            reports.push(pack_json(&s));
+            reports.push(pack_json(&s)?);
             if !args.protocol.json {
-                print_pack(&s);
+                print_pack(&s)?;
             }
         }
         replicates.push(json!({"seed": seed, "ids": ids}));
@@ -373,20 +365,15 @@ fn compare_results(store: &Store, args: &CompareArgs) -> Result<ExitCode> {
     let mut rows = Vec::new();
     for given in &args.ids {
         let id = store.resolve(given)?;
-        let rec = store.object(&id)?;
-        if rec.kind != "result" {
-            bail!("id = {given}: expected a result like the first id, not a {}", rec.kind);
-        }
-        let (m, r) = (&rec.meta, &rec.meta["report"]);
-        let text = |v: &Value| v.as_str().unwrap_or("").to_string();
+        let m: ResultMeta = meta_of(&store.object(&id)?, "result", "id")?;
         rows.push(ResultRow {
             id: id.clone(),
-            specimen: text(&m["specimen"]),
-            aggregate: text(&m["aggregate"]),
-            shape: text(&m["shape"]),
-            case_key: text(&m["case_key"]),
-            peak_stress_mpa: r["peak_stress_mpa"].as_f64().unwrap_or(f64::NAN),
-            e_mpa: r["e_mpa"].as_f64().unwrap_or(f64::NAN),
+            specimen: m.specimen.clone(),
+            aggregate: m.aggregate.clone(),
+            shape: m.shape.clone(),
+            case_key: m.case_key.clone(),
+            peak_stress_mpa: m.number("peak_stress_mpa").unwrap_or(f64::NAN),
+            e_mpa: m.number("e_mpa").unwrap_or(f64::NAN),
             rel_peak_diff: 0.0,
             rel_e_diff: 0.0,
         });
@@ -436,12 +423,7 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
     let mut d_wall: f64 = 0.0;
     for given in &args.ids {
         let id = store.resolve(given)?;
-        let rec = store.object(&id)?;
-        if rec.kind != "specimen" || rec.meta["state"] != "packed" {
-            bail!("id = {given}: expected a packed specimen, not a {}", rec.kind);
-        }
-        let (m, r, f) = (&rec.meta, &rec.meta["report"], &rec.meta["formwork"]);
-        let num = |v: &Value, k: &str| v[k].as_f64().with_context(|| format!("{id}: meta lacks {k}"));
+        let m = SpecimenMeta::of(&store.object(&id)?, "id", SpecimenState::Packed)?;
         if d_wall == 0.0 {
             // The wall layer's effective diameter: the volume-weighted mean diameter.
             let (_, d) = runner::specimen_spheres(&store, &id)?;
@@ -450,14 +432,14 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
         }
         specimens.push(Specimen {
             id: id.clone(),
-            aggregate: m["aggregate"].as_str().unwrap_or("").to_string(),
-            shape: f["shape"].as_str().unwrap_or("").to_string(),
-            area_mm2: num(f, "area_mm2")?,
-            perimeter_mm: num(f, "perimeter_mm")?,
-            fill_height_mm: num(r, "fill_height_mm")?,
-            phi_bulk: num(r, "phi_bulk")?,
-            phi_slab_stat_rel: num(r, "phi_slab_stat_rel")?,
-            core_margin_mm: num(r, "core_margin_mm")?,
+            aggregate: m.aggregate.clone(),
+            shape: m.formwork.shape.clone(),
+            area_mm2: m.formwork.area_mm2,
+            perimeter_mm: m.formwork.perimeter_mm,
+            fill_height_mm: m.report.measures.fill_height_mm,
+            phi_bulk: m.report.measures.phi_bulk,
+            phi_slab_stat_rel: m.report.measures.phi_slab_stat_rel,
+            core_margin_mm: m.report.measures.core_margin_mm,
         });
     }
     let c = cavalieri::compare(specimens, d_wall);

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vspec::aggregate::{AggregateParams, Convention, Fill};
@@ -12,6 +12,9 @@ use vspec::cure::CureParams;
 use vspec::geometry::formwork::Formwork;
 use vspec::grading::{GradingCurve, Within};
 use vspec::load::Case;
+use vspec::objects::meta_of;
+use vspec::objects::result::ResultMeta;
+use vspec::objects::specimen::{SpecimenMeta, SpecimenState};
 use vspec::pack::PackParams;
 use vspec::runner;
 
@@ -62,16 +65,19 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
         let formwork = Formwork::parse(&vspec::geometry::formwork::clone_spec(shape, "regular:3", 2500.0)?)?;
         let p = pack::pack_one(&mut store, &agg.id, &formwork, &pack_p)?;
         let c = cure::cure_one(&mut store, &p.id, &cure_p)?;
-        let cr = &c.record.meta["cure_report"];
+        let pm = SpecimenMeta::of(&p.record, "packed", SpecimenState::Packed)?;
+        let cr = SpecimenMeta::of(&c.record, "cured", SpecimenState::Cured)?
+            .cure_report
+            .context("a cure report")?;
         say(&format!(
             "2. {shape}: packed {} ({} spheres, fill {:.2} mm); 3. cured {} ({} bonds, {} lost, keeps shape: {})",
             &p.id[..12],
-            p.record.meta["report"]["count"],
-            p.record.meta["report"]["fill_height_mm"].as_f64().unwrap_or(f64::NAN),
+            pm.report.count,
+            pm.report.measures.fill_height_mm,
             &c.id[..12],
-            cr["contacts_after"],
-            cr["contacts_lost"],
-            cr["keeps_shape"]
+            cr.contacts_after,
+            cr.contacts_lost,
+            cr.keeps_shape
         ));
         let png = args.out.join(format!("{shape}.png"));
         crate::pack::render_specimen(&store, &c.id, &png)?;
@@ -82,8 +88,12 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
             pictures.push(runner::picture_path(&store, &r.id, "stress_strain"));
             pictures.push(runner::picture_path(&store, &r.id, "cracks"));
         }
-        let peak =
-            |s: &runner::Stored| s.record.meta["report"]["peak_stress_mpa"].as_f64().unwrap_or(f64::NAN);
+        let peak = |s: &runner::Stored| {
+            meta_of::<ResultMeta>(&s.record, "result", "id")
+                .ok()
+                .and_then(|m| m.number("peak_stress_mpa"))
+                .unwrap_or(f64::NAN)
+        };
         say(&format!(
             "4. {shape}: compression peak {:.4} MPa, tension peak {:.4} MPa (ratio {:.1})",
             peak(&lc),

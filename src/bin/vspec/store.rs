@@ -128,7 +128,7 @@ pub fn show(root: &Path, args: ShowArgs) -> Result<ExitCode> {
         println!("recipe {}: {}", short(&r.key), r.recipe);
     }
     if rec.kind == "aggregate" {
-        crate::aggregate::print_analysis(&rec.meta);
+        crate::aggregate::print_analysis(&vspec::runner::aggregate_meta(&rec, "id")?);
     }
     Ok(ExitCode::SUCCESS)
 }
