@@ -38,3 +38,14 @@ fn every_command_has_its_own_help_line() {
     assert!(seen.len() >= 15, "{top}");
     assert!(!help(&["pack", "--help"]).starts_with("List the stored objects"));
 }
+
+#[test]
+fn the_load_case_manual_lists_every_registered_kind_and_its_file() {
+    let manual = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/LOAD_CASES.md")).unwrap();
+    for k in vspec::load::KINDS {
+        let row = manual.lines().find(|l| l.starts_with(&format!("| `{}` |", k.name)));
+        let row = row.unwrap_or_else(|| panic!("docs/LOAD_CASES.md has no row for the kind {}", k.name));
+        let file = row.rsplit('`').nth(1).unwrap_or("");
+        assert!(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file).is_file(), "{row}");
+    }
+}
