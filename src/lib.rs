@@ -29,6 +29,7 @@ mod fuzz;
 pub mod geometry;
 pub mod grading;
 pub mod load;
+pub mod material;
 pub mod objects;
 pub mod pack;
 pub mod report;

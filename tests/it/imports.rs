@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// What each top-level module may import. Anything not listed is forbidden; a module missing
 /// from the map fails the test, so a new module must take its place here.
-const ALLOWED: [(&str, &[&str]); 22] = [
+const ALLOWED: [(&str, &[&str]); 23] = [
     ("error", &[]),
     ("digest", &["error"]),
     ("rng", &["error"]),
@@ -15,6 +15,7 @@ const ALLOWED: [(&str, &[&str]); 22] = [
     ("resources", &["error"]),
     ("geometry", &["error", "rng"]),
     ("grading", &["error", "files", "rng"]),
+    ("material", &["error", "files"]),
     ("dem", &["error", "geometry", "rng"]),
     ("checkpoint", &["error", "files", "digest"]),
     ("specimen", &["error", "dem", "geometry"]),

@@ -6,6 +6,7 @@ mod bench;
 mod cure;
 mod help;
 mod imports;
+mod material;
 mod pack;
 mod pins;
 mod recipes;

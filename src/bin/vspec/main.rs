@@ -5,6 +5,7 @@ mod bench;
 mod cure;
 mod grading;
 mod load;
+mod material;
 mod pack;
 mod plot;
 mod quickstart;
@@ -63,6 +64,9 @@ enum Command {
     /// Grading (sieve) curves: list the built-in ones, show one.
     #[command(subcommand)]
     Grading(grading::GradingCommand),
+    /// Named concretes: the classes of EN 1992-1-1 and the paper's 1D material.
+    #[command(subcommand)]
+    Material(material::MaterialCommand),
     /// Draw an aggregate set from a grading curve (or perturb a stored one) and store it.
     #[command(allow_negative_numbers = true)]
     Aggregate(aggregate::AggregateArgs),
@@ -132,6 +136,7 @@ fn main() -> ExitCode {
         Command::Quickstart(args) => quickstart::run(&root, args),
         Command::Spall1d(args) => spall1d::run(&root, args),
         Command::Grading(cmd) => grading::run(cmd),
+        Command::Material(cmd) => material::run(cmd),
         Command::Aggregate(args) => aggregate::run(&root, args),
         Command::Pack(args) => pack::pack(&root, args),
         Command::Clones(args) => pack::clones(&root, args),
