@@ -1,6 +1,6 @@
-//! The spall load case on cured cylinders (paper Fig. 4): one end is driven by a rigid plate —
-//! the particles within one D_max of the bottom end — whose velocity ramps linearly to
-//! `v_mm_per_ms` over `ramp_ms`; then the plate is released (those particles fly on freely) or
+//! The spall load case on cured cylinders (paper Fig. 4): one end is driven axially by a plate —
+//! the particles within one D_max of the bottom end, free sideways — whose velocity ramps
+//! linearly to `v_mm_per_ms` over `ramp_ms`; then the plate is released (those particles fly on freely) or
 //! holds its speed. The specimen is free otherwise (no walls, no gravity: a bar in flight, as
 //! in the 1D model). Virtual strain gauges record the mean axial stress over cross-sections;
 //! the run ends at `t_end_ms` with the fragments (connected components of intact bonds) and
@@ -401,8 +401,10 @@ fn spall_run(
         let t = step as f64 * dt;
         if striker.is_none() {
             if t <= ramp || !release {
+                // The plate drives the end axially only: sideways its particles move freely, as
+                // the bar's own material does (paper Fig. 4, and the 1D model it is set beside).
                 let vp = if ramp > 0.0 { v * (t / ramp).min(1.0) } else { v };
-                world.drive(&plate, [0.0, 0.0, vp]);
+                world.drive_axial(&plate, vp);
             } else if !released {
                 world.release(&plate, cure.rotations);
                 released = true;

@@ -34,7 +34,7 @@ const PINNED: [(&str, &str); 9] = [
     ("drop", "058caff7b29c4a10783bb4d0897f89f0726f468a0f0915d9713e2178e7da3b91"),
     ("cyclic", "f6b900be361ffee4cc4705b3bad68f99e14518e743885df5f00b7c6a01c15621"),
     ("triaxial", "be084637518e7d678f320d531bf36dd3b2fb148597d2efd019e374ad226b555a"),
-    ("spall", "3eaad0567420b5700f20d4c2a64981130663c1feb7b8716729196450ca69f009"),
+    ("spall", "f0acfbbe7cce619553c1a2924552d724cebf3f21ed45091fca99207bc3fa3c4e"),
 ];
 
 #[test]
