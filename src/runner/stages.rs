@@ -118,12 +118,13 @@ pub fn store_packed(
         let packed = pack::pack_with(&particles.d_mm, &particles.m_g, formwork, p, progress, ckpt)?;
         let r = &packed.report;
         let summary = format!(
-            "packed {} ({}) of {}: {} spheres, fill height {:.2} mm, φ_bulk {:.4}, seed {}",
+            "packed {} ({}) of {}: {} spheres, fill height {:.2} mm (h/d {:.2}), φ_bulk {:.4}, seed {}",
             formwork.spec,
             shape_name(formwork),
             &agg_id[..12],
             packed.x_mm.len(),
             r.measures.fill_height_mm,
+            r.measures.fill_height_mm / formwork.min_width_mm(),
             r.measures.phi_bulk,
             p.seed
         );

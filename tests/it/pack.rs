@@ -42,6 +42,14 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
         let phi = s["phi_bulk"].as_f64().unwrap();
         assert!((0.62..=0.72).contains(&phi), "{}: φ_bulk {phi}", s["formwork"]["spec"]);
         assert!((s["formwork"]["area_mm2"].as_f64().unwrap() - 1e4).abs() < 1e-6);
+        // h/d: the fill height over the narrowest width (the cube's side, the cylinder's diameter).
+        let fill = s["fill_height_mm"].as_f64().unwrap();
+        let width = match s["formwork"]["shape"].as_str().unwrap() {
+            "cube" => 100.0,
+            "cylinder" => (4e4 / std::f64::consts::PI).sqrt(),
+            _ => fill / s["h_over_d"].as_f64().unwrap(),
+        };
+        assert!((s["h_over_d"].as_f64().unwrap() - fill / width).abs() < 1e-9, "{s}");
         for key in [
             "fill_height_mm",
             "phi_global",

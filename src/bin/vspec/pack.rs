@@ -245,6 +245,9 @@ fn pack_json(s: &Stored) -> Result<Value> {
         json!({"id": s.id, "already_stored": s.already_stored, "resumed_at_step": s.resumed_at_step});
     if let (Value::Object(o), Value::Object(rep)) = (&mut out, serde_json::to_value(&m.report)?) {
         o.extend(rep);
+        // The fill height over the section's narrowest width (a cylinder's diameter, a cube's side).
+        let width = Formwork::parse(&m.formwork.spec)?.min_width_mm();
+        o.insert("h_over_d".into(), (m.report.measures.fill_height_mm / width).into());
         o.insert("formwork".into(), serde_json::to_value(&m.formwork)?);
         o.insert("aggregate".into(), m.aggregate.clone().into());
     }
