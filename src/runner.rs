@@ -14,7 +14,6 @@ pub mod pictures;
 pub mod stages;
 
 use std::ops::{Deref, DerefMut};
-use std::path::{Path, PathBuf};
 
 use crate::Result;
 use crate::checkpoint::Checkpoints;
@@ -72,17 +71,16 @@ impl Runner {
     }
 
     /// Stores `object`, made by `recipe` from `parents` ((role, id)), and drops the run's
-    /// checkpoint at `checkpoint`. `resumed_at_step` says whether the run had resumed.
+    /// checkpoint. `resumed_at_step` says whether the run had resumed.
     pub fn commit(
         &mut self,
         recipe: &Recipe,
         parents: &[(&str, &str)],
         object: &NewObject,
-        checkpoint: &Path,
         resumed_at_step: Option<u64>,
     ) -> Result<Stored> {
         let id = self.store.put(object, recipe, parents)?;
-        let _ = std::fs::remove_file(checkpoint);
+        let _ = std::fs::remove_file(self.store.checkpoint_path(&recipe.key())?);
         let record = self.store.object(&id)?;
         Ok(Stored { id, recipe_key: recipe.key(), already_stored: false, resumed_at_step, record })
     }
@@ -123,8 +121,7 @@ pub fn memo(
     }
     let mut ckpt = run.checkpointer(&recipe.key(), recipe.stage)?;
     let object = make(&run.store, &mut ckpt).inspect_err(|_| ckpt.finish())?;
-    let path: PathBuf = run.store.checkpoint_path(&recipe.key())?;
-    run.commit(recipe, parents, &object, &path, ckpt.resumed_at())
+    run.commit(recipe, parents, &object, ckpt.resumed_at())
 }
 
 /// The full id and metadata of the stored specimen `id` (a prefix will do), refused (naming

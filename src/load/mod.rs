@@ -155,7 +155,8 @@ pub struct Case(Arc<dyn LoadCase>);
 
 impl PartialEq for Case {
     fn eq(&self, other: &Self) -> bool {
-        self.kind() == other.kind() && self.to_json() == other.to_json()
+        // The JSON holds the kind and every resolved parameter.
+        self.to_json() == other.to_json()
     }
 }
 

@@ -44,8 +44,8 @@ struct SpallSpec {
     striker_mass_g: Option<f64>,
 }
 
-/// The spall case, resolved.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+/// The spall case, resolved (its JSON reads back as this record).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spall {
     /// Duration of the plate's velocity ramp, ms. Default 0.35 (Table 1's ramp).
     pub ramp_ms: f64,

@@ -19,10 +19,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
-use sha2::{Digest, Sha256};
 
 use crate::checkpoint::Checkpoints;
-use crate::digest::hex;
+use crate::digest::sha256_hex;
 use crate::files::write_atomically;
 use crate::{Error, Result};
 
@@ -103,7 +102,7 @@ fn read_header(r: &mut impl BufRead, path: &Path) -> Result<Header> {
 
 /// Writes and reads one run's checkpoint.
 pub struct Checkpointer {
-    path: Option<PathBuf>,
+    path: PathBuf,
     key: String,
     stage: &'static str,
     policy: Policy,
@@ -123,24 +122,10 @@ impl Checkpointer {
     /// The checkpointer of the run `key` of `stage`, writing to `path`.
     pub fn new(path: PathBuf, key: &str, stage: &'static str, policy: Policy) -> Self {
         Self {
-            path: Some(path),
+            path,
             key: key.to_string(),
             stage,
             policy,
-            last_step: 0,
-            last_wall: Instant::now(),
-            saves: 0,
-            resumed_at: None,
-        }
-    }
-
-    /// One that never writes or reads anything (tests, runs without a store).
-    pub fn none() -> Self {
-        Self {
-            path: None,
-            key: String::new(),
-            stage: "",
-            policy: Policy::default(),
             last_step: 0,
             last_wall: Instant::now(),
             saves: 0,
@@ -156,32 +141,6 @@ impl Checkpointer {
     fn tell(&self, what: &str) {
         if let Some(n) = &self.policy.notice {
             n(what);
-        }
-    }
-
-    /// The saved payload, if a usable checkpoint of this run exists (and `fresh` is off). A
-    /// file that cannot be used (another version, torn, corrupt) is reported and ignored.
-    fn resume_payload(&mut self) -> Option<Vec<u8>> {
-        let path = self.path.clone()?;
-        if self.policy.fresh || !path.exists() {
-            return None;
-        }
-        match self.read(&path) {
-            Ok((h, value)) => {
-                self.tell(&format!(
-                    "resuming {} from its checkpoint at step {} ({})",
-                    self.stage,
-                    h.step,
-                    path.display()
-                ));
-                self.resumed_at = Some(h.step);
-                self.last_step = h.step;
-                Some(value)
-            }
-            Err(e) => {
-                self.tell(&format!("not resuming: {e}; starting afresh"));
-                None
-            }
         }
     }
 
@@ -202,30 +161,36 @@ impl Checkpointer {
         }
         let mut payload = Vec::new();
         r.take(h.len + 1).read_to_end(&mut payload).map_err(|e| Error::io(path, e))?;
-        if payload.len() as u64 != h.len || hex(&Sha256::digest(&payload)) != h.sha256 {
+        if payload.len() as u64 != h.len || sha256_hex(&payload) != h.sha256 {
             return Err(bad("checkpoint payload is torn or corrupt (length or SHA-256 differ)".into()));
         }
         Ok((h, payload))
     }
 
+    /// The run's object is stored: its checkpoint is no longer needed.
+    pub fn finish(&self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+impl Checkpoints for Checkpointer {
     /// True when a checkpoint is due at `step`: `every_steps` since the last one, or
     /// `every_wall` of wall time.
-    fn due_at(&self, step: u64) -> bool {
-        self.path.is_some()
-            && ((self.policy.every_steps > 0 && step >= self.last_step + self.policy.every_steps)
-                || self.last_wall.elapsed() >= self.policy.every_wall)
+    fn due(&self, step: u64) -> bool {
+        (self.policy.every_steps > 0 && step >= self.last_step + self.policy.every_steps)
+            || self.last_wall.elapsed() >= self.policy.every_wall
     }
 
     /// Writes `payload` (the stage's whole state at `step`) crash-safely.
-    fn write(&mut self, step: u64, payload: Vec<u8>) -> Result<()> {
-        let Some(path) = self.path.clone() else { return Ok(()) };
+    fn save_payload(&mut self, step: u64, payload: Vec<u8>) -> Result<()> {
+        let path = self.path.clone();
         let h = Header {
             key: self.key.clone(),
             stage: self.stage.to_string(),
             version: env!("CARGO_PKG_VERSION").to_string(),
             step,
             len: payload.len() as u64,
-            sha256: hex(&Sha256::digest(&payload)),
+            sha256: sha256_hex(&payload),
         };
         let head = serde_json::to_string(&h).map_err(|e| Error::Store(e.to_string()))?;
         write_atomically(&path, |f| {
@@ -246,25 +211,30 @@ impl Checkpointer {
         Ok(())
     }
 
-    /// The run's object is stored: its checkpoint is no longer needed.
-    pub fn finish(&self) {
-        if let Some(p) = &self.path {
-            let _ = std::fs::remove_file(p);
-        }
-    }
-}
-
-impl Checkpoints for Checkpointer {
-    fn due(&self, step: u64) -> bool {
-        self.due_at(step)
-    }
-
-    fn save_payload(&mut self, step: u64, payload: Vec<u8>) -> Result<()> {
-        self.write(step, payload)
-    }
-
+    /// The saved payload, if a usable checkpoint of this run exists (and `fresh` is off). A
+    /// file that cannot be used (another version, torn, corrupt) is reported and ignored.
     fn resume_payload(&mut self) -> Option<Vec<u8>> {
-        Checkpointer::resume_payload(self)
+        let path = self.path.clone();
+        if self.policy.fresh || !path.exists() {
+            return None;
+        }
+        match self.read(&path) {
+            Ok((h, value)) => {
+                self.tell(&format!(
+                    "resuming {} from its checkpoint at step {} ({})",
+                    self.stage,
+                    h.step,
+                    path.display()
+                ));
+                self.resumed_at = Some(h.step);
+                self.last_step = h.step;
+                Some(value)
+            }
+            Err(e) => {
+                self.tell(&format!("not resuming: {e}; starting afresh"));
+                None
+            }
+        }
     }
 
     fn refuse(&mut self, why: &str) {
@@ -328,6 +298,5 @@ mod tests {
         let by_steps_only =
             Policy { every_steps: 0, every_wall: Duration::from_secs(3600), ..Default::default() };
         assert!(!Checkpointer::new(path.clone(), "ab", "cure", by_steps_only).due(1_000_000));
-        assert!(!Checkpointer::none().due(1_000_000), "no store, no checkpoint");
     }
 }

@@ -4,7 +4,7 @@
 use super::pictures::write_pictures;
 use super::{Checkpointer, Policy, Runner, Stored, memo, specimen_meta};
 use crate::cure::CureParams;
-use crate::load::{self, Case, Param, SpallReport};
+use crate::load::{self, Case, Param, Spall, SpallReport};
 use crate::objects::case::case_object;
 use crate::objects::meta_of;
 use crate::objects::result::{ResultMeta, result_object};
@@ -129,7 +129,7 @@ impl LoadJob {
         };
         let object = result_object(out, &meta, summary);
         let parents = [("specimen", id.as_str()), ("case", case_id.as_str())];
-        let stored = store.commit(&self.recipe, &parents, &object, &self.checkpoint, out.resumed_at_step)?;
+        let stored = store.commit(&self.recipe, &parents, &object, out.resumed_at_step)?;
         write_pictures(store, &stored.id, case, out, &self.state.d_mm, &shape)?;
         Ok(stored)
     }
@@ -173,10 +173,12 @@ pub struct Matched {
 pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
     use crate::spall1d::{AfterRamp, Spall1dParams};
     let rec = store.object(result_id)?;
-    let not_spall =
-        || Error::invalid("match", &rec.id, format!("the id of a spall result, not a {}", rec.kind));
     if rec.kind != "result" {
-        return Err(not_spall());
+        return Err(Error::invalid(
+            "match",
+            &rec.id,
+            format!("the id of a spall result, not a {}", rec.kind),
+        ));
     }
     let m: ResultMeta = meta_of(&rec, "result", "match")?;
     if m.case.kind() != "spall" {
@@ -188,7 +190,8 @@ pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> R
     }
     let spall: SpallReport = serde_json::from_value(m.report["spall"].clone())
         .map_err(|e| Error::Store(format!("{}: meta report.spall: {e}", rec.id)))?;
-    let field = |k: &str| m.case.to_json()[k].clone();
+    let case: Spall = serde_json::from_value(m.case.to_json())
+        .map_err(|e| Error::Store(format!("{}: meta case: {e}", rec.id)))?;
     let num = |k: &str| m.number(k).ok_or_else(|| Error::Store(format!("{}: meta report lacks {k}", rec.id)));
     let (length, area, rho) = (num("h0_mm")?, num("area_mm2")?, num("rho_eff_g_per_mm3")?);
     let c = match spall.wave_speed_mm_per_ms {
@@ -232,14 +235,10 @@ pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> R
         sigma_max_mpa: sigma,
         delta_g_per_ms: d.delta_g_per_ms * ((e * rho) / (d.e_mpa * d.density_g_per_mm3)).sqrt(),
         dt_ms: 0.25 * (length / n as f64) / c,
-        t_end_ms: field("t_end_ms").as_f64().unwrap_or(7.0),
-        ramp_ms: field("ramp_ms").as_f64().unwrap_or(0.35),
-        v_mm_per_ms: field("v_mm_per_ms").as_f64().unwrap_or(1.0),
-        after_ramp: if field("release").as_bool().unwrap_or(true) {
-            AfterRamp::Release
-        } else {
-            AfterRamp::Hold
-        },
+        t_end_ms: case.t_end_ms,
+        ramp_ms: case.ramp_ms,
+        v_mm_per_ms: case.v_mm_per_ms,
+        after_ramp: if case.release { AfterRamp::Release } else { AfterRamp::Hold },
         ..d
     };
     Ok(Matched { params, sigma_source, spall })

@@ -198,9 +198,8 @@ pub(super) fn orphans(root: &Path, known: &BTreeSet<String>) -> Result<Vec<(Stri
 
 /// SHA-256 of a file's bytes, hex.
 pub(super) fn file_sha256(path: &Path) -> Result<String> {
-    use sha2::{Digest, Sha256};
     let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-    Ok(canonical::hex(&Sha256::digest(&bytes)))
+    Ok(crate::digest::sha256_hex(&bytes))
 }
 
 /// The id the tables give, in the catalog's table order (by name).
