@@ -208,9 +208,11 @@ pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
     let keys = [
         "peak_stress_mpa",
         "strain_at_peak",
+        "strain_at_peak_platen",
         "e_mpa",
+        "e_platen_mpa",
         "r2_linear",
-        "strain_ratio",
+        "poisson_ratio",
         "broken",
         "transits_to_peak",
         "largest_fragment_mass_share",

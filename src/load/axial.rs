@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 
-use super::rig::{Monotonic, Rig, branch};
+use super::gauge::moduli;
+use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Param, Peak, Progress, Report, Sample, Specimen, broken_between, check_end,
     finite, marks, read_table,
@@ -68,8 +69,8 @@ pub struct Axial {
     /// Nominal strain rate: platen (grip) speed over the initial length, 1/ms. Default: none —
     /// the speed is `platen_speed_mm_per_ms`, whatever the specimen's height.
     pub strain_rate_per_ms: Option<f64>,
-    /// Platen (grip) speed, mm/ms, when no `strain_rate_per_ms` is given. Default 0.03 for
-    /// compression, 0.0021 for tension: a nominal 1e-3 and 7e-5 per ms on a 30 mm specimen,
+    /// Platen (grip) speed, mm/ms, when no `strain_rate_per_ms` is given. Default 0.025 for
+    /// compression, 0.0021 for tension: a nominal 8.3e-4 and 7e-5 per ms on a 30 mm specimen,
     /// and quasi-static at any height, because the number of wave transits to a given strain is
     /// (strain · h0 / speed) / (h0 / c) = strain · c / speed (reported as `transits_to_peak`).
     pub platen_speed_mm_per_ms: f64,
@@ -95,7 +96,7 @@ pub struct Axial {
 
 impl Axial {
     fn resolve(a: AxialSpec, compression: bool) -> Self {
-        let (speed, max_strain, stop) = if compression { (0.03, 0.06, 0.7) } else { (0.0021, 0.01, 0.5) };
+        let (speed, max_strain, stop) = if compression { (0.025, 0.06, 0.7) } else { (0.0021, 0.01, 0.5) };
         let max_strain = a.max_strain.unwrap_or(max_strain);
         Self {
             compression,
@@ -208,20 +209,28 @@ pub struct AxialReport {
     pub common: Common,
     /// Peak stress, MPa.
     pub peak_stress_mpa: f64,
-    /// Strain at the peak.
-    pub strain_at_peak: f64,
-    /// Young's modulus from a linear fit of stress against strain below 30 % of the peak, MPa.
+    /// Gauge strain at the peak (the middle third's; docs/LOAD_CASES.md, "Measurement").
+    pub strain_at_peak: Option<f64>,
+    /// Platen (grip) strain Δh/h0 at the peak.
+    pub strain_at_peak_platen: f64,
+    /// Secant modulus from the gauges between 10 % and a third of the peak stress, MPa.
     pub e_mpa: Option<f64>,
-    /// R² of that fit.
+    /// R² of the gauges' stress–strain line over that band.
     pub r2_linear: Option<f64>,
-    /// Lateral over axial strain in the elastic range, at 30 % of the peak (a Poisson ratio:
-    /// positive when the section widens in compression or narrows in tension).
-    pub strain_ratio: Option<f64>,
+    /// Initial tangent modulus from the gauges, below 10 % of the peak, MPa.
+    pub e_initial_mpa: Option<f64>,
+    /// The secant modulus over the same band from the platen strain, MPa.
+    pub e_platen_mpa: Option<f64>,
+    /// Poisson ratio: lateral over axial gauge strain over the band (positive when the section
+    /// widens in compression or narrows in tension).
+    pub poisson_ratio: Option<f64>,
+    /// Particles the gauges follow.
+    pub gauge_particles: usize,
     /// Bonds broken up to the peak.
     pub broken_at_peak: u64,
     /// Effective density mass/(A h0), g/mm³.
     pub rho_eff_g_per_mm3: f64,
-    /// Wave speed √(E/ρ_eff), mm/ms (= m/s).
+    /// Wave speed √(E/ρ_eff) with the gauges' E, mm/ms (= m/s).
     pub wave_speed_mm_per_ms: Option<f64>,
     /// Time to the peak over the wave transit time h0/c (quasi-static if ≥ 100).
     pub transits_to_peak: Option<f64>,
@@ -234,17 +243,18 @@ impl Report for AxialReport {
     fn summary(&self, of: &str) -> String {
         let or_nan = |x: Option<f64>| x.unwrap_or(f64::NAN);
         format!(
-            "{} of {of}: peak {:.4} MPa at strain {:.4}, E {:.1} MPa (R² {:.4}), {} bonds broken",
+            "{} of {of}: peak {:.4} MPa at strain {:.3} ‰ (gauges), E {:.1} MPa (gauges), ν {:.3}, {} bonds broken",
             self.common.kind,
             self.peak_stress_mpa,
-            self.strain_at_peak,
+            1000.0 * or_nan(self.strain_at_peak),
             or_nan(self.e_mpa),
-            or_nan(self.r2_linear),
+            or_nan(self.poisson_ratio),
             self.common.broken
         )
     }
     fn peak(&self) -> Option<Peak> {
-        Some(Peak { stress_mpa: self.peak_stress_mpa, strain: self.strain_at_peak, e_mpa: self.e_mpa })
+        let strain = self.strain_at_peak.unwrap_or(self.strain_at_peak_platen);
+        Some(Peak { stress_mpa: self.peak_stress_mpa, strain, e_mpa: self.e_mpa })
     }
 }
 
@@ -285,11 +295,11 @@ pub(super) fn finish_axial(
     ended_by: &str,
     start: Instant,
 ) -> (AxialReport, Ended) {
-    let b = branch(&series, rig.compression);
+    let b = moduli(&series, rig.compression);
     let at_peak = series[b.peak_k];
     let mass: f64 = state.m_g.iter().sum();
     let rho = mass / (rig.area * rig.h0);
-    let c = (b.e / rho).sqrt();
+    let c = (b.e_gauge / rho).sqrt();
     let broken_pairs = broken_between(&state.bonds(), &rig.world);
     let last = *series.last().unwrap_or(&at_peak);
     let n = state.len();
@@ -308,10 +318,14 @@ pub(super) fn finish_axial(
             wall_s: start.elapsed().as_secs_f64(),
         },
         peak_stress_mpa: at_peak.stress_mpa,
-        strain_at_peak: at_peak.strain,
-        e_mpa: finite(b.e),
+        strain_at_peak: finite(at_peak.gauge_strain - series[0].gauge_strain),
+        strain_at_peak_platen: at_peak.strain,
+        e_mpa: finite(b.e_gauge),
         r2_linear: finite(b.r2),
-        strain_ratio: finite(b.ratio),
+        e_initial_mpa: finite(b.e_initial),
+        e_platen_mpa: finite(b.e_platen),
+        poisson_ratio: finite(b.poisson),
+        gauge_particles: rig.gauges.len(),
         broken_at_peak: at_peak.broken,
         rho_eff_g_per_mm3: rho,
         wave_speed_mm_per_ms: finite(c),

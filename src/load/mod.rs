@@ -13,6 +13,7 @@ mod axial;
 mod compare;
 mod cyclic;
 mod drop;
+mod gauge;
 mod rig;
 pub mod spall;
 mod triaxial;
@@ -318,12 +319,16 @@ fn check_end(max_strain: f64, stop_fraction: f64) -> Result<()> {
 pub struct Sample {
     /// Time since the start of loading, ms.
     pub t_ms: f64,
-    /// Nominal axial strain Δh/h0 (compression: shortening; tension: elongation); drop: 0.
+    /// Nominal (platen) axial strain Δh/h0 (compression: shortening; tension: elongation);
+    /// drop: 0.
     pub strain: f64,
+    /// Axial strain of the gauges on the middle third (the same signs as `strain`; NaN without
+    /// gauges; drop and spall: 0).
+    pub gauge_strain: f64,
     /// Nominal axial stress, plate force over the initial area, MPa (compression: compressive,
     /// tension: tensile, positive); drop: the plate force over the area.
     pub stress_mpa: f64,
-    /// Lateral strain of the middle third (mean distance from the axis), positive outwards.
+    /// Lateral strain of the gauges on the middle third, positive outwards.
     pub lateral_strain: f64,
     /// Bonds broken since the start of loading.
     pub broken: u64,
@@ -365,7 +370,8 @@ pub struct Peak {
     pub stress_mpa: f64,
     /// Strain there.
     pub strain: f64,
-    /// Young's modulus below 30 % of the peak, MPa (absent with too few points).
+    /// Young's modulus from the gauges (secant, 10–33 % of the peak), MPa (absent with too few
+    /// points).
     pub e_mpa: Option<f64>,
 }
 

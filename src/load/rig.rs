@@ -4,7 +4,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{Loading, Progress, Sample, fit_line, world_of, z_extent};
+use super::gauge::Gauges;
+use super::{Loading, Progress, Sample, world_of, z_extent};
 use crate::Result;
 use crate::cure::CureParams;
 use crate::dem::vec3::Vec3;
@@ -26,9 +27,8 @@ pub(super) struct Rig {
     pub(super) disp: f64,
     pub(super) speed: f64,
     pub(super) t: f64,
-    pub(super) mid: Vec<usize>,
-    pub(super) axis: (f64, f64),
-    pub(super) r0: f64,
+    /// The strain gauges on the middle third.
+    pub(super) gauges: Gauges,
     pub(super) stage: u32,
 }
 
@@ -45,13 +45,29 @@ impl Rig {
     ) -> Result<Self> {
         let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
         let (bottom, top) = z_extent(state);
-        let h0 = top - bottom;
-        let mut world = world_of(state, cure)?;
         // The load-application zones: one D_max at each end.
         let low: Vec<bool> =
             state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0 < bottom + d_max).collect();
         let high: Vec<bool> =
             state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0 > top - d_max).collect();
+        Self::with_zones(state, cure, area, loading, compression, mu_plate, low, high)
+    }
+
+    /// [`Rig::new`] with the load zones given: `low` held, `high` moved along z.
+    #[allow(clippy::too_many_arguments)]
+    pub(super) fn with_zones(
+        state: &State,
+        cure: &CureParams,
+        area: f64,
+        loading: Loading,
+        compression: bool,
+        mu_plate: f64,
+        low: Vec<bool>,
+        high: Vec<bool>,
+    ) -> Result<Self> {
+        let (bottom, top) = z_extent(state);
+        let h0 = top - bottom;
+        let mut world = world_of(state, cure)?;
         let plates = compression && loading == Loading::Plates;
         if plates {
             world.set_walls(&[
@@ -68,18 +84,14 @@ impl Rig {
         } else {
             world.set_walls(&[])?;
         }
-        // Lateral strain: the middle third's mean distance from the initial axis.
-        let mass: f64 = state.m_g.iter().sum();
-        let axis = state
-            .x_mm
-            .iter()
-            .zip(&state.m_g)
-            .fold((0.0, 0.0), |(a, b), (x, m)| (a + x[0] * m / mass, b + x[1] * m / mass));
-        let mid: Vec<usize> = (0..state.len())
-            .filter(|&k| {
-                (state.x_mm[k][2] - bottom - h0 / 3.0) * (state.x_mm[k][2] - bottom - 2.0 * h0 / 3.0) < 0.0
-            })
-            .collect();
+        // The gauges: the bonded particles of the middle third, outside the load zones.
+        let mut excluded: Vec<bool> = low.iter().zip(&high).map(|(a, b)| *a || *b).collect();
+        let mut bonded = vec![false; state.len()];
+        for (i, j) in state.bonds() {
+            (bonded[i as usize], bonded[j as usize]) = (true, true);
+        }
+        excluded.iter_mut().zip(&bonded).for_each(|(e, b)| *e |= !b);
+        let gauges = Gauges::middle_third(&state.x_mm, bottom, h0, &excluded);
         let mut rig = Self {
             world,
             compression,
@@ -92,12 +104,9 @@ impl Rig {
             disp: 0.0,
             speed: 0.0,
             t: 0.0,
-            mid,
-            axis,
-            r0: 0.0,
+            gauges,
             stage: 0,
         };
-        rig.r0 = rig.radius(&state.x_mm);
         rig.set_speed(0.0)?;
         Ok(rig)
     }
@@ -122,12 +131,6 @@ impl Rig {
             }
         }
         Ok(())
-    }
-
-    pub(super) fn radius(&self, x: &[Vec3]) -> f64 {
-        let (cx, cy) = self.axis;
-        self.mid.iter().map(|&k| libm::hypot(x[k][0] - cx, x[k][1] - cy)).sum::<f64>()
-            / self.mid.len().max(1) as f64
     }
 
     /// Sets the platen speed in the loading direction (negative: unloading), mm/ms.
@@ -167,18 +170,16 @@ impl Rig {
         }
     }
 
+    /// The sample now: platen strain, gauge strains, stress and broken bonds.
     pub(super) fn sample(&self) -> Sample {
-        let lateral = if self.mid.is_empty() {
-            0.0
-        } else {
-            let x: Vec<Vec3> = self.world.bodies().iter().map(|b| b.x).collect();
-            self.radius(&x) / self.r0 - 1.0
-        };
+        let x: Vec<Vec3> = self.world.bodies().iter().map(|b| b.x).collect();
+        let g = self.gauges.strain(&x);
         Sample {
             t_ms: self.t,
             strain: self.disp / self.h0,
+            gauge_strain: if self.compression { -g.axial } else { g.axial },
             stress_mpa: self.stress(),
-            lateral_strain: lateral,
+            lateral_strain: g.lateral,
             broken: self.world.diagnostics().broken,
             stage: self.stage,
         }
@@ -191,35 +192,6 @@ impl Rig {
     pub(super) fn loaded(&self) -> Vec<bool> {
         self.low.iter().zip(&self.high).map(|(a, b)| *a || *b).collect()
     }
-}
-
-/// Peak, modulus (below 30 % of the peak) and the strain ratio of a monotonic branch.
-pub(super) struct Branch {
-    pub(super) peak_k: usize,
-    pub(super) e: f64,
-    pub(super) r2: f64,
-    pub(super) ratio: f64,
-}
-
-pub(super) fn branch(series: &[Sample], compression: bool) -> Branch {
-    let peak_k = series
-        .iter()
-        .enumerate()
-        .fold(0, |best, (k, s)| if s.stress_mpa > series[best].stress_mpa { k } else { best });
-    let peak = series[peak_k].stress_mpa;
-    let pre = &series[..=peak_k];
-    let elastic: Vec<(f64, f64)> = pre
-        .iter()
-        .filter(|s| s.stress_mpa <= 0.3 * peak)
-        .map(|s| (s.strain - series[0].strain, s.stress_mpa))
-        .collect();
-    let (e, r2) = fit_line(&elastic, 3);
-    let at = pre.iter().rev().find(|s| s.stress_mpa <= 0.3 * peak).copied().unwrap_or(series[peak_k]);
-    let de = at.strain - series[0].strain;
-    // Positive when the section widens in compression or narrows in tension.
-    let sign = if compression { 1.0 } else { -1.0 };
-    let ratio = if de > 0.0 { sign * (at.lateral_strain - series[0].lateral_strain) / de } else { f64::NAN };
-    Branch { peak_k, e, r2, ratio }
 }
 
 /// A monotonic branch in progress: `rig` loaded at constant speed until the strain reaches

@@ -13,10 +13,10 @@ fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
     let p = Path::new("case.toml");
     let c = Case::parse("kind = \"compression\"\n", p).unwrap();
     assert!(matches!(c.fields()[0], ("strain_rate_per_ms", Param::F64(r)) if r.is_nan()));
-    assert_eq!(c.fields()[1], ("platen_speed_mm_per_ms", Param::F64(0.03)));
+    assert_eq!(c.fields()[1], ("platen_speed_mm_per_ms", Param::F64(0.025)));
     assert_eq!(c.fields()[2], ("start_strain", Param::F64(0.02 * 0.06)));
     assert_eq!(c.fields()[3], ("settle_peaks", Param::U64(20)));
-    assert_eq!(Case::parse("kind = \"compression\"\nplaten_speed_mm_per_ms = 0.03\n", p).unwrap(), c);
+    assert_eq!(Case::parse("kind = \"compression\"\nplaten_speed_mm_per_ms = 0.025\n", p).unwrap(), c);
     assert_ne!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 1e-3\n", p).unwrap(), c);
     let t = Case::parse("kind = \"tension\"\nmax_strain = 0.02\n", p).unwrap();
     assert_eq!(t.kind(), "tension");

@@ -8,7 +8,8 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use super::axial::{AxialReport, finish_axial};
-use super::rig::{Monotonic, Rig, branch};
+use super::gauge::moduli;
+use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Loading, Param, Peak, Progress, Report, Sample, Specimen, check_end, finite,
     read_table,
@@ -83,9 +84,11 @@ pub struct TriaxialRun {
     pub confining_mpa: f64,
     /// The largest axial stress, MPa.
     pub peak_stress_mpa: f64,
-    /// The axial strain there.
-    pub strain_at_peak: f64,
-    /// The loading modulus below 30 % of the peak, MPa.
+    /// The gauges' axial strain there, from the start of the run.
+    pub strain_at_peak: Option<f64>,
+    /// The platen strain there.
+    pub strain_at_peak_platen: f64,
+    /// The gauges' secant modulus between 10 % and a third of the peak, MPa.
     pub loading_modulus_mpa: Option<f64>,
     /// Bonds broken since the start, at the end of the run.
     pub broken: u64,
@@ -239,14 +242,15 @@ impl LoadCase for Triaxial {
             };
             tx.steps += 1;
             let Some(ended) = branch.advance(rig, &mut tx.series, progress, &mut servo)? else { continue };
-            let b = self::branch(&tx.series[tx.first..], true);
+            let b = moduli(&tx.series[tx.first..], true);
             let at = tx.series[tx.first + b.peak_k];
             tx.stages.push(TriaxialRun {
                 stage: k as u32,
                 confining_mpa: sigma3,
                 peak_stress_mpa: at.stress_mpa,
-                strain_at_peak: at.strain,
-                loading_modulus_mpa: finite(b.e),
+                strain_at_peak: finite(at.gauge_strain - tx.series[tx.first].gauge_strain),
+                strain_at_peak_platen: at.strain,
+                loading_modulus_mpa: finite(b.e_gauge),
                 broken: rig.world.diagnostics().broken,
             });
             tx.ended = ended.to_string();

@@ -1,4 +1,4 @@
-//! The stored form of a load result: tables `series` (`t_ms`, `strain`, `stress_mpa`,
+//! The stored form of a load result: tables `series` (`t_ms`, `strain`, `gauge_strain`, `stress_mpa`,
 //! `lateral_strain`, `broken` u32, `stage` u32) and `broken` (`i`, `j` u32), for spall also
 //! `gauges`, `profile` and `fragments`; and its metadata (the specimen, the case and the kind's
 //! report).
@@ -53,6 +53,7 @@ pub fn result_object(out: &Loaded, meta: &ResultMeta, summary: String) -> NewObj
             vec![
                 ("t_ms", col(|s| s.t_ms)),
                 ("strain", col(|s| s.strain)),
+                ("gauge_strain", col(|s| s.gauge_strain)),
                 ("stress_mpa", col(|s| s.stress_mpa)),
                 ("lateral_strain", col(|s| s.lateral_strain)),
                 ("broken", ColumnBuf::U32(s.iter().map(|s| s.broken as u32).collect())),

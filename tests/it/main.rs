@@ -4,6 +4,7 @@ mod aggregate;
 mod bad_input;
 mod bench;
 mod cure;
+mod gauges;
 mod help;
 mod imports;
 mod material;

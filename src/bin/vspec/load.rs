@@ -115,12 +115,15 @@ pub fn print_result(store: &Store, s: &Stored) -> Result<()> {
         );
     } else {
         println!(
-            "  peak {:.4} MPa at strain {:.3} ‰; E = {:.2} MPa (R² {:.5} below 30 % of peak); lateral/axial {:.3}",
+            "  peak {:.4} MPa at strain {:.3} ‰ (gauges; platens {:.3} ‰); E = {:.2} MPa (gauges, secant 10–33 % of peak, R² {:.5}; platens {:.2} MPa; initial {:.2} MPa); ν {:.3}",
             f("peak_stress_mpa"),
             1000.0 * f("strain_at_peak"),
+            1000.0 * f("strain_at_peak_platen"),
             f("e_mpa"),
             f("r2_linear"),
-            f("strain_ratio")
+            f("e_platen_mpa"),
+            f("e_initial_mpa"),
+            f("poisson_ratio")
         );
         println!(
             "  bonds broken: {} at the peak, {} in all (of {}); wave speed {:.1} m/s, {:.0} transits to the peak; ended by {}",
@@ -201,6 +204,8 @@ pub fn results(root: &Path, args: ResultsArgs) -> Result<ExitCode> {
             "strain_at_peak": r["strain_at_peak"],
             "e_mpa": r["e_mpa"],
             "r2_linear": r["r2_linear"],
+            "e_platen_mpa": r["e_platen_mpa"],
+            "poisson_ratio": r["poisson_ratio"],
             "broken": r["broken"],
             "largest_fragment_mass_share": r["largest_fragment_mass_share"],
         }));
