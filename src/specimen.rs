@@ -60,6 +60,21 @@ impl State {
         self.x_mm.is_empty()
     }
 
+    /// The same specimen turned so that its x axis becomes z (the axes permuted cyclically,
+    /// (x, y, z) → (y, z, x), a proper rotation): a cylinder then lies on its side, its axis
+    /// along y. Positions, velocities, spins and tangential springs turn alike.
+    pub fn turned_x_up(&self) -> Self {
+        let t = |v: &Vec3| [v[1], v[2], v[0]];
+        Self {
+            x_mm: self.x_mm.iter().map(t).collect(),
+            d_mm: self.d_mm.clone(),
+            m_g: self.m_g.clone(),
+            v: self.v.iter().map(t).collect(),
+            w: self.w.iter().map(t).collect(),
+            contacts: self.contacts.iter().map(|c| ContactState { spring: t(&c.spring), ..*c }).collect(),
+        }
+    }
+
     /// The bonds (contacts with κ > 0) as id pairs.
     pub fn bonds(&self) -> Vec<(u32, u32)> {
         self.contacts.iter().filter(|c| c.kappa > 0.0).map(|c| (c.i, c.j)).collect()

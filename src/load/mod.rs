@@ -16,6 +16,7 @@ mod drop;
 mod gauge;
 mod rig;
 pub mod spall;
+mod splitting;
 mod triaxial;
 
 use std::path::Path;
@@ -36,6 +37,7 @@ pub use compare::{ResultComparison, ResultRow, compare_results};
 pub use cyclic::{Cycle, Cyclic, CyclicReport, Direction};
 pub use drop::{Drop, DropReport};
 pub use spall::{Spall, SpallCaseReport, SpallReport, SpallRun};
+pub use splitting::{Splitting, SplittingReport};
 pub use triaxial::{Triaxial, TriaxialReport, TriaxialRun};
 
 /// A kind of load case: its name, one line about it, and how its table is read.
@@ -50,7 +52,7 @@ pub struct Kind {
 }
 
 /// Every kind of load case. Adding a case is adding its file and one line here.
-pub const KINDS: [Kind; 6] = [
+pub const KINDS: [Kind; 7] = [
     Kind {
         name: "compression",
         about: "uniaxial compression between platens (lubricated, glued or frictional plates)",
@@ -76,6 +78,11 @@ pub const KINDS: [Kind; 6] = [
         name: "spall",
         about: "a velocity-ramped plate at one end of a free specimen (paper Fig. 4)",
         parse: spall::parse,
+    },
+    Kind {
+        name: "splitting",
+        about: "the splitting (Brazilian) test of EN 12390-6: line loads across the diameter",
+        parse: splitting::parse,
     },
 ];
 

@@ -15,17 +15,18 @@ fn id_of(dir: &Path, args: &[&str]) -> String {
 }
 
 /// The short case of each kind: (kind, TOML).
-const CASES: [(&str, &str); 6] = [
+const CASES: [(&str, &str); 7] = [
     ("compression", "kind = \"compression\"\nmax_strain = 0.004\nsettle_peaks = 2\n"),
     ("tension", "kind = \"tension\"\nmax_strain = 0.002\nsettle_peaks = 2\n"),
     ("drop", "kind = \"drop\"\nheight_mm = 50\nafter_ms = 0.5\n"),
     ("cyclic", "kind = \"cyclic\"\namplitudes = [0.001]\n"),
     ("triaxial", "kind = \"triaxial\"\nconfining_mpa = [0.01]\nmax_strain = 0.002\nconfine_ms = 0.5\n"),
     ("spall", "kind = \"spall\"\nt_end_ms = 0.5\n"),
+    ("splitting", "kind = \"splitting\"\nmax_strain = 0.004\nsettle_peaks = 2\n"),
 ];
 
 /// Pinned ids: (stage, content id).
-const PINNED: [(&str, &str); 9] = [
+const PINNED: [(&str, &str); 10] = [
     ("aggregate", "de8244c0272383521be5299edb6f58369d072b547dfcd00559b5eb7d0c09d689"),
     ("packed", "5d9a8df8ffad444630281579aaa564bb72e9a8270e8e510f3238f60abd578bfa"),
     ("cured", "b59cc58592f7b6bcb362e5765cf39f3c2f363e042e5ab018a71fe0a05aa5fcd1"),
@@ -35,6 +36,7 @@ const PINNED: [(&str, &str); 9] = [
     ("cyclic", "aa593fce8ad9fd09b7887fa5cd5611ad326a03058c4c1889f7fe257c090a9d63"),
     ("triaxial", "01d2fa7da4830dac33888b220c9aabfbe010450abb428d65cd16c6efc77f7636"),
     ("spall", "0fea9e6f0a22c3d445b99c19bc8e2bdebd6e27aab0577c87d1a5ba2cf66158b0"),
+    ("splitting", "e0a28e453074f28561a5d69f0def608b4621d9f8f69b122a89e35eff1847e474"),
 ];
 
 #[test]

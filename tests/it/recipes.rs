@@ -123,10 +123,10 @@ fn every_field_of_every_parameter_record_changes_its_recipe_key() {
     every_field_counts("cure", &cure, |p| runner::cure_recipe("ab", p).key());
     assert_ne!(runner::cure_recipe("ab", &cure).key(), runner::cure_recipe("cd", &cure).key());
     let mut keys = std::collections::BTreeSet::new();
-    for kind in ["compression", "tension", "drop", "cyclic", "triaxial", "spall"] {
+    for kind in vspec::load::KINDS.iter().map(|k| k.name) {
         let case = Case::parse(&format!("kind = \"{kind}\"\n"), std::path::Path::new("case.toml")).unwrap();
         every_field_counts(kind, &case, |c| runner::case_recipe(c).key());
         keys.insert(runner::case_recipe(&case).key());
     }
-    assert_eq!(keys.len(), 6, "two kinds share a recipe key");
+    assert_eq!(keys.len(), vspec::load::KINDS.len(), "two kinds share a recipe key");
 }
