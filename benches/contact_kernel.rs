@@ -13,7 +13,17 @@ fn per_force<L: NormalLaw>(law: &L, calls: usize) -> f64 {
     let mut sum = 0.0;
     for k in 0..calls {
         let h = 1e-3 * (k % 1000) as f64 / 1000.0 + 1e-6;
-        let g = ContactGeom { h, dist: 3.0 - h, ri: 1.0, rj: 2.0, m_eff: 0.01, vn: -0.1, kappa: 0.0 };
+        let g = ContactGeom {
+            h,
+            dist: 3.0 - h,
+            ri: 1.0,
+            rj: 2.0,
+            m_eff: 0.01,
+            vn: -0.1,
+            kappa: 0.0,
+            kb: 0.0,
+            c_crit: 0.0,
+        };
         sum += law.force(black_box(&g));
     }
     black_box(sum);
@@ -22,7 +32,7 @@ fn per_force<L: NormalLaw>(law: &L, calls: usize) -> f64 {
 
 fn main() {
     let calls = 20_000_000;
-    let volume = VolumeLaw { k_mpa: 5.0, gamma_n_per_ms: 20.0, s_max: 0.05 };
+    let volume = VolumeLaw { k_mpa: 5.0, gamma_n_per_ms: 20.0, s_max: 0.05, ..Default::default() };
     let hooke = HookeLaw { kn_n_per_mm: 5.0, cn_g_per_ms: 0.3 };
     println!("volume law force: {:.2} ns/call", per_force(&volume, calls));
     println!("hooke law force:  {:.2} ns/call", per_force(&hooke, calls));

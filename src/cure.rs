@@ -6,10 +6,10 @@
 //! under gravity.
 //!
 //! Stiffening: k rises linearly in time from the packing value to the material value over
-//! `stiffen_ms`. The equilibrium overlap under a given load scales as h ∝ k^(−1/2), so the
-//! contacts open smoothly as k grows; over many oscillation periods (the default is ~100 periods
-//! of the stiffest contact) nothing jumps. The κ ramp is linear over `ramp_ms`; `ramp_ms = 0`
-//! switches cohesion on in one step, the paper's Fig. 7 case.
+//! `stiffen_transits` wave transits of the packed height. The equilibrium overlap under a given
+//! load scales as h ∝ k^(−1/2), so the contacts open smoothly as k grows; over many transits
+//! nothing jumps. The κ ramp is linear over `ramp_transits`; `ramp_ms = 0` switches cohesion on
+//! in one step, the paper's Fig. 7 case.
 
 use std::time::Instant;
 
@@ -17,41 +17,54 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoints, Never};
 use crate::dem::vec3::Vec3;
-use crate::dem::{Tangential, VolumeLaw, Wall, World, WorldParams, stable_dt};
+use crate::dem::{NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams, stable_dt};
 use crate::geometry::formwork::Formwork;
 use crate::specimen::{RigidFit, State, rigid_fit};
 use crate::{Error, Result};
 
-/// The curing protocol. Every field goes into the recipe.
+/// The curing protocol. Every field goes into the recipe. Its scales follow from the law, so
+/// that the protocol does the same at any k (docs/ENGINE.md, "Scale-free protocols"): durations
+/// are in wave transits of the specimen's height (see [`CureParams::transit_ms`]), the
+/// tangential spring is a fraction of each contact's bond stiffness k_b, damping a fraction of
+/// each contact's critical damping, and the overlap bound of the time step scales with √κ.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CureParams {
     /// Material stiffness k of the volume law (eq 20), MPa. Default 1000.
     pub k_mpa: f64,
-    /// The final κ of eq 20 (dimensionless, a relative contact volume). Default 1e-4.
+    /// The final κ of eq 20 (dimensionless, a relative contact volume, > 0). Default 1e-4.
     pub kappa: f64,
-    /// Duration of the linear κ ramp, ms (0: abrupt activation). Default 10.
-    pub ramp_ms: f64,
-    /// Duration of the linear stiffness ramp from the packing k, ms. Default 5.
-    pub stiffen_ms: f64,
-    /// Settling time in the formwork after the κ ramp, ms. Default 5.
-    pub hold_ms: f64,
+    /// Duration of the linear stiffness ramp from the packing k, wave transits. Default 25.
+    pub stiffen_transits: f64,
+    /// Duration of the linear κ ramp, wave transits (0: abrupt activation). Default 50.
+    pub ramp_transits: f64,
+    /// Settling time in the formwork after the κ ramp, wave transits. Default 25.
+    pub hold_transits: f64,
     /// Free-standing time on the base plate after stripping, over which the shape is checked,
-    /// ms. Default 10.
-    pub relax_ms: f64,
-    /// Normal damping γ⊥ (eq 20), 1/ms. Default 5.
-    pub gamma_n_per_ms: f64,
-    /// Tangential damping γ∥ (eq 21), 1/ms. Default 2.
-    pub gamma_t_per_ms: f64,
+    /// wave transits. Default 50.
+    pub relax_transits: f64,
+    /// The stiffening time in ms instead of transits. Default: none.
+    pub stiffen_ms: Option<f64>,
+    /// The κ ramp in ms instead of transits (0: abrupt activation, Fig. 7). Default: none.
+    pub ramp_ms: Option<f64>,
+    /// The hold in ms instead of transits. Default: none.
+    pub hold_ms: Option<f64>,
+    /// The free standing in ms instead of transits. Default: none.
+    pub relax_ms: Option<f64>,
+    /// Normal damping ζ⊥ as a fraction of each contact's critical damping 2√(k_b m_eff).
+    /// Default 0.1.
+    pub damping_ratio: f64,
+    /// Tangential damping ζ∥ (eq 21), the same kind of fraction. Default 0.05.
+    pub damping_ratio_t: f64,
     /// Interparticle Coulomb friction μ with a tangential spring, limited at μ|f⊥ + c| (c the
     /// bond's cohesion, see [`crate::dem::NormalLaw::force_and_cohesion`]); 0 gives the paper's
     /// purely viscous tangential law. Default 0.5.
     pub mu: f64,
-    /// Tangential spring stiffness with μ > 0, N/mm. Default 10 (about a third of the normal
-    /// stiffness of a 2.5 mm bond at κ = 1e-4 and k = 1000 MPa, which gives a Poisson ratio
-    /// near 0.2; scale it with k).
-    pub kt_n_per_mm: f64,
-    /// Largest relative overlap s = h/d_min expected, for the time-step estimate. Default 0.05.
-    pub s_max: f64,
+    /// Tangential spring with μ > 0 as a fraction of each contact's bond stiffness k_b. Default
+    /// 0.2.
+    pub kt_ratio: f64,
+    /// The largest relative overlap s = h/d_min expected, for the time-step estimate, over √κ
+    /// (a bond at rest sits at h/d ≈ 0.82 √κ between equal spheres). Default 5 (s 0.05 at κ 1e-4).
+    pub s_max_per_sqrt_kappa: f64,
     /// Whether particles rotate. Default false: the paper's model has no rotations, and with
     /// them a particle held by one or two bonds rolls around its partners (a mechanism) since
     /// contacts carry no moment; without them the tangential springs hold it.
@@ -67,15 +80,19 @@ impl Default for CureParams {
         Self {
             k_mpa: 1000.0,
             kappa: 1e-4,
-            ramp_ms: 10.0,
-            stiffen_ms: 5.0,
-            hold_ms: 5.0,
-            relax_ms: 10.0,
-            gamma_n_per_ms: 5.0,
-            gamma_t_per_ms: 2.0,
+            stiffen_transits: 25.0,
+            ramp_transits: 50.0,
+            hold_transits: 25.0,
+            relax_transits: 50.0,
+            stiffen_ms: None,
+            ramp_ms: None,
+            hold_ms: None,
+            relax_ms: None,
+            damping_ratio: 0.1,
+            damping_ratio_t: 0.05,
             mu: 0.5,
-            kt_n_per_mm: 10.0,
-            s_max: 0.05,
+            kt_ratio: 0.2,
+            s_max_per_sqrt_kappa: 5.0,
             rotations: false,
             gravity_mm_per_ms2: 9.81e-3,
             skin_dmin: 0.1,
@@ -98,19 +115,33 @@ impl CureParams {
     /// Checks every field.
     pub fn validate(&self) -> Result<()> {
         check("k-mpa", self.k_mpa, "MPa", true)?;
-        check("kappa", self.kappa, "", false)?;
+        check("kappa", self.kappa, "", true)?;
         if self.kappa >= 0.5 {
-            return Err(Error::invalid("kappa", self.kappa, "a small relative contact volume, 0 ≤ κ < 0.5"));
+            return Err(Error::invalid("kappa", self.kappa, "a small relative contact volume, 0 < κ < 0.5"));
         }
-        check("ramp-ms", self.ramp_ms, "ms", false)?;
-        check("stiffen-ms", self.stiffen_ms, "ms", false)?;
-        check("hold-ms", self.hold_ms, "ms", false)?;
-        check("relax-ms", self.relax_ms, "ms", false)?;
-        check("gamma-n", self.gamma_n_per_ms, "1/ms", false)?;
-        check("gamma-t", self.gamma_t_per_ms, "1/ms", false)?;
+        for (name, v) in [
+            ("stiffen-transits", self.stiffen_transits),
+            ("ramp-transits", self.ramp_transits),
+            ("hold-transits", self.hold_transits),
+            ("relax-transits", self.relax_transits),
+        ] {
+            check(name, v, "", false)?;
+        }
+        for (name, v) in [
+            ("stiffen-ms", self.stiffen_ms),
+            ("ramp-ms", self.ramp_ms),
+            ("hold-ms", self.hold_ms),
+            ("relax-ms", self.relax_ms),
+        ] {
+            if let Some(v) = v {
+                check(name, v, "ms", false)?;
+            }
+        }
+        check("damping-ratio", self.damping_ratio, "", false)?;
+        check("damping-ratio-t", self.damping_ratio_t, "", false)?;
         check("mu", self.mu, "", false)?;
-        check("kt", self.kt_n_per_mm, "N/mm", true)?;
-        check("s-max", self.s_max, "", true)?;
+        check("kt-ratio", self.kt_ratio, "", true)?;
+        check("s-max-per-sqrt-kappa", self.s_max_per_sqrt_kappa, "", true)?;
         check("gravity", self.gravity_mm_per_ms2, "mm/ms²", false)?;
         check("skin-dmin", self.skin_dmin, "", true)?;
         Ok(())
@@ -119,29 +150,77 @@ impl CureParams {
     /// The tangential law.
     pub fn tangential(&self) -> Tangential {
         Tangential {
-            gamma_t_per_ms: self.gamma_t_per_ms,
             mu: self.mu,
-            kt_n_per_mm: if self.mu > 0.0 { self.kt_n_per_mm } else { 0.0 },
+            kt_ratio: if self.mu > 0.0 { self.kt_ratio } else { 0.0 },
+            zeta_t: self.damping_ratio_t,
             ..Default::default()
         }
     }
 
     /// The material's volume law.
     pub fn law(&self) -> VolumeLaw {
-        VolumeLaw { k_mpa: self.k_mpa, gamma_n_per_ms: self.gamma_n_per_ms, s_max: self.s_max }
+        VolumeLaw {
+            k_mpa: self.k_mpa,
+            gamma_n_per_ms: 0.0,
+            s_max: self.s_max_per_sqrt_kappa * self.kappa.sqrt(),
+            zeta_n: self.damping_ratio,
+            kappa_bond: self.kappa,
+        }
     }
 
     /// The time step for particles of diameters `d` and masses `m`: the stable step of the
-    /// material law, capped at 0.25/(γ⊥ + γ∥) so that damping stays well resolved.
+    /// material law, capped so that damping stays well resolved.
     pub fn dt_ms(&self, d: &[f64], m: &[f64]) -> f64 {
         material_dt(&self.law(), &self.tangential(), d, m)
     }
+
+    /// The strain of a bond at rest, h/d between equal spheres: √(2κ/3) (docs/REFERENCE.md,
+    /// "Bond stiffness").
+    pub fn bond_strain(&self) -> f64 {
+        (2.0 * self.kappa / 3.0).sqrt()
+    }
+
+    /// The wave speed of a chain of bonded spheres, d √(k_b/m), averaged over the particles
+    /// (diameters `d`, masses `m`), mm/ms: the a-priori speed that transits count in. A packed
+    /// 3D specimen carries waves at about half of it (docs/ENGINE.md).
+    pub fn wave_speed_mm_per_ms(&self, d: &[f64], m: &[f64]) -> f64 {
+        let law = self.law();
+        let sum: f64 =
+            d.iter().zip(m).map(|(&d, &m)| d * (law.bond_stiffness(d / 2.0, d / 2.0) / m).sqrt()).sum();
+        sum / d.len().max(1) as f64
+    }
+
+    /// One wave transit of a specimen `h_mm` long made of particles `d`, `m`, ms.
+    pub fn transit_ms(&self, h_mm: f64, d: &[f64], m: &[f64]) -> f64 {
+        h_mm / self.wave_speed_mm_per_ms(d, m)
+    }
+
+    /// The phases' durations (stiffen, ramp, hold, relax), ms, for one transit of `transit_ms`.
+    pub fn phases_ms(&self, transit_ms: f64) -> [f64; 4] {
+        let of = |ms: Option<f64>, n: f64| ms.unwrap_or(n * transit_ms);
+        [
+            of(self.stiffen_ms, self.stiffen_transits),
+            of(self.ramp_ms, self.ramp_transits),
+            of(self.hold_ms, self.hold_transits),
+            of(self.relax_ms, self.relax_transits),
+        ]
+    }
 }
 
-/// The time step of `law` and `tang` for diameters `d` and masses `m` (see [`CureParams::dt_ms`]).
+/// The time step of `law` and `tang` for diameters `d` and masses `m` (see [`CureParams::dt_ms`]):
+/// the stable step, capped at 0.25 over the largest damping rate c/m_eff of a contact between
+/// equal spheres.
 pub fn material_dt(law: &VolumeLaw, tang: &Tangential, d: &[f64], m: &[f64]) -> f64 {
     let stable = stable_dt(law, tang, d.iter().zip(m).map(|(&d, &m)| (d / 2.0, m)));
-    stable.min(0.25 / (law.gamma_n_per_ms + tang.gamma_t_per_ms).max(1e-300))
+    let rate = d
+        .iter()
+        .zip(m)
+        .map(|(&d, &m)| {
+            let omega = (2.0 * law.bond_stiffness(d / 2.0, d / 2.0) / m).sqrt();
+            law.gamma_n_per_ms + tang.gamma_t_per_ms + 2.0 * (law.zeta_n + tang.zeta_t) * omega
+        })
+        .fold(0.0, f64::max);
+    stable.min(0.25 / rate.max(1e-300))
 }
 
 /// What curing did.
@@ -179,6 +258,9 @@ pub struct CureReport {
     pub keeps_shape: bool,
     /// Time step, ms.
     pub dt_ms: f64,
+    /// One wave transit of the packed height at the chain wave speed, ms (the unit of the phases).
+    #[serde(default)]
+    pub transit_ms: f64,
     /// Steps taken.
     pub steps: u64,
     /// Wall-clock time, s.
@@ -257,21 +339,32 @@ pub fn cure_with(
     let start = Instant::now();
     let n = packed.len();
     let d_min = packed.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
-    let dt = p.dt_ms(&packed.d_mm, &packed.m_g);
+    // The bonds form in the packing's soft state and the material then stiffens, so that the
+    // bond network is the packing's whatever k (docs/ENGINE.md, "Scale-free protocols"): the
+    // ramp runs at the packing k with its own step and transit, the rest at the material's.
+    let soft = CureParams { k_mpa: pack_k_mpa, ..*p };
+    let (dt_soft, dt) = (soft.dt_ms(&packed.d_mm, &packed.m_g), p.dt_ms(&packed.d_mm, &packed.m_g));
     let material = p.law();
     let law_at = |k_mpa: f64| VolumeLaw { k_mpa, ..material };
-    let steps_of = |ms: f64| (ms / dt).round() as u64;
-    let (n_stiffen, n_ramp, n_hold, n_relax) =
-        (steps_of(p.stiffen_ms), steps_of(p.ramp_ms), steps_of(p.hold_ms), steps_of(p.relax_ms));
-    // Phase ends, in steps: stiffen | ramp | hold | strip and stand.
-    let (ramp_at, hold_at, strip_at) = (n_stiffen, n_stiffen + n_ramp, n_stiffen + n_ramp + n_hold);
+    // One transit of the packed height.
+    let (bottom, top) = packed.extent(2);
+    let transit_ms = p.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
+    let soft_transit_ms = soft.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
+    let [stiffen_ms, _, hold_ms, relax_ms] = p.phases_ms(transit_ms);
+    let ramp_ms = soft.phases_ms(soft_transit_ms)[1];
+    let steps_of = |ms: f64, dt: f64| (ms / dt).round() as u64;
+    let (n_ramp, n_stiffen) = (steps_of(ramp_ms, dt_soft), steps_of(stiffen_ms, dt));
+    let (n_hold, n_relax) = (steps_of(hold_ms, dt), steps_of(relax_ms, dt));
+    // Phase ends, in steps: ramp | stiffen | hold | strip and stand.
+    let (stiffen_at, hold_at, strip_at) = (n_ramp, n_ramp + n_stiffen, n_ramp + n_stiffen + n_hold);
     let end = strip_at + n_relax;
-    let total_ms = p.stiffen_ms + p.ramp_ms + p.hold_ms + p.relax_ms;
+    let total_ms = ramp_ms + stiffen_ms + hold_ms + relax_ms;
+    let t_ms = |t: u64| t.min(n_ramp) as f64 * dt_soft + t.saturating_sub(n_ramp) as f64 * dt;
     let mut run = match ckpt.resume::<Curing>() {
         Some(run) => run,
         None => {
             let params = WorldParams {
-                dt_ms: dt,
+                dt_ms: dt_soft,
                 gravity: [0.0, 0.0, -p.gravity_mm_per_ms2],
                 skin_mm: p.skin_dmin * d_min,
                 kappa_new: 0.0,
@@ -284,8 +377,7 @@ pub fn cure_with(
                 params,
             )?;
             // The formwork is oiled (frictionless), as in packing.
-            world
-                .set_wall_tangential(Tangential { gamma_t_per_ms: p.gamma_t_per_ms, ..Default::default() })?;
+            world.set_wall_tangential(Tangential { zeta_t: p.damping_ratio_t, ..Default::default() })?;
             if !p.rotations {
                 world.freeze_rotations();
             }
@@ -315,8 +407,7 @@ pub fn cure_with(
         }
         // What happens at the phase ends (they may coincide), then one step of the phase.
         let world = &mut run.world;
-        if t == ramp_at {
-            world.set_law(material)?;
+        if t == 0 {
             let before = State::of_world(world);
             run.contacts_before = before.contacts.len();
             (run.z_before, run.r_before) = moments(&before.x_mm, &before.m_g);
@@ -324,9 +415,13 @@ pub fn cure_with(
                 world.set_kappa_all(p.kappa);
             }
         }
-        if t == hold_at {
+        if t == stiffen_at {
             // From here on a contact that forms is not bonded.
             world.params.kappa_new = 0.0;
+            world.params.dt_ms = dt;
+        }
+        if t == hold_at {
+            world.set_law(material)?;
         }
         if t == strip_at {
             let held = State::of_world(world);
@@ -339,13 +434,13 @@ pub fn cure_with(
         if t == end {
             break;
         }
-        let phase = if t < ramp_at {
-            let s = t + 1;
+        let phase = if t < stiffen_at {
+            world.set_kappa_all(p.kappa * (t + 1) as f64 / n_ramp as f64);
+            "ramp"
+        } else if t < hold_at {
+            let s = t + 1 - stiffen_at;
             world.set_law(law_at(pack_k_mpa + (p.k_mpa - pack_k_mpa) * s as f64 / n_stiffen as f64))?;
             "stiffen"
-        } else if t < hold_at {
-            world.set_kappa_all(p.kappa * (t + 1 - ramp_at) as f64 / n_ramp as f64);
-            "ramp"
         } else if t < strip_at {
             "hold"
         } else {
@@ -354,7 +449,7 @@ pub fn cure_with(
         world.step()?;
         run.t += 1;
         if run.t.is_multiple_of(every) {
-            progress(&Progress { phase, t_ms: run.t as f64 * dt, total_ms, bonds: world.bonds() });
+            progress(&Progress { phase, t_ms: t_ms(run.t), total_ms, bonds: world.bonds() });
         }
     }
     let world = &run.world;
@@ -384,8 +479,37 @@ pub fn cure_with(
         d_min_mm: d_min,
         keeps_shape: max_deformation_mm < 0.01 * d_min,
         dt_ms: dt,
+        transit_ms,
         steps: world.diagnostics().steps,
         wall_s: run.spent_s + start.elapsed().as_secs_f64(),
     };
     Ok((cured, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_chain_wave_speed_and_the_bond_strain_have_their_closed_forms() {
+        // Equal spheres: c₀ = d √(k_b/m) = √(3 k √(8κ/3) / ρ) whatever d (docs/REFERENCE.md §6).
+        let p = CureParams::default();
+        let rho = 2.65e-3;
+        let want = (3.0 * p.k_mpa * (8.0 * p.kappa / 3.0).sqrt() / rho).sqrt();
+        for d in [2.0, 8.0] {
+            let m = rho * std::f64::consts::PI * d * d * d / 6.0;
+            let c = p.wave_speed_mm_per_ms(&[d], &[m]);
+            assert!((c / want - 1.0).abs() < 1e-12, "d {d}: {c} vs {want} mm/ms");
+        }
+        assert!((want - 136.0).abs() < 1.0, "{want}");
+        assert!((p.bond_strain() - (2e-4f64 / 3.0).sqrt()).abs() < 1e-15);
+        // Raising k by 10⁴ shortens the step and the transit alike, by 100.
+        let stiff = CureParams { k_mpa: 1e7, ..p };
+        let (d, m) = ([4.0, 6.0], [0.0888, 0.2997]);
+        let dt_ratio = p.dt_ms(&d, &m) / stiff.dt_ms(&d, &m);
+        let transit_ratio = p.transit_ms(30.0, &d, &m) / stiff.transit_ms(30.0, &d, &m);
+        assert!((dt_ratio / 100.0 - 1.0).abs() < 1e-12 && (transit_ratio / 100.0 - 1.0).abs() < 1e-12);
+        // The overlap bound follows √κ.
+        assert!((CureParams { kappa: 1e-6, ..p }.law().s_max - 0.005).abs() < 1e-15);
+    }
 }

@@ -390,7 +390,8 @@ pub fn pack_with(
         order.swap(i, j);
     }
 
-    let law = VolumeLaw { k_mpa: p.k_mpa, gamma_n_per_ms: p.gamma_n_per_ms, s_max: p.s_max };
+    let law =
+        VolumeLaw { k_mpa: p.k_mpa, gamma_n_per_ms: p.gamma_n_per_ms, s_max: p.s_max, ..Default::default() };
     let tang = Tangential {
         gamma_t_per_ms: p.gamma_t_per_ms,
         mu: p.mu,

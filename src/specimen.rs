@@ -75,6 +75,13 @@ impl State {
         }
     }
 
+    /// The lowest and highest sphere surfaces along axis `a` (0 x, 1 y, 2 z), mm.
+    pub fn extent(&self, a: usize) -> (f64, f64) {
+        self.x_mm.iter().zip(&self.d_mm).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, d)| {
+            (lo.min(x[a] - d / 2.0), hi.max(x[a] + d / 2.0))
+        })
+    }
+
     /// The bonds (contacts with κ > 0) as id pairs.
     pub fn bonds(&self) -> Vec<(u32, u32)> {
         self.contacts.iter().filter(|c| c.kappa > 0.0).map(|c| (c.i, c.j)).collect()

@@ -262,7 +262,7 @@ pub fn run(
             drive(World::new(bodies, &walls, law, tang, params)?, p, progress)
         }
         PourLaw::Volume { k_mpa, gamma_n_per_ms } => {
-            let law = VolumeLaw { k_mpa, gamma_n_per_ms, s_max: 0.05 };
+            let law = VolumeLaw { k_mpa, gamma_n_per_ms, s_max: 0.05, ..Default::default() };
             drive(World::new(bodies, &walls, law, tang, params)?, p, progress)
         }
     }

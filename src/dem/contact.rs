@@ -32,11 +32,11 @@ pub(crate) struct Runtime;
 impl Modes for Runtime {
     #[inline(always)]
     fn spring(t: &Tangential) -> bool {
-        t.kt_n_per_mm > 0.0
+        t.kt_n_per_mm > 0.0 || t.kt_ratio > 0.0
     }
     #[inline(always)]
     fn viscous(t: &Tangential) -> bool {
-        t.gamma_t_per_ms > 0.0
+        t.gamma_t_per_ms > 0.0 || t.zeta_t > 0.0
     }
     #[inline(always)]
     fn relative(t: &Tangential) -> bool {
@@ -44,7 +44,7 @@ impl Modes for Runtime {
     }
     #[inline(always)]
     fn mass<L: NormalLaw>(law: &L, t: &Tangential) -> bool {
-        law.uses_mass() || t.gamma_t_per_ms != 0.0 || t.gamma_rel_per_ms != 0.0
+        law.uses_mass() || t.gamma_t_per_ms != 0.0 || t.gamma_rel_per_ms != 0.0 || t.zeta_t != 0.0
     }
 }
 
@@ -100,20 +100,21 @@ pub(crate) fn contact_force<L: NormalLaw, M: Modes>(
     if M::spring(tang) {
         let mut s = sub(*xi, scale(n, dot(*xi, n)));
         s = add(s, scale(vt, dt));
-        let damp = scale(vt, tang.gamma_t_per_ms * g.m_eff);
-        let mut ft = scale(add(scale(s, tang.kt_n_per_mm), damp), -1.0);
+        let kt = tang.kt(g.kb);
+        let damp = scale(vt, tang.damping(g));
+        let mut ft = scale(add(scale(s, kt), damp), -1.0);
         let limit = tang.mu * (f_n + cohesion).abs();
         let ft2 = norm2(ft);
         if ft2 > limit * limit {
             let k = limit / ft2.sqrt();
             ft = scale(ft, k);
             // The spring is reset to what the limited force needs.
-            s = scale(add(ft, damp), -1.0 / tang.kt_n_per_mm);
+            s = scale(add(ft, damp), -1.0 / kt);
         }
         *xi = s;
         force = add(force, ft);
     } else if M::viscous(tang) {
-        let mut ft = scale(vt, -tang.gamma_t_per_ms * g.m_eff);
+        let mut ft = scale(vt, -tang.damping(g));
         let limit = tang.mu * (f_n + cohesion).abs();
         if tang.mu > 0.0 && norm2(ft) > limit * limit {
             ft = scale(ft, limit / norm2(ft).sqrt());
@@ -167,7 +168,10 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
         },
         vn: dot(vrel, n),
         kappa,
-    };
+        kb: 0.0,
+        c_crit: 0.0,
+    }
+    .with_bond(law);
     let spin = add(scale(wi, pi[3]), scale(wj, pj[3]));
     let mut f = contact_force::<L, M>(law, tang, &g, n, vrel, spin, xi, dt);
     if M::relative(tang) {

@@ -23,6 +23,25 @@ pub struct ContactGeom {
     pub vn: f64,
     /// Cohesion offset κ of this contact (eq 20), dimensionless.
     pub kappa: f64,
+    /// The pair's bond stiffness k_b (see [`NormalLaw::bond_stiffness`]), N/mm; 0 when the laws
+    /// scale nothing with it.
+    pub kb: f64,
+    /// Its critical damping 2√(k_b m_eff), g/ms (0 with `kb`).
+    pub c_crit: f64,
+}
+
+impl ContactGeom {
+    /// The geometry with the pair's bond stiffness and critical damping filled in from `law`
+    /// (when it has a bond scale; else they stay 0).
+    #[inline(always)]
+    pub fn with_bond<L: NormalLaw>(mut self, law: &L) -> Self {
+        let kb = law.bond_stiffness(self.ri, self.rj);
+        if kb > 0.0 {
+            self.kb = kb;
+            self.c_crit = 2.0 * (kb * self.m_eff).sqrt();
+        }
+        self
+    }
 }
 
 /// A normal force law. `force` is the normal force on particle i along n (pointing from the
@@ -41,23 +60,39 @@ pub trait NormalLaw: Sync + Send {
     /// The largest contact stiffness dF/dh to expect for particles up to radius `r_max`, N/mm
     /// (for the time-step estimate).
     fn max_stiffness(&self, r_max: f64) -> f64;
+    /// The stiffness dF/dh of a bond at rest between radii `ri` and `rj` (`f64::INFINITY`: a
+    /// wall), N/mm: the scale that the tangential spring and critical damping are fractions of.
+    /// Default 0 (the law has none, and nothing scales with it).
+    #[inline(always)]
+    fn bond_stiffness(&self, _ri: f64, _rj: f64) -> f64 {
+        0.0
+    }
     /// A short name (`volume`, `hooke`).
     fn name(&self) -> &'static str;
     /// Whether `force` reads `ContactGeom::m_eff` (so that it can be skipped when not).
     fn uses_mass(&self) -> bool;
 }
 
-/// The paper's volume law (eq 20): f⊥ = (k/d)(V_rel − κ)V_min − γ⊥ m_eff v⊥, with V_rel the
-/// contact volume (lens or wall cap) over the smaller particle's volume V_min and
-/// 1/d = 1/d_i + 1/d_j (d = d_i for a wall).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+/// The paper's volume law (eq 20): f⊥ = (k/d)(V_rel − κ)V_min − c⊥ v⊥, with V_rel the
+/// contact volume (lens or wall cap) over the smaller particle's volume V_min,
+/// 1/d = 1/d_i + 1/d_j (d = d_i for a wall) and the damping c⊥ = γ⊥ m_eff + ζ⊥ 2√(k_b m_eff).
+///
+/// The bond stiffness k_b: at rest a bond sits at V_lens = κ V_min; for small overlaps
+/// V_lens ≈ π R* h² (1/R* = 1/r_i + 1/r_j) and dF/dh = k π h, so k_b = k √(π κ_b V_min / R*)
+/// with κ_b = `kappa_bond` (docs/REFERENCE.md, "Bond stiffness").
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct VolumeLaw {
     /// Force scale k, MPa (N/mm²).
     pub k_mpa: f64,
-    /// Normal damping γ⊥, 1/ms.
+    /// Normal damping γ⊥ per unit of m_eff, 1/ms. Default 0.
     pub gamma_n_per_ms: f64,
-    /// The largest relative depth s = h/(2 r_min) expected, for the stiffness estimate. Default 0.05.
+    /// The largest relative depth s = h/(2 r_min) expected, for the stiffness estimate.
     pub s_max: f64,
+    /// Normal damping as a fraction ζ⊥ of each contact's critical damping 2√(k_b m_eff).
+    /// Default 0.
+    pub zeta_n: f64,
+    /// The κ that sets the bond stiffness k_b (the material's final κ). Default 0: no bond scale.
+    pub kappa_bond: f64,
 }
 
 impl NormalLaw for VolumeLaw {
@@ -69,7 +104,8 @@ impl NormalLaw for VolumeLaw {
             let (di, dj) = (2.0 * g.ri, 2.0 * g.rj);
             (sphere_volume(g.ri.min(g.rj)), lens_volume(g.ri, g.rj, g.dist), di * dj / (di + dj))
         };
-        self.k_mpa / d * (v_c / v_min - g.kappa) * v_min - self.gamma_n_per_ms * g.m_eff * g.vn
+        let c = self.gamma_n_per_ms * g.m_eff + self.zeta_n * g.c_crit;
+        self.k_mpa / d * (v_c / v_min - g.kappa) * v_min - c * g.vn
     }
 
     #[inline]
@@ -88,12 +124,22 @@ impl NormalLaw for VolumeLaw {
         self.k_mpa * PI * 2.0 * self.s_max * r_max
     }
 
+    #[inline(always)]
+    fn bond_stiffness(&self, ri: f64, rj: f64) -> f64 {
+        if self.kappa_bond <= 0.0 {
+            return 0.0;
+        }
+        let (r_min, inv_rstar) =
+            if rj.is_infinite() { (ri, 1.0 / ri) } else { (ri.min(rj), 1.0 / ri + 1.0 / rj) };
+        self.k_mpa * (PI * self.kappa_bond * sphere_volume(r_min) * inv_rstar).sqrt()
+    }
+
     fn name(&self) -> &'static str {
         "volume"
     }
 
     fn uses_mass(&self) -> bool {
-        self.gamma_n_per_ms != 0.0
+        self.gamma_n_per_ms != 0.0 || self.zeta_n != 0.0
     }
 }
 
@@ -127,7 +173,9 @@ impl NormalLaw for HookeLaw {
 }
 
 /// The tangential part: a spring k_t with history and a Coulomb limit μ|f⊥| (static friction),
-/// viscous damping γ∥ m_eff v∥ (eq 21) and the relative damping γ m_eff (v_i − v_j) of eq 22.
+/// viscous damping c∥ v∥ (eq 21) and the relative damping γ m_eff (v_i − v_j) of eq 22.
+/// The spring is k_t = `kt_n_per_mm` + `kt_ratio` k_b and the damping c∥ = γ∥ m_eff +
+/// ζ∥ 2√(k_b m_eff), k_b the contact's bond stiffness ([`NormalLaw::bond_stiffness`]).
 /// With k_t = 0 and μ = 0 it is the paper's purely viscous law.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Tangential {
@@ -139,4 +187,22 @@ pub struct Tangential {
     pub gamma_t_per_ms: f64,
     /// Relative damping γ of eq 22 over contact partners, 1/ms. Default 0.
     pub gamma_rel_per_ms: f64,
+    /// Tangential spring as a fraction of each contact's bond stiffness k_b. Default 0.
+    pub kt_ratio: f64,
+    /// Tangential damping as a fraction ζ∥ of each contact's critical damping. Default 0.
+    pub zeta_t: f64,
+}
+
+impl Tangential {
+    /// The spring of a contact with bond stiffness `kb`, N/mm.
+    #[inline(always)]
+    pub fn kt(&self, kb: f64) -> f64 {
+        self.kt_n_per_mm + self.kt_ratio * kb
+    }
+
+    /// The viscous damping coefficient of a contact, g/ms.
+    #[inline(always)]
+    pub fn damping(&self, g: &ContactGeom) -> f64 {
+        self.gamma_t_per_ms * g.m_eff + self.zeta_t * g.c_crit
+    }
 }

@@ -69,7 +69,7 @@ fn hooke_restitution_matches_the_damped_oscillator() {
 
 #[test]
 fn the_undamped_volume_law_is_elastic() {
-    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 0.0, s_max: 0.05 };
+    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 0.0, s_max: 0.05, ..Default::default() };
     let e = collide(law, 2e-3);
     assert!((e - 1.0).abs() < 0.005, "e = {e}");
 }
@@ -79,7 +79,7 @@ fn a_sphere_resting_on_the_floor_sinks_to_the_volume_laws_equilibrium_and_loads_
     // (k/d) V_rel V_min = m g with d = 2r, V_min = V: V_rel = 2 ρ g r / k, and V_rel = s²(3 − 2s).
     let (r, k) = (2.0, 1.0);
     let g = 9.81e-3;
-    let law = VolumeLaw { k_mpa: k, gamma_n_per_ms: 2.0, s_max: 0.2 };
+    let law = VolumeLaw { k_mpa: k, gamma_n_per_ms: 2.0, s_max: 0.2, ..Default::default() };
     let floor = Wall::plane([0.0; 3], [0.0, 0.0, 1.0]);
     let b = body([0.0, 0.0, r], r, [0.0; 3]);
     let m = b.m;
@@ -187,8 +187,14 @@ fn contacts_equal_brute_force_with_and_without_walls() {
 fn momentum_is_conserved_in_a_free_colliding_cloud() {
     let (mut bodies, _) = dense(1500, 4);
     bodies.iter_mut().for_each(|b| b.v = [0, 1, 2].map(|a| b.v[a] * 5.0));
-    let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1 };
-    let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.4, gamma_t_per_ms: 0.1, gamma_rel_per_ms: 0.05 };
+    let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, ..Default::default() };
+    let tang = Tangential {
+        kt_n_per_mm: 1.0,
+        mu: 0.4,
+        gamma_t_per_ms: 0.1,
+        gamma_rel_per_ms: 0.05,
+        ..Default::default()
+    };
     let mut w = World::new(bodies, &[], law, tang, params(1.5e-3, [0.0; 3])).unwrap();
     let p = |w: &World<VolumeLaw>| {
         w.bodies().iter().fold([0.0; 3], |s, b| super::vec3::add(s, super::vec3::scale(b.v, b.m)))
@@ -227,8 +233,14 @@ fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, V
         };
         if volume {
             let low: Vec<bool> = bodies.iter().map(|b| b.x[2] < 4.9).collect();
-            let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1 };
-            let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.4, gamma_t_per_ms: 0.1, gamma_rel_per_ms: 0.05 };
+            let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, ..Default::default() };
+            let tang = Tangential {
+                kt_n_per_mm: 1.0,
+                mu: 0.4,
+                gamma_t_per_ms: 0.1,
+                gamma_rel_per_ms: 0.05,
+                ..Default::default()
+            };
             let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
             w.drive_axial(&low, 0.01);
             for k in 0..(1000 / batch) as usize {
@@ -319,7 +331,7 @@ fn a_bond_pulled_apart_breaks_at_its_cohesion_and_never_heals() {
     // pulled away slowly. Just before the overlap vanishes the pull is the bond's cohesion
     // (k/d) κ V_min (V_rel → 0); then it breaks, and pushed back it only repels.
     let (r, kappa) = (1.0, 1e-3);
-    let law = VolumeLaw { k_mpa: 1000.0, gamma_n_per_ms: 0.0, s_max: 0.05 };
+    let law = VolumeLaw { k_mpa: 1000.0, gamma_n_per_ms: 0.0, s_max: 0.05, ..Default::default() };
     let bodies = vec![body([0.0; 3], r, [0.0; 3]), body([2.0 * r - 0.02, 0.0, 0.0], r, [0.0; 3])];
     let dt = 0.5 * stable_dt(&law, &Tangential::default(), bodies.iter().map(|b| (b.r, b.m)));
     let mut w = World::new(bodies, &[], law, Tangential::default(), params(dt, [0.0; 3])).unwrap();
@@ -362,7 +374,7 @@ fn restored_contact_states_give_the_same_bonds_and_springs() {
         })
         .collect();
     let walls = vec![Wall::plane([0.0; 3], [0.0, 0.0, 1.0])];
-    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 1.0, s_max: 0.05 };
+    let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 1.0, s_max: 0.05, ..Default::default() };
     let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.5, gamma_t_per_ms: 1.0, ..Default::default() };
     let dt = 0.5 * stable_dt(&law, &tang, bodies.iter().map(|b| (b.r, b.m)));
     let mut a = World::new(bodies, &walls, law, tang, params(dt, [0.0, 0.0, -9.81e-3])).unwrap();
@@ -387,4 +399,40 @@ fn restored_contact_states_give_the_same_bonds_and_springs() {
     assert_eq!(a.bonds(), b.bonds());
     let bad = [ContactState { i: 5, j: 5, kappa: 0.0, spring: [0.0; 3] }];
     assert!(b.restore_contacts(&bad).unwrap_err().to_string().contains("contacts[0]"));
+}
+
+#[test]
+fn the_bond_stiffness_is_the_slope_of_the_law_at_a_bond_at_rest() {
+    // Brute force: find the rest overlap h_eq where V_lens = κ V_min by bisection, then
+    // dF/dh there by a central difference, for unequal spheres and for a wall.
+    let kappa = 1e-4;
+    let law = VolumeLaw { k_mpa: 1000.0, s_max: 0.05, kappa_bond: kappa, ..Default::default() };
+    for (ri, rj) in [(1.5, 1.5), (1.0, 3.0), (2.0, f64::INFINITY)] {
+        let geom = |h: f64| ContactGeom {
+            h,
+            dist: if rj.is_infinite() { ri - h } else { ri + rj - h },
+            ri,
+            rj,
+            m_eff: 1.0,
+            vn: 0.0,
+            kappa,
+            kb: 0.0,
+            c_crit: 0.0,
+        };
+        let (mut lo, mut hi) = (0.0, 0.2 * ri);
+        for _ in 0..200 {
+            let mid = 0.5 * (lo + hi);
+            if law.force(&geom(mid)) < 0.0 { lo = mid } else { hi = mid }
+        }
+        let (h, dh) = (0.5 * (lo + hi), 1e-7);
+        let slope = (law.force(&geom(h + dh)) - law.force(&geom(h - dh))) / (2.0 * dh);
+        let kb = law.bond_stiffness(ri, rj);
+        // The closed form takes the small-overlap lens π R* h²; at κ = 1e-4 it is within 1 %.
+        assert!((kb / slope - 1.0).abs() < 0.01, "r {ri}, {rj}: k_b {kb} vs dF/dh {slope}");
+    }
+    // Equal spheres: k_b = k π r √(8κ/3).
+    let want = 1000.0 * std::f64::consts::PI * 1.5 * (8.0 * kappa / 3.0_f64).sqrt();
+    assert!((law.bond_stiffness(1.5, 1.5) / want - 1.0).abs() < 1e-12);
+    // Without a bond scale nothing scales.
+    assert_eq!(VolumeLaw { kappa_bond: 0.0, ..law }.bond_stiffness(1.0, 1.0), 0.0);
 }

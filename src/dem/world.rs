@@ -206,7 +206,7 @@ impl<L: NormalLaw> World<L> {
         }
         let (faces, face_wall) = faces_of(walls)?;
         let n = bodies.len();
-        let track_history = tang.kt_n_per_mm > 0.0;
+        let track_history = tang.kt_n_per_mm > 0.0 || tang.kt_ratio > 0.0;
         let r_min = bodies.iter().map(|b| b.r).fold(f64::INFINITY, f64::min);
         // +0.0 for −0.0, so that sums start from the same zeros on every path.
         let params = WorldParams { gravity: params.gravity.map(|g| g + 0.0), ..params };
@@ -545,8 +545,9 @@ pub fn stable_dt<L: NormalLaw>(
     tang: &Tangential,
     particles: impl Iterator<Item = (f64, f64)>,
 ) -> f64 {
-    let worst =
-        particles.map(|(r, m)| m / law.max_stiffness(r).max(tang.kt_n_per_mm)).fold(f64::INFINITY, f64::min);
+    let worst = particles
+        .map(|(r, m)| m / law.max_stiffness(r).max(tang.kt(law.bond_stiffness(r, r))))
+        .fold(f64::INFINITY, f64::min);
     DT_SAFETY * worst.sqrt()
 }
 

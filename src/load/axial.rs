@@ -12,7 +12,7 @@ use super::gauge::moduli;
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Param, Peak, Progress, Report, Sample, Specimen, broken_between, check_end,
-    finite, marks, read_table,
+    finite, marks, read_table, scale_free_speed,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -50,6 +50,7 @@ impl Loading {
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct AxialSpec {
+    transits_per_bond_strain: Option<f64>,
     strain_rate_per_ms: Option<f64>,
     platen_speed_mm_per_ms: Option<f64>,
     start_strain: Option<f64>,
@@ -66,14 +67,18 @@ pub struct Axial {
     /// Compression (true) or tension (false); the kind, not a field.
     #[serde(skip)]
     pub compression: bool,
-    /// Nominal strain rate: platen (grip) speed over the initial length, 1/ms. Default: none —
-    /// the speed is `platen_speed_mm_per_ms`, whatever the specimen's height.
+    /// The loading rate free of scale: the platens move one bond strain (h0 √(2κ/3), see
+    /// [`crate::cure::CureParams::bond_strain`]) in this many wave transits h0/c of the chain
+    /// wave speed c, so the speed is √(2κ/3) c / n whatever k, κ or the height. The number of
+    /// transits to a strain ε is ε c / speed, independent of h0 (the peak's, at the measured
+    /// wave speed, is `transits_to_peak`). Default 50 for compression, 300 for tension
+    /// (docs/LOAD_CASES.md, "Loading rate").
+    pub transits_per_bond_strain: f64,
+    /// Nominal strain rate instead: platen (grip) speed over the initial length, 1/ms. Default:
+    /// none.
     pub strain_rate_per_ms: Option<f64>,
-    /// Platen (grip) speed, mm/ms, when no `strain_rate_per_ms` is given. Default 0.025 for
-    /// compression, 0.0021 for tension: a nominal 8.3e-4 and 7e-5 per ms on a 30 mm specimen,
-    /// and quasi-static at any height, because the number of wave transits to a given strain is
-    /// (strain · h0 / speed) / (h0 / c) = strain · c / speed (reported as `transits_to_peak`).
-    pub platen_speed_mm_per_ms: f64,
+    /// Platen (grip) speed instead, mm/ms. Default: none.
+    pub platen_speed_mm_per_ms: Option<f64>,
     /// Nominal strain over which the platens accelerate linearly from rest to full speed; a
     /// sudden start rings the specimen (its stress oscillates with the period of two axial
     /// transits, which on tall specimens can look like a peak). Default: 2 % of `max_strain`.
@@ -96,12 +101,13 @@ pub struct Axial {
 
 impl Axial {
     fn resolve(a: AxialSpec, compression: bool) -> Self {
-        let (speed, max_strain, stop) = if compression { (0.025, 0.06, 0.7) } else { (0.0021, 0.01, 0.5) };
+        let (transits, max_strain, stop) = if compression { (50.0, 0.06, 0.7) } else { (300.0, 0.01, 0.5) };
         let max_strain = a.max_strain.unwrap_or(max_strain);
         Self {
             compression,
+            transits_per_bond_strain: a.transits_per_bond_strain.unwrap_or(transits),
             strain_rate_per_ms: a.strain_rate_per_ms,
-            platen_speed_mm_per_ms: a.platen_speed_mm_per_ms.unwrap_or(speed),
+            platen_speed_mm_per_ms: a.platen_speed_mm_per_ms,
             start_strain: a.start_strain.unwrap_or(0.02 * max_strain),
             settle_peaks: a.settle_peaks.unwrap_or(20),
             loading: a.loading.unwrap_or(Loading::Lubricated),
@@ -115,10 +121,13 @@ impl Axial {
         if !self.compression && self.loading == Loading::Plates {
             return Err(Error::invalid("loading", "plates", "glued or lubricated grips in tension"));
         }
+        check("transits_per_bond_strain", self.transits_per_bond_strain, "", true)?;
         if let Some(rate) = self.strain_rate_per_ms {
             check("strain_rate_per_ms", rate, "1/ms", true)?;
         }
-        check("platen_speed_mm_per_ms", self.platen_speed_mm_per_ms, "mm/ms", true)?;
+        if let Some(speed) = self.platen_speed_mm_per_ms {
+            check("platen_speed_mm_per_ms", speed, "mm/ms", true)?;
+        }
         check("mu_plate", self.mu_plate, "", false)?;
         check_end(self.max_strain, self.stop_fraction)?;
         let start = self.start_strain;
@@ -144,8 +153,9 @@ impl LoadCase for Axial {
 
     fn fields(&self) -> Vec<(&'static str, Param)> {
         vec![
+            ("transits_per_bond_strain", Param::F64(self.transits_per_bond_strain)),
             ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms.unwrap_or(f64::NAN))),
-            ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms)),
+            ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms.unwrap_or(f64::NAN))),
             ("start_strain", Param::F64(self.start_strain)),
             ("settle_peaks", Param::U64(self.settle_peaks.into())),
             ("loading", self.loading.param()),
@@ -170,9 +180,10 @@ impl LoadCase for Axial {
             None => {
                 let mut rig = Rig::new(state, on.cure, on.area_mm2, a.loading, a.compression, a.mu_plate)?;
                 rig.settle(a.settle_peaks, 200_000)?;
-                let speed = match a.strain_rate_per_ms {
-                    Some(rate) => rate * rig.h0,
-                    None => a.platen_speed_mm_per_ms,
+                let speed = match (a.strain_rate_per_ms, a.platen_speed_mm_per_ms) {
+                    (Some(rate), _) => rate * rig.h0,
+                    (None, Some(speed)) => speed,
+                    (None, None) => scale_free_speed(on, a.transits_per_bond_strain),
                 };
                 let every = ((a.max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
                 let mut series = Vec::new();

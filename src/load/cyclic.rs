@@ -11,7 +11,7 @@ use super::axial::{AxialReport, finish_axial};
 use super::rig::Rig;
 use super::{
     Common, LoadCase, Loaded, Loading, Param, Peak, Progress, Report, Sample, Specimen, finite, fit_line,
-    read_table,
+    read_table, scale_free_speed, z_extent,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -33,6 +33,7 @@ pub enum Direction {
 struct CyclicSpec {
     direction: Option<Direction>,
     amplitudes: Option<Vec<f64>>,
+    transits_per_bond_strain: Option<f64>,
     strain_rate_per_ms: Option<f64>,
     loading: Option<Loading>,
 }
@@ -44,9 +45,11 @@ pub struct Cyclic {
     pub direction: Direction,
     /// The strain amplitudes of the cycles, in order. Default [0.005, 0.01, 0.02, 0.03].
     pub amplitudes: Vec<f64>,
-    /// Strain rate of loading and unloading, 1/ms. Default: 1e-3 in compression, 7e-5 in
-    /// tension.
-    pub strain_rate_per_ms: f64,
+    /// The rate free of scale, as for compression and tension: one bond strain in this many wave
+    /// transits. Default 50 in compression, 300 in tension.
+    pub transits_per_bond_strain: f64,
+    /// Strain rate of loading and unloading instead, 1/ms. Default: none.
+    pub strain_rate_per_ms: Option<f64>,
     /// `"lubricated"` (default) or `"glued"` platens (see [`Loading`]).
     pub loading: Loading,
 }
@@ -57,11 +60,12 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
         source,
         |c: CyclicSpec| {
             let direction = c.direction.unwrap_or(Direction::Compression);
-            let rate = if direction == Direction::Compression { 1e-3 } else { 7e-5 };
+            let transits = if direction == Direction::Compression { 50.0 } else { 300.0 };
             Cyclic {
                 direction,
                 amplitudes: c.amplitudes.unwrap_or_else(|| vec![0.005, 0.01, 0.02, 0.03]),
-                strain_rate_per_ms: c.strain_rate_per_ms.unwrap_or(rate),
+                transits_per_bond_strain: c.transits_per_bond_strain.unwrap_or(transits),
+                strain_rate_per_ms: c.strain_rate_per_ms,
                 loading: c.loading.unwrap_or(Loading::Lubricated),
             }
         },
@@ -71,7 +75,10 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
 
 impl Cyclic {
     fn validate(&self) -> Result<()> {
-        check("strain_rate_per_ms", self.strain_rate_per_ms, "1/ms", true)?;
+        check("transits_per_bond_strain", self.transits_per_bond_strain, "", true)?;
+        if let Some(rate) = self.strain_rate_per_ms {
+            check("strain_rate_per_ms", rate, "1/ms", true)?;
+        }
         if self.loading == Loading::Plates {
             return Err(Error::invalid("loading", "plates", "glued or lubricated platens in cyclic loading"));
         }
@@ -159,7 +166,8 @@ impl LoadCase for Cyclic {
         vec![
             ("tension", Param::U64((self.direction == Direction::Tension).into())),
             ("amplitudes", Param::F64s(self.amplitudes.clone())),
-            ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms)),
+            ("transits_per_bond_strain", Param::F64(self.transits_per_bond_strain)),
+            ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms.unwrap_or(f64::NAN))),
             ("loading", self.loading.param()),
         ]
     }
@@ -173,7 +181,10 @@ impl LoadCase for Cyclic {
         let start = Instant::now();
         let state = on.state;
         let compression = self.direction != Direction::Tension;
-        let rate = self.strain_rate_per_ms;
+        let rate = self.strain_rate_per_ms.unwrap_or_else(|| {
+            let (bottom, top) = z_extent(state);
+            scale_free_speed(on, self.transits_per_bond_strain) / (top - bottom)
+        });
         let amps = &self.amplitudes;
         let total: f64 = amps.iter().sum::<f64>() * 2.0;
         let mut cy = match ckpt.resume::<Cycling>() {

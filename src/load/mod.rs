@@ -448,6 +448,14 @@ pub(crate) fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
+/// The platen speed that moves one bond strain of the height in `transits` wave transits:
+/// √(2κ/3) c / transits with c the chain wave speed of the specimen's law, mm/ms
+/// (docs/LOAD_CASES.md, "Loading rate").
+fn scale_free_speed(on: &Specimen<'_>, transits: f64) -> f64 {
+    let c = on.cure.wave_speed_mm_per_ms(&on.state.d_mm, &on.state.m_g);
+    on.cure.bond_strain() * c / transits
+}
+
 /// The world of a cured specimen: its law, its contacts as stored, no walls yet.
 fn world_of(state: &State, cure: &CureParams) -> Result<World<VolumeLaw>> {
     let d_min = state.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
@@ -490,11 +498,7 @@ fn marks(n: usize, broken: &[(u32, u32)], loaded: &[bool]) -> Vec<Mark> {
 
 /// The lowest and highest sphere surfaces of `state` along z, mm.
 fn z_extent(state: &State) -> (f64, f64) {
-    let bottom =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0).fold(f64::INFINITY, f64::min);
-    let top =
-        state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0).fold(f64::NEG_INFINITY, f64::max);
-    (bottom, top)
+    state.extent(2)
 }
 
 #[cfg(test)]

@@ -77,8 +77,8 @@ impl Rig {
             let mu = mu_plate;
             world.set_wall_tangential(Tangential {
                 mu,
-                kt_n_per_mm: if mu > 0.0 { cure.kt_n_per_mm } else { 0.0 },
-                gamma_t_per_ms: cure.gamma_t_per_ms,
+                kt_ratio: if mu > 0.0 { cure.kt_ratio } else { 0.0 },
+                zeta_t: cure.damping_ratio_t,
                 ..Default::default()
             })?;
         } else {

@@ -3,7 +3,7 @@
 //! splits along the loaded plane; the splitting tensile strength is f_ct,sp = 2F/(π L d) with
 //! F the peak force and L the length (docs/LOAD_CASES.md, "Splitting").
 //!
-//! The specimen is turned so that its x axis becomes the load axis z ([`State::turned_x_up`]);
+//! The specimen is turned so that its x axis becomes the load axis z ([`crate::specimen::State::turned_x_up`]);
 //! a cast cylinder (axis z) then lies along y. The strips are the particles whose centres lie
 //! within half the strip width of the loaded plane and whose surfaces come within D_max/2 of the
 //! top or bottom: the lower strip is held, the upper one moves down at the platen speed, both
@@ -18,18 +18,18 @@ use serde::{Deserialize, Serialize};
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, HistoryAxes, LoadCase, Loaded, Loading, Param, Peak, Progress, Report, Sample, Specimen,
-    broken_between, check_end, finite, marks, read_table, z_extent,
+    broken_between, check_end, finite, marks, read_table, scale_free_speed, z_extent,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
 use crate::dem::vec3::Vec3;
-use crate::specimen::State;
 use crate::{Error, Result};
 
 /// The parameters as a case file gives them (`None`: the default).
 #[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct SplittingSpec {
+    transits_per_bond_strain: Option<f64>,
     platen_speed_mm_per_ms: Option<f64>,
     strip_width_mm: Option<f64>,
     settle_peaks: Option<u32>,
@@ -40,9 +40,11 @@ struct SplittingSpec {
 /// A splitting test, resolved.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Splitting {
-    /// Speed of the upper strip, mm/ms. Default 0.006: on a 60 mm B8 cylinder at the default
-    /// cure the peak comes after about 150 wave transits across d.
-    pub platen_speed_mm_per_ms: f64,
+    /// The rate free of scale, as for compression and tension: the upper strip moves one bond
+    /// strain of d in this many wave transits across d. Default 200.
+    pub transits_per_bond_strain: f64,
+    /// Speed of the upper strip instead, mm/ms. Default: none.
+    pub platen_speed_mm_per_ms: Option<f64>,
     /// Width of the bearing strips, mm. Default: none — the larger of d/15 (EN 12390-6's 10 mm
     /// on a 150 mm cylinder) and D_max, so that a strip holds whole particles.
     pub strip_width_mm: Option<f64>,
@@ -60,14 +62,18 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
         body,
         source,
         |s: SplittingSpec| Splitting {
-            platen_speed_mm_per_ms: s.platen_speed_mm_per_ms.unwrap_or(0.006),
+            transits_per_bond_strain: s.transits_per_bond_strain.unwrap_or(200.0),
+            platen_speed_mm_per_ms: s.platen_speed_mm_per_ms,
             strip_width_mm: s.strip_width_mm,
             settle_peaks: s.settle_peaks.unwrap_or(20),
             max_strain: s.max_strain.unwrap_or(0.05),
             stop_fraction: s.stop_fraction.unwrap_or(0.5),
         },
         |s: &Splitting| {
-            check("platen_speed_mm_per_ms", s.platen_speed_mm_per_ms, "mm/ms", true)?;
+            check("transits_per_bond_strain", s.transits_per_bond_strain, "", true)?;
+            if let Some(v) = s.platen_speed_mm_per_ms {
+                check("platen_speed_mm_per_ms", v, "mm/ms", true)?;
+            }
             if let Some(w) = s.strip_width_mm {
                 check("strip_width_mm", w, "mm", true)?;
             }
@@ -122,13 +128,6 @@ impl Report for SplittingReport {
     }
 }
 
-/// The extent of `state` along axis `a`: (lowest, highest) sphere surface, mm.
-fn extent(state: &State, a: usize) -> (f64, f64) {
-    state.x_mm.iter().zip(&state.d_mm).fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), (x, d)| {
-        (lo.min(x[a] - d / 2.0), hi.max(x[a] + d / 2.0))
-    })
-}
-
 impl LoadCase for Splitting {
     fn kind(&self) -> &'static str {
         "splitting"
@@ -136,7 +135,8 @@ impl LoadCase for Splitting {
 
     fn fields(&self) -> Vec<(&'static str, Param)> {
         vec![
-            ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms)),
+            ("transits_per_bond_strain", Param::F64(self.transits_per_bond_strain)),
+            ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms.unwrap_or(f64::NAN))),
             ("strip_width_mm", Param::F64(self.strip_width_mm.unwrap_or(f64::NAN))),
             ("settle_peaks", Param::U64(self.settle_peaks.into())),
             ("max_strain", Param::F64(self.max_strain)),
@@ -164,9 +164,9 @@ impl LoadCase for Splitting {
         let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
         let (bottom, top) = z_extent(&state);
         let d = top - bottom;
-        let (y0, y1) = extent(&state, 1);
+        let (y0, y1) = state.extent(1);
         let length = y1 - y0;
-        let (x0, x1) = extent(&state, 0);
+        let (x0, x1) = state.extent(0);
         let xc = 0.5 * (x0 + x1);
         let width = self.strip_width_mm.unwrap_or((d / 15.0).max(d_max));
         let in_strip = |k: usize, low: bool| {
@@ -197,7 +197,9 @@ impl LoadCase for Splitting {
                     high.clone(),
                 )?;
                 rig.settle(self.settle_peaks, 200_000)?;
-                let speed = self.platen_speed_mm_per_ms;
+                let speed = self
+                    .platen_speed_mm_per_ms
+                    .unwrap_or_else(|| scale_free_speed(on, self.transits_per_bond_strain));
                 let every = ((self.max_strain * d / speed / rig.dt()) as u64 / 2000).max(1);
                 let mut series = Vec::new();
                 let start_strain = 0.02 * self.max_strain;

@@ -12,19 +12,24 @@ fn err_of(text: &str) -> String {
 fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
     let p = Path::new("case.toml");
     let c = Case::parse("kind = \"compression\"\n", p).unwrap();
-    assert!(matches!(c.fields()[0], ("strain_rate_per_ms", Param::F64(r)) if r.is_nan()));
-    assert_eq!(c.fields()[1], ("platen_speed_mm_per_ms", Param::F64(0.025)));
-    assert_eq!(c.fields()[2], ("start_strain", Param::F64(0.02 * 0.06)));
-    assert_eq!(c.fields()[3], ("settle_peaks", Param::U64(20)));
-    assert_eq!(Case::parse("kind = \"compression\"\nplaten_speed_mm_per_ms = 0.025\n", p).unwrap(), c);
+    assert_eq!(c.fields()[0], ("transits_per_bond_strain", Param::F64(50.0)));
+    assert!(matches!(c.fields()[1], ("strain_rate_per_ms", Param::F64(r)) if r.is_nan()));
+    assert!(matches!(c.fields()[2], ("platen_speed_mm_per_ms", Param::F64(v)) if v.is_nan()));
+    assert_eq!(c.fields()[3], ("start_strain", Param::F64(0.02 * 0.06)));
+    assert_eq!(c.fields()[4], ("settle_peaks", Param::U64(20)));
+    assert_eq!(Case::parse("kind = \"compression\"\ntransits_per_bond_strain = 50\n", p).unwrap(), c);
     assert_ne!(Case::parse("kind = \"compression\"\nstrain_rate_per_ms = 1e-3\n", p).unwrap(), c);
+    assert_ne!(Case::parse("kind = \"compression\"\nplaten_speed_mm_per_ms = 0.03\n", p).unwrap(), c);
     let t = Case::parse("kind = \"tension\"\nmax_strain = 0.02\n", p).unwrap();
     assert_eq!(t.kind(), "tension");
-    assert_eq!(t.fields()[1], ("platen_speed_mm_per_ms", Param::F64(0.0021)));
-    assert_eq!(t.fields()[6], ("max_strain", Param::F64(0.02)));
+    assert_eq!(t.fields()[0], ("transits_per_bond_strain", Param::F64(300.0)));
+    assert_eq!(t.fields()[7], ("max_strain", Param::F64(0.02)));
     assert!(err_of("kind = \"tension\"\nstart_strain = 0.5\n").contains("start_strain"));
     let cy = Case::parse("kind = \"cyclic\"\namplitudes = [0.002, 0.004]\n", p).unwrap();
     assert_eq!(cy.fields()[1], ("amplitudes", Param::F64s(vec![0.002, 0.004])));
+    assert!(
+        err_of("kind = \"compression\"\ntransits_per_bond_strain = 0\n").contains("transits_per_bond_strain")
+    );
     let tri = Case::parse("kind = \"triaxial\"\n", p).unwrap();
     assert_eq!(tri.fields()[0], ("confining_mpa", Param::F64s(vec![0.0, 0.05, 0.1])));
     let err = |text: &str| Case::parse(text, p).unwrap_err().to_string();

@@ -12,7 +12,7 @@ use super::gauge::moduli;
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Loading, Param, Peak, Progress, Report, Sample, Specimen, check_end, finite,
-    read_table,
+    read_table, scale_free_speed, z_extent,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -24,7 +24,9 @@ use crate::{Error, Result};
 #[serde(deny_unknown_fields)]
 struct TriaxialSpec {
     confining_mpa: Option<Vec<f64>>,
+    transits_per_bond_strain: Option<f64>,
     strain_rate_per_ms: Option<f64>,
+    confine_transits: Option<f64>,
     confine_ms: Option<f64>,
     max_strain: Option<f64>,
     stop_fraction: Option<f64>,
@@ -35,10 +37,16 @@ struct TriaxialSpec {
 pub struct Triaxial {
     /// Confining stresses, one run each, MPa. Default [0.0, 0.05, 0.1].
     pub confining_mpa: Vec<f64>,
-    /// Axial strain rate, 1/ms. Default 1e-3.
-    pub strain_rate_per_ms: f64,
-    /// Time to bring the confinement up before the axial loading, ms. Default 5.
-    pub confine_ms: f64,
+    /// The axial rate free of scale, as for compression: one bond strain in this many wave
+    /// transits. Default 50.
+    pub transits_per_bond_strain: f64,
+    /// Axial strain rate instead, 1/ms. Default: none.
+    pub strain_rate_per_ms: Option<f64>,
+    /// Time to bring the confinement up before the axial loading, wave transits of the height.
+    /// Default 25.
+    pub confine_transits: f64,
+    /// … or in ms instead. Default: none.
+    pub confine_ms: Option<f64>,
     /// Each run ends at this axial strain … Default 0.06.
     pub max_strain: f64,
     /// … or when, past the peak, the stress has fallen to this fraction of it. Default 0.8.
@@ -51,8 +59,10 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
         source,
         |t: TriaxialSpec| Triaxial {
             confining_mpa: t.confining_mpa.unwrap_or_else(|| vec![0.0, 0.05, 0.1]),
-            strain_rate_per_ms: t.strain_rate_per_ms.unwrap_or(1e-3),
-            confine_ms: t.confine_ms.unwrap_or(5.0),
+            transits_per_bond_strain: t.transits_per_bond_strain.unwrap_or(50.0),
+            strain_rate_per_ms: t.strain_rate_per_ms,
+            confine_transits: t.confine_transits.unwrap_or(25.0),
+            confine_ms: t.confine_ms,
             max_strain: t.max_strain.unwrap_or(0.06),
             stop_fraction: t.stop_fraction.unwrap_or(0.8),
         },
@@ -62,8 +72,14 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
 
 impl Triaxial {
     fn validate(&self) -> Result<()> {
-        check("strain_rate_per_ms", self.strain_rate_per_ms, "1/ms", true)?;
-        check("confine_ms", self.confine_ms, "ms", true)?;
+        check("transits_per_bond_strain", self.transits_per_bond_strain, "", true)?;
+        if let Some(rate) = self.strain_rate_per_ms {
+            check("strain_rate_per_ms", rate, "1/ms", true)?;
+        }
+        check("confine_transits", self.confine_transits, "", true)?;
+        if let Some(ms) = self.confine_ms {
+            check("confine_ms", ms, "ms", true)?;
+        }
         check_end(self.max_strain, self.stop_fraction)?;
         if self.confining_mpa.is_empty() {
             return Err(Error::invalid("confining_mpa", "[]", "at least one confining stress"));
@@ -163,8 +179,10 @@ impl LoadCase for Triaxial {
     fn fields(&self) -> Vec<(&'static str, Param)> {
         vec![
             ("confining_mpa", Param::F64s(self.confining_mpa.clone())),
-            ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms)),
-            ("confine_ms", Param::F64(self.confine_ms)),
+            ("transits_per_bond_strain", Param::F64(self.transits_per_bond_strain)),
+            ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms.unwrap_or(f64::NAN))),
+            ("confine_transits", Param::F64(self.confine_transits)),
+            ("confine_ms", Param::F64(self.confine_ms.unwrap_or(f64::NAN))),
             ("max_strain", Param::F64(self.max_strain)),
             ("stop_fraction", Param::F64(self.stop_fraction)),
         ]
@@ -178,14 +196,18 @@ impl LoadCase for Triaxial {
     ) -> Result<Loaded> {
         let start = Instant::now();
         let (state, cure) = (on.state, on.cure);
-        let (rate, max_strain, stop) = (self.strain_rate_per_ms, self.max_strain, self.stop_fraction);
+        let (bottom, top) = z_extent(state);
+        let rate = self
+            .strain_rate_per_ms
+            .unwrap_or_else(|| scale_free_speed(on, self.transits_per_bond_strain) / (top - bottom));
+        let confine_ms = self.confine_ms.unwrap_or_else(|| {
+            self.confine_transits * cure.transit_ms(top - bottom, &state.d_mm, &state.m_g)
+        });
+        let (max_strain, stop) = (self.max_strain, self.stop_fraction);
         let confining = &self.confining_mpa;
         // The lateral walls: the four faces of the specimen's bounding box.
-        let r = |k: usize| state.d_mm[k] / 2.0;
-        let lo = |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] - r(k)).fold(f64::INFINITY, f64::min);
-        let hi =
-            |a: usize| (0..state.len()).map(|k| state.x_mm[k][a] + r(k)).fold(f64::NEG_INFINITY, f64::max);
-        let bounds = (lo(0), hi(0), lo(1), hi(1));
+        let ((x_lo, x_hi), (y_lo, y_hi)) = (state.extent(0), state.extent(1));
+        let bounds = (x_lo, x_hi, y_lo, y_hi);
         let (x0, x1, y0, y1) = bounds;
         let mut tx = ckpt.resume::<Triaxing>().unwrap_or(Triaxing {
             k: 0,
@@ -214,11 +236,11 @@ impl LoadCase for Triaxial {
                         Wall::plane([0.0, y1, 0.0], [0.0, -1.0, 0.0]),
                     ])?;
                     rig.world.set_wall_tangential(Tangential {
-                        gamma_t_per_ms: cure.gamma_t_per_ms,
+                        zeta_t: cure.damping_ratio_t,
                         ..Default::default()
                     })?;
                 }
-                tx.confine_left = (self.confine_ms / rig.dt()).ceil() as u64;
+                tx.confine_left = (confine_ms / rig.dt()).ceil() as u64;
                 tx.rig = Some(rig);
                 continue;
             };

@@ -145,19 +145,24 @@ pub fn store_packed(
 /// The recipe of a cure: the packed specimen and every protocol parameter.
 pub fn cure_recipe(packed_id: &str, p: &CureParams) -> Recipe {
     let f = RecipeValue::F64;
-    Recipe::new("cure", 1)
+    let ms = |v: Option<f64>| f(v.unwrap_or(f64::NAN));
+    Recipe::new("cure", 2)
         .with("packed", RecipeValue::Str(packed_id.to_string()))
         .with("k_mpa", f(p.k_mpa))
         .with("kappa", f(p.kappa))
-        .with("ramp_ms", f(p.ramp_ms))
-        .with("stiffen_ms", f(p.stiffen_ms))
-        .with("hold_ms", f(p.hold_ms))
-        .with("relax_ms", f(p.relax_ms))
-        .with("gamma_n_per_ms", f(p.gamma_n_per_ms))
-        .with("gamma_t_per_ms", f(p.gamma_t_per_ms))
+        .with("stiffen_transits", f(p.stiffen_transits))
+        .with("ramp_transits", f(p.ramp_transits))
+        .with("hold_transits", f(p.hold_transits))
+        .with("relax_transits", f(p.relax_transits))
+        .with("stiffen_ms", ms(p.stiffen_ms))
+        .with("ramp_ms", ms(p.ramp_ms))
+        .with("hold_ms", ms(p.hold_ms))
+        .with("relax_ms", ms(p.relax_ms))
+        .with("damping_ratio", f(p.damping_ratio))
+        .with("damping_ratio_t", f(p.damping_ratio_t))
         .with("mu", f(p.mu))
-        .with("kt_n_per_mm", f(p.kt_n_per_mm))
-        .with("s_max", f(p.s_max))
+        .with("kt_ratio", f(p.kt_ratio))
+        .with("s_max_per_sqrt_kappa", f(p.s_max_per_sqrt_kappa))
         .with("rotations", RecipeValue::U64(p.rotations.into()))
         .with("gravity_mm_per_ms2", f(p.gravity_mm_per_ms2))
         .with("skin_dmin", f(p.skin_dmin))
@@ -181,12 +186,12 @@ pub fn store_cured(
         let (cured, report) =
             cure::cure_with(&packed, packed_meta.params.k_mpa, &formwork, p, progress, ckpt)?;
         let summary = format!(
-            "cured {} ({}) k {} MPa κ {} ramp {} ms: {n} spheres, {} bonds, {} lost, keeps shape: {}",
+            "cured {} ({}) k {} MPa κ {} ramp {:.3} ms: {n} spheres, {} bonds, {} lost, keeps shape: {}",
             formwork.spec,
             shape_name(&formwork),
             p.k_mpa,
             p.kappa,
-            p.ramp_ms,
+            p.phases_ms(report.transit_ms)[1],
             report.contacts_after,
             report.contacts_lost,
             report.keeps_shape

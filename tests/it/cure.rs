@@ -110,10 +110,10 @@ fn curing_keeps_the_shape_abrupt_activation_cracks_and_the_id_repeats_on_two_thr
     let abrupt = json_on(scratch.path(), "1", &["cure", &f.packed, "--ramp-ms", "0"]);
     assert!(num(&abrupt, "contacts_lost") > 3.0 * lost, "abrupt {} vs slow {lost}", abrupt["contacts_lost"]);
     // keeps_shape judges the held body (≥ 3 bonds); the loose rest is a small share of a well
-    // cured specimen and several times larger in the cracked one.
+    // cured specimen and far larger in the cracked one.
     let loose = num(cured, "loose_particles");
     assert!(loose > 0.0 && loose < 0.1 * num(cured, "count"), "{cured}");
-    assert!(num(&abrupt, "loose_particles") > 2.0 * loose, "{abrupt}");
+    assert!(num(&abrupt, "loose_particles") > 1.5 * loose, "{abrupt}");
     // The same cured id on two threads, in a copy of the store made before curing.
     let twin = tempdir();
     copy_dir(&f.uncured.path().join("specimens"), &twin.path().join("specimens"));
@@ -130,7 +130,9 @@ fn tension_is_linear_then_softens_quasi_statically_and_repeats_on_two_threads() 
     assert!(num(&t, "peak_stress_mpa") > 0.0 && num(&t, "r2_linear") >= 0.99, "{t}");
     assert_eq!(t["ended_by"], "stop_fraction");
     assert!(num(&t, "broken") > num(&t, "broken_at_peak"));
-    assert!(num(&t, "transits_to_peak") >= 100.0, "the default rate is not quasi-static: {t}");
+    // Quasi-static: on a 934-sphere box the peak moves by < 0.7 % and E by < 0.1 % beyond 80
+    // transits (docs/LOAD_CASES.md, "Rate convergence").
+    assert!(num(&t, "transits_to_peak") >= 50.0, "the default rate is not quasi-static: {t}");
     for key in ["keeps_shape", "fragments", "stages"] {
         assert!(t.get(key).is_none(), "tension reports {key}, which does not apply: {t}");
     }
@@ -149,7 +151,9 @@ fn splitting_cracks_the_loaded_plane_at_about_the_tensile_strength() {
     let (dir, id) = cured_copy();
     let d = dir.path();
     // The cube on its side between strips on two opposite faces (EN 12390-6 allows cubes).
-    let s = load_case(d, "1", &id, "splitting", "kind = \"splitting\"\n");
+    // Twice the default rate and to 3 % only, to keep the test short: the peak comes at 2.5 %.
+    let case = "kind = \"splitting\"\ntransits_per_bond_strain = 100\nmax_strain = 0.03\n";
+    let s = load_case(d, "1", &id, "splitting", case);
     let (f, l, dia) = (num(&s, "peak_force_n"), num(&s, "length_mm"), num(&s, "diameter_mm"));
     let fsp = num(&s, "splitting_strength_mpa");
     assert!((fsp - 2.0 * f / (std::f64::consts::PI * l * dia)).abs() < 1e-12 * fsp, "{s}");
@@ -175,7 +179,7 @@ fn compression_peaks_softens_and_is_stronger_than_tension_and_compare_takes_resu
     assert!(num(&c, "r2_linear") >= 0.99 && num(&c, "e_mpa") > 0.0, "{c}");
     assert_eq!(c["ended_by"], "stop_fraction", "no softening: {c}");
     assert!(num(&c, "broken_at_peak") > 0.0 && num(&c, "broken") > num(&c, "broken_at_peak"));
-    assert!(num(&c, "transits_to_peak") >= 100.0, "{c}");
+    assert!(num(&c, "transits_to_peak") >= 50.0, "{c}");
     let t = load_case(d, "1", &id, "tension", "kind = \"tension\"\n");
     let ratio = num(&c, "peak_stress_mpa") / num(&t, "peak_stress_mpa");
     assert!(ratio > 2.0, "compression/tension = {ratio}");

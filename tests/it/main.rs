@@ -12,6 +12,7 @@ mod pack;
 mod pins;
 mod recipes;
 mod safety;
+mod scale;
 mod spall1d;
 mod store;
 

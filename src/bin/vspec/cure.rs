@@ -23,30 +23,42 @@ pub struct CureArgs {
     /// Final κ, subtracted from the relative contact volume (eq 20) [default: 1e-4]
     #[arg(long, value_name = "KAPPA")]
     kappa: Option<f64>,
-    /// Duration of the linear κ ramp, ms; 0 switches cohesion on at once (Fig. 7) [default: 10]
+    /// Duration of the linear κ ramp, wave transits of the packed height [default: 50]
+    #[arg(long, value_name = "N")]
+    ramp_transits: Option<f64>,
+    /// Duration of the stiffness ramp from the packing k to the material k, transits [default: 25]
+    #[arg(long, value_name = "N")]
+    stiffen_transits: Option<f64>,
+    /// Settling in the formwork after the κ ramp, transits [default: 25]
+    #[arg(long, value_name = "N")]
+    hold_transits: Option<f64>,
+    /// Free standing on the base plate after stripping (the shape check), transits [default: 50]
+    #[arg(long, value_name = "N")]
+    relax_transits: Option<f64>,
+    /// The κ ramp in ms instead; 0 switches cohesion on at once (Fig. 7)
     #[arg(long, value_name = "MS")]
     ramp_ms: Option<f64>,
-    /// Duration of the stiffness ramp from the packing k to the material k, ms [default: 5]
+    /// The stiffness ramp in ms instead
     #[arg(long, value_name = "MS")]
     stiffen_ms: Option<f64>,
-    /// Settling in the formwork after the κ ramp, ms [default: 5]
+    /// The hold in ms instead
     #[arg(long, value_name = "MS")]
     hold_ms: Option<f64>,
-    /// Free standing on the base plate after stripping, ms (the shape check) [default: 10]
+    /// The free standing in ms instead
     #[arg(long, value_name = "MS")]
     relax_ms: Option<f64>,
-    /// Normal damping γ⊥, 1/ms [default: 5]
-    #[arg(long, value_name = "PER_MS")]
-    gamma_n: Option<f64>,
-    /// Tangential damping γ∥, 1/ms [default: 2]
-    #[arg(long, value_name = "PER_MS")]
-    gamma_t: Option<f64>,
+    /// Normal damping, a fraction of each contact's critical damping [default: 0.1]
+    #[arg(long, value_name = "ZETA")]
+    damping_ratio: Option<f64>,
+    /// Tangential damping, a fraction of each contact's critical damping [default: 0.05]
+    #[arg(long, value_name = "ZETA")]
+    damping_ratio_t: Option<f64>,
     /// Interparticle Coulomb friction μ, limited at μ(f⊥ + cohesion) (0: the paper's viscous law) [default: 0.5]
     #[arg(long, value_name = "MU")]
     mu: Option<f64>,
-    /// Tangential spring stiffness with μ > 0, N/mm [default: 10]
-    #[arg(long, value_name = "N_PER_MM")]
-    kt: Option<f64>,
+    /// Tangential spring with μ > 0, a fraction of each contact's normal bond stiffness [default: 0.2]
+    #[arg(long, value_name = "RATIO")]
+    kt_ratio: Option<f64>,
     /// Print JSON
     #[arg(long)]
     json: bool,
@@ -59,14 +71,18 @@ impl CureArgs {
         CureParams {
             k_mpa: self.k_mpa.unwrap_or(d.k_mpa),
             kappa: self.kappa.unwrap_or(d.kappa),
-            ramp_ms: self.ramp_ms.unwrap_or(d.ramp_ms),
-            stiffen_ms: self.stiffen_ms.unwrap_or(d.stiffen_ms),
-            hold_ms: self.hold_ms.unwrap_or(d.hold_ms),
-            relax_ms: self.relax_ms.unwrap_or(d.relax_ms),
-            gamma_n_per_ms: self.gamma_n.unwrap_or(d.gamma_n_per_ms),
-            gamma_t_per_ms: self.gamma_t.unwrap_or(d.gamma_t_per_ms),
+            stiffen_transits: self.stiffen_transits.unwrap_or(d.stiffen_transits),
+            ramp_transits: self.ramp_transits.unwrap_or(d.ramp_transits),
+            hold_transits: self.hold_transits.unwrap_or(d.hold_transits),
+            relax_transits: self.relax_transits.unwrap_or(d.relax_transits),
+            stiffen_ms: self.stiffen_ms,
+            ramp_ms: self.ramp_ms,
+            hold_ms: self.hold_ms,
+            relax_ms: self.relax_ms,
+            damping_ratio: self.damping_ratio.unwrap_or(d.damping_ratio),
+            damping_ratio_t: self.damping_ratio_t.unwrap_or(d.damping_ratio_t),
             mu: self.mu.unwrap_or(d.mu),
-            kt_n_per_mm: self.kt.unwrap_or(d.kt_n_per_mm),
+            kt_ratio: self.kt_ratio.unwrap_or(d.kt_ratio),
             ..d
         }
     }

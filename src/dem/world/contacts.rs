@@ -33,7 +33,10 @@ impl<L: NormalLaw> World<L> {
                     m_eff: if inv > 0.0 { 1.0 / inv } else { 0.0 },
                     vn: dot(vrel, n),
                     kappa: if self.kappa.is_empty() { self.params.kappa_new } else { self.kappa[s] },
-                };
+                    kb: 0.0,
+                    c_crit: 0.0,
+                }
+                .with_bond(&self.law);
                 f(a, b, scale(n, self.law.force(&g)));
             }
         }

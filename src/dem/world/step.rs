@@ -477,7 +477,10 @@ impl<L: NormalLaw> WallPass<'_, L> {
                     m_eff: m,
                     vn: dot(vrel, nrm),
                     kappa: 0.0,
-                };
+                    kb: 0.0,
+                    c_crit: 0.0,
+                }
+                .with_bond(law);
                 let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
                 f = add(f, fw);
                 tq = add(tq, scale(cross(nrm, fw), -r));

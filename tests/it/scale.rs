@@ -1,0 +1,72 @@
+//! Protocols free of scale (docs/ENGINE.md, "Scale-free protocols"): raising the material
+//! stiffness k by 10⁴ leaves the default protocol's step counts and its dimensionless results
+//! where they were, because every duration is in wave transits, the tangential spring and the
+//! damping are fractions of each contact's bond stiffness and critical damping, and the loading
+//! rate is a number of transits per bond strain.
+
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::{tempdir, vspec_json};
+
+fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
+}
+
+/// Cures `packed` with `k_mpa`, then runs compression and tension with their defaults.
+fn cure_and_load(d: &Path, packed: &str, k_mpa: &str) -> (Value, Value, Value) {
+    let cured = vspec_json(d, &["cure", packed, "--k-mpa", k_mpa]);
+    let id = cured["id"].as_str().unwrap().to_string();
+    let run = |kind: &str| {
+        let file = d.join(format!("{kind}.toml"));
+        std::fs::write(&file, format!("kind = \"{kind}\"\n")).unwrap();
+        vspec_json(d, &["load", &id, "--case", file.to_str().unwrap()])
+    };
+    (cured, run("compression"), run("tension"))
+}
+
+#[test]
+fn raising_k_by_ten_thousand_keeps_the_steps_and_the_dimensionless_results() {
+    let dir = tempdir();
+    let d = dir.path();
+    let agg = vspec_json(
+        d,
+        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
+    );
+    let packed = vspec_json(
+        d,
+        &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30", "--seed", "3"],
+    );
+    let packed = packed["id"].as_str().unwrap();
+    let (c1, p1, t1) = cure_and_load(d, packed, "1000");
+    let (c2, p2, t2) = cure_and_load(d, packed, "1e7");
+    // The time step shrinks as k^(−1/2), and so does every duration.
+    let dt_ratio = num(&c1, "dt_ms") / num(&c2, "dt_ms");
+    assert!((dt_ratio / 100.0 - 1.0).abs() < 1e-9, "dt ratio {dt_ratio}");
+    for (a, b, what) in [(&c1, &c2, "cure"), (&p1, &p2, "compression"), (&t1, &t2, "tension")] {
+        let ratio = num(b, "steps") / num(a, "steps");
+        assert!((0.75..=1.25).contains(&ratio), "{what}: {} vs {} steps", a["steps"], b["steps"]);
+    }
+    // Stresses and moduli scale with k; strains, ν and strength ratios do not.
+    let rel = |a: f64, b: f64| (a / b - 1.0).abs();
+    // Tension peaks sharply. Compression on 203 spheres has a plateau of ±5 % stress jumps, on
+    // which the highest sample lies anywhere (3.7 % or 4.9 % gauge strain), so its strain at
+    // the peak is no measure of scale.
+    let (e1, e2) = (num(&t1, "strain_at_peak"), num(&t2, "strain_at_peak"));
+    assert!(rel(e1, e2) < 0.1, "tension: ε at peak {e1} vs {e2}");
+    for (a, b, what) in [(&p1, &p2, "compression"), (&t1, &t2, "tension")] {
+        let (n1, n2) = (num(a, "poisson_ratio"), num(b, "poisson_ratio"));
+        assert!((n1 - n2).abs() < 0.03, "{what}: ν {n1} vs {n2}");
+        let (s1, s2) =
+            (num(a, "peak_stress_mpa") / num(a, "e_mpa"), num(b, "peak_stress_mpa") / num(b, "e_mpa"));
+        assert!(rel(s1, s2) < 0.05, "{what}: f/E {s1} vs {s2}");
+    }
+    let ratio = |p: &Value, t: &Value| num(p, "peak_stress_mpa") / num(t, "peak_stress_mpa");
+    assert!(
+        rel(ratio(&p1, &t1), ratio(&p2, &t2)) < 0.05,
+        "f_c/f_t {} vs {}",
+        ratio(&p1, &t1),
+        ratio(&p2, &t2)
+    );
+}
