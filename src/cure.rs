@@ -195,6 +195,13 @@ impl CureParams {
         h_mm / self.wave_speed_mm_per_ms(d, m)
     }
 
+    /// The duration of the κ ramp, ms, on a specimen whose transit is `transit_ms` at this
+    /// material's k and whose packing stiffness is `pack_k_mpa`: the ramp runs at the packing k,
+    /// whose transit is √(k/k_pack) times longer.
+    pub fn ramp_ms_at(&self, pack_k_mpa: f64, transit_ms: f64) -> f64 {
+        self.ramp_ms.unwrap_or(self.ramp_transits * transit_ms * (self.k_mpa / pack_k_mpa).sqrt())
+    }
+
     /// The phases' durations (stiffen, ramp, hold, relax), ms, for one transit of `transit_ms`.
     pub fn phases_ms(&self, transit_ms: f64) -> [f64; 4] {
         let of = |ms: Option<f64>, n: f64| ms.unwrap_or(n * transit_ms);

@@ -191,7 +191,7 @@ pub fn store_cured(
             shape_name(&formwork),
             p.k_mpa,
             p.kappa,
-            p.phases_ms(report.transit_ms)[1],
+            p.ramp_ms_at(packed_meta.params.k_mpa, report.transit_ms),
             report.contacts_after,
             report.contacts_lost,
             report.keeps_shape
