@@ -356,9 +356,8 @@ pub fn cure_with(
     // One transit of the packed height.
     let (bottom, top) = packed.extent(2);
     let transit_ms = p.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
-    let soft_transit_ms = soft.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
     let [stiffen_ms, _, hold_ms, relax_ms] = p.phases_ms(transit_ms);
-    let ramp_ms = soft.phases_ms(soft_transit_ms)[1];
+    let ramp_ms = p.ramp_ms_at(pack_k_mpa, transit_ms);
     let steps_of = |ms: f64, dt: f64| (ms / dt).round() as u64;
     let (n_ramp, n_stiffen) = (steps_of(ramp_ms, dt_soft), steps_of(stiffen_ms, dt));
     let (n_hold, n_relax) = (steps_of(hold_ms, dt), steps_of(relax_ms, dt));

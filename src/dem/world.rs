@@ -363,7 +363,7 @@ impl<L: NormalLaw> World<L> {
             self.wall_tang = old;
             return Err(Error::invalid(
                 "wall kt",
-                t.kt_n_per_mm,
+                format!("{} N/mm + {} k_b", t.kt_n_per_mm, t.kt_ratio),
                 format!("a spring that keeps Δt ≤ {dt_max:.3e} ms"),
             ));
         }

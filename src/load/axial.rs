@@ -179,34 +179,18 @@ impl LoadCase for Axial {
             Some(saved) => saved,
             None => {
                 let mut rig = Rig::new(state, on.cure, on.area_mm2, a.loading, a.compression, a.mu_plate)?;
-                rig.settle(a.settle_peaks, 200_000)?;
                 let speed = match (a.strain_rate_per_ms, a.platen_speed_mm_per_ms) {
                     (Some(rate), _) => rate * rig.h0,
                     (None, Some(speed)) => speed,
                     (None, None) => scale_free_speed(on, a.transits_per_bond_strain),
                 };
-                let every = ((a.max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
-                let mut series = Vec::new();
-                let branch = Monotonic::start(
-                    &mut rig,
-                    speed,
-                    a.start_strain,
-                    a.max_strain,
-                    a.stop_fraction,
-                    &mut series,
-                    every,
-                )?;
+                let end = (a.max_strain, a.stop_fraction);
+                let (series, branch) =
+                    Monotonic::begin(&mut rig, a.settle_peaks, speed, a.start_strain, end)?;
                 (rig, series, branch)
             }
         };
-        let ended_by = loop {
-            if ckpt.due(branch.step) {
-                ckpt.save(branch.step, &(&rig, &series, &branch))?;
-            }
-            if let Some(why) = branch.advance(&mut rig, &mut series, progress, &mut |_| Ok(()))? {
-                break why;
-            }
-        };
+        let ended_by = branch.run(&mut rig, &mut series, progress, ckpt)?;
         let (report, out) = finish_axial(state, rig, series, self.kind(), ended_by, start);
         Ok(out.with(Box::new(report)))
     }
@@ -315,19 +299,7 @@ pub(super) fn finish_axial(
     let last = *series.last().unwrap_or(&at_peak);
     let n = state.len();
     let report = AxialReport {
-        common: Common {
-            kind: kind.to_string(),
-            count: n,
-            h0_mm: rig.h0,
-            area_mm2: rig.area,
-            bonds_before: state.bonds().len(),
-            broken: rig.world.diagnostics().broken,
-            ended_by: ended_by.to_string(),
-            t_end_ms: last.t_ms,
-            dt_ms: rig.dt(),
-            steps: rig.world.diagnostics().steps,
-            wall_s: start.elapsed().as_secs_f64(),
-        },
+        common: rig.common(kind, (n, state.bonds().len()), rig.area, (ended_by, last.t_ms), start),
         peak_stress_mpa: at_peak.stress_mpa,
         strain_at_peak: finite(at_peak.gauge_strain - series[0].gauge_strain),
         strain_at_peak_platen: at_peak.strain,

@@ -5,8 +5,9 @@
 use serde::{Deserialize, Serialize};
 
 use super::gauge::Gauges;
-use super::{Loading, Progress, Sample, world_of, z_extent};
+use super::{Common, Loading, Progress, Sample, world_of, z_extent};
 use crate::Result;
+use crate::checkpoint::Checkpoints;
 use crate::cure::CureParams;
 use crate::dem::vec3::Vec3;
 use crate::dem::{Tangential, VolumeLaw, Wall, World};
@@ -189,6 +190,31 @@ impl Rig {
         yes.then(|| self.sample())
     }
 
+    /// What every case reports, for a run of kind `kind` on a specimen of `count` particles and
+    /// `bonds_before` bonds (cross-section `area_mm2`) that ended for `ended_by` at `t_end_ms`.
+    pub(super) fn common(
+        &self,
+        kind: &str,
+        (count, bonds_before): (usize, usize),
+        area_mm2: f64,
+        (ended_by, t_end_ms): (&str, f64),
+        start: std::time::Instant,
+    ) -> Common {
+        Common {
+            kind: kind.to_string(),
+            count,
+            h0_mm: self.h0,
+            area_mm2,
+            bonds_before,
+            broken: self.world.diagnostics().broken,
+            ended_by: ended_by.to_string(),
+            t_end_ms,
+            dt_ms: self.dt(),
+            steps: self.world.diagnostics().steps,
+            wall_s: start.elapsed().as_secs_f64(),
+        }
+    }
+
     pub(super) fn loaded(&self) -> Vec<bool> {
         self.low.iter().zip(&self.high).map(|(a, b)| *a || *b).collect()
     }
@@ -211,6 +237,42 @@ pub(super) struct Monotonic {
 }
 
 impl Monotonic {
+    /// Brings `rig` to rest (`settle_peaks` of kinetic damping, see [`Rig::settle`]) and starts the
+    /// branch at `speed` as [`Monotonic::start`] does, sampling about 2,000 times up to
+    /// `max_strain`: the history and the branch.
+    pub(super) fn begin(
+        rig: &mut Rig,
+        settle_peaks: u32,
+        speed: f64,
+        start_strain: f64,
+        (max_strain, stop): (f64, f64),
+    ) -> Result<(Vec<Sample>, Self)> {
+        rig.settle(settle_peaks, 200_000)?;
+        let every = ((max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
+        let mut series = Vec::new();
+        let branch = Self::start(rig, speed, start_strain, max_strain, stop, &mut series, every)?;
+        Ok((series, branch))
+    }
+
+    /// Runs the branch to its end, keeping its place (`(rig, series, branch)`) in `ckpt`; why it
+    /// ended.
+    pub(super) fn run(
+        &mut self,
+        rig: &mut Rig,
+        series: &mut Vec<Sample>,
+        progress: &mut dyn FnMut(&Progress),
+        ckpt: &mut dyn Checkpoints,
+    ) -> Result<&'static str> {
+        loop {
+            if ckpt.due(self.step) {
+                ckpt.save(self.step, &(&*rig, &*series, &*self))?;
+            }
+            if let Some(why) = self.advance(rig, series, progress, &mut |_| Ok(()))? {
+                return Ok(why);
+            }
+        }
+    }
+
     /// Starts the branch: the platens accelerate from rest to `speed` (mm/ms) over the nominal
     /// strain `start_strain`, then load until `max_strain`; the first sample goes into
     /// `series`.

@@ -182,47 +182,22 @@ impl LoadCase for Splitting {
         }
         // The rig's stress is its force over this area: the splitting stress 2F/(π L d).
         let area = std::f64::consts::PI * length * d / 2.0;
-        type Splitting = (Rig, Vec<Sample>, Monotonic);
-        let (mut rig, mut series, mut branch) = match ckpt.resume::<Splitting>() {
+        /// The whole state at the top of a step, as checkpoints keep it.
+        type Running = (Rig, Vec<Sample>, Monotonic);
+        let (mut rig, mut series, mut branch) = match ckpt.resume::<Running>() {
             Some(saved) => saved,
             None => {
-                let mut rig = Rig::with_zones(
-                    &state,
-                    on.cure,
-                    area,
-                    Loading::Glued,
-                    true,
-                    0.0,
-                    low.clone(),
-                    high.clone(),
-                )?;
-                rig.settle(self.settle_peaks, 200_000)?;
+                let mut rig = Rig::with_zones(&state, on.cure, area, Loading::Glued, true, 0.0, low, high)?;
                 let speed = self
                     .platen_speed_mm_per_ms
                     .unwrap_or_else(|| scale_free_speed(on, self.transits_per_bond_strain));
-                let every = ((self.max_strain * d / speed / rig.dt()) as u64 / 2000).max(1);
-                let mut series = Vec::new();
-                let start_strain = 0.02 * self.max_strain;
-                let branch = Monotonic::start(
-                    &mut rig,
-                    speed,
-                    start_strain,
-                    self.max_strain,
-                    self.stop_fraction,
-                    &mut series,
-                    every,
-                )?;
+                let (start_strain, end) = (0.02 * self.max_strain, (self.max_strain, self.stop_fraction));
+                let (series, branch) =
+                    Monotonic::begin(&mut rig, self.settle_peaks, speed, start_strain, end)?;
                 (rig, series, branch)
             }
         };
-        let ended_by = loop {
-            if ckpt.due(branch.step) {
-                ckpt.save(branch.step, &(&rig, &series, &branch))?;
-            }
-            if let Some(why) = branch.advance(&mut rig, &mut series, progress, &mut |_| Ok(()))? {
-                break why;
-            }
-        };
+        let ended_by = branch.run(&mut rig, &mut series, progress, ckpt)?;
         let at_peak = series[branch.peak_k];
         let broken_pairs = broken_between(&state.bonds(), &rig.world);
         let x: Vec<Vec3> = rig.world.bodies().iter().map(|b| b.x).collect();
@@ -237,19 +212,13 @@ impl LoadCase for Splitting {
             .count();
         let last = *series.last().unwrap_or(&at_peak);
         let report = SplittingReport {
-            common: Common {
-                kind: "splitting".into(),
-                count: n,
-                h0_mm: d,
-                area_mm2: on.area_mm2,
-                bonds_before: state.bonds().len(),
-                broken: rig.world.diagnostics().broken,
-                ended_by: ended_by.to_string(),
-                t_end_ms: last.t_ms,
-                dt_ms: rig.dt(),
-                steps: rig.world.diagnostics().steps,
-                wall_s: start.elapsed().as_secs_f64(),
-            },
+            common: rig.common(
+                "splitting",
+                (n, state.bonds().len()),
+                on.area_mm2,
+                (ended_by, last.t_ms),
+                start,
+            ),
             splitting_strength_mpa: at_peak.stress_mpa,
             peak_force_n: at_peak.stress_mpa * area,
             diameter_mm: d,
@@ -262,11 +231,10 @@ impl LoadCase for Splitting {
         };
         // Back to the specimen's own axes: (y, z, x) → (x, y, z).
         let x_mm = x.iter().map(|p| [p[2], p[0], p[1]]).collect();
-        let loaded: Vec<bool> = low.iter().zip(&high).map(|(a, b)| *a || *b).collect();
         Ok(Loaded {
             report: Box::new(report),
             series,
-            marks: marks(n, &broken_pairs, &loaded),
+            marks: marks(n, &broken_pairs, &rig.loaded()),
             broken_pairs,
             x_mm,
             spall: None,
