@@ -1,15 +1,20 @@
-//! Curing (paper §5.2): a packed specimen becomes material. In its formwork, the packing
-//! stiffness is brought to the material stiffness, then κ of eq 20 is raised from 0 to its final
-//! value ("a certain, small value is subtracted from the relative contact volume"), which makes
-//! every contact cohesive: it pulls while V_rel < κ and breaks for good when the particles come
-//! apart (V_rel = 0). Then the formwork is stripped and the specimen stands on its base plate
-//! under gravity.
+//! Curing (paper §5.2): a packed specimen becomes material. In its formwork, κ of eq 20 is raised
+//! from 0 to its final value at the packing stiffness ("a certain, small value is subtracted
+//! from the relative contact volume"), which makes every contact cohesive: it pulls while
+//! V_rel < κ and breaks for good when the particles come apart (V_rel = 0). Then the stiffness
+//! is brought from the packing value to the material value, and the formwork is stripped and
+//! the specimen stands on its base plate under gravity.
 //!
-//! Stiffening: k rises linearly in time from the packing value to the material value over
-//! `stiffen_transits` wave transits of the packed height. The equilibrium overlap under a given
-//! load scales as h ∝ k^(−1/2), so the contacts open smoothly as k grows; over many transits
-//! nothing jumps. The κ ramp is linear over `ramp_transits`; `ramp_ms = 0` switches cohesion on
-//! in one step, the paper's Fig. 7 case.
+//! Stiffening is geometric: ln k rises linearly over the steps, and each step's Δt is the
+//! stable step of the k it is at (Δt ∝ k^(−1/2)), so every step advances the same fraction of
+//! the current wave transit and `stiffen_transits` counts transits at the current stiffness.
+//! The self-weight overlaps shrink as k^(−1/2), so most of the specimen's expansion happens in
+//! the first decades of k; a linear ramp in time passes them in a small fraction of one transit
+//! at that k, and the rebound breaks bonds whose strain range √(2κ/3) is smaller than the
+//! overlap (docs/LOAD_CASES.md, "A small κ"). The κ ramp is linear over `ramp_transits`;
+//! `ramp_ms = 0` switches cohesion on in one step, the paper's Fig. 7 case.
+
+mod stiffening;
 
 use std::time::Instant;
 
@@ -21,6 +26,8 @@ use crate::dem::{NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams, sta
 use crate::geometry::formwork::Formwork;
 use crate::specimen::{RigidFit, State, rigid_fit};
 use crate::{Error, Result};
+use stiffening::fluid;
+pub use stiffening::{Stiffening, bonding_k_mpa, overlap_95};
 
 /// The curing protocol. Every field goes into the recipe. Its scales follow from the law, so
 /// that the protocol does the same at any k (docs/ENGINE.md, "Scale-free protocols"): durations
@@ -33,8 +40,17 @@ pub struct CureParams {
     pub k_mpa: f64,
     /// The final κ of eq 20 (dimensionless, a relative contact volume, > 0). Default 1e-4.
     pub kappa: f64,
-    /// Duration of the linear stiffness ramp from the packing k, wave transits. Default 25.
+    /// Duration of the geometric stiffness ramp from the bonding k to the material k, wave
+    /// transits counted at the current k (ln k rises linearly over the steps). Default 25.
     pub stiffen_transits: f64,
+    /// The stiffness at which the bonds form, MPa: the packing is stiffened to it, unbonded, in
+    /// its formwork before the κ ramp (over `prestiffen_transits`). Default: none, which is the
+    /// packing's k or, for a small κ, the k at which the packing's overlaps come down to a bond's
+    /// rest overlap (see [`bonding_k_mpa`]).
+    pub bond_k_mpa: Option<f64>,
+    /// Duration of the geometric stiffening from the packing k to the bonding k, wave transits
+    /// counted at the current k (none when the two are equal). Default 25.
+    pub prestiffen_transits: f64,
     /// Duration of the linear κ ramp, wave transits (0: abrupt activation). Default 50.
     pub ramp_transits: f64,
     /// Settling time in the formwork after the κ ramp, wave transits. Default 25.
@@ -42,7 +58,7 @@ pub struct CureParams {
     /// Free-standing time on the base plate after stripping, over which the shape is checked,
     /// wave transits. Default 50.
     pub relax_transits: f64,
-    /// The stiffening time in ms instead of transits. Default: none.
+    /// The stiffening time in ms instead of transits (the same geometric ramp). Default: none.
     pub stiffen_ms: Option<f64>,
     /// The κ ramp in ms instead of transits (0: abrupt activation, Fig. 7). Default: none.
     pub ramp_ms: Option<f64>,
@@ -81,6 +97,8 @@ impl Default for CureParams {
             k_mpa: 1000.0,
             kappa: 1e-4,
             stiffen_transits: 25.0,
+            bond_k_mpa: None,
+            prestiffen_transits: 25.0,
             ramp_transits: 50.0,
             hold_transits: 25.0,
             relax_transits: 50.0,
@@ -121,6 +139,7 @@ impl CureParams {
         }
         for (name, v) in [
             ("stiffen-transits", self.stiffen_transits),
+            ("prestiffen-transits", self.prestiffen_transits),
             ("ramp-transits", self.ramp_transits),
             ("hold-transits", self.hold_transits),
             ("relax-transits", self.relax_transits),
@@ -136,6 +155,9 @@ impl CureParams {
             if let Some(v) = v {
                 check(name, v, "ms", false)?;
             }
+        }
+        if let Some(k) = self.bond_k_mpa {
+            check("bond-k-mpa", k, "MPa", true)?;
         }
         check("damping-ratio", self.damping_ratio, "", false)?;
         check("damping-ratio-t", self.damping_ratio_t, "", false)?;
@@ -196,21 +218,23 @@ impl CureParams {
     }
 
     /// The duration of the κ ramp, ms, on a specimen whose transit is `transit_ms` at this
-    /// material's k and whose packing stiffness is `pack_k_mpa`: the ramp runs at the packing k,
-    /// whose transit is √(k/k_pack) times longer.
-    pub fn ramp_ms_at(&self, pack_k_mpa: f64, transit_ms: f64) -> f64 {
-        self.ramp_ms.unwrap_or(self.ramp_transits * transit_ms * (self.k_mpa / pack_k_mpa).sqrt())
+    /// material's k, the ramp running at `bond_k_mpa`, whose transit is √(k/k_bond) times longer.
+    pub fn ramp_ms_at(&self, bond_k_mpa: f64, transit_ms: f64) -> f64 {
+        self.ramp_ms.unwrap_or(self.ramp_transits * transit_ms * (self.k_mpa / bond_k_mpa).sqrt())
     }
 
-    /// The phases' durations (stiffen, ramp, hold, relax), ms, for one transit of `transit_ms`.
-    pub fn phases_ms(&self, transit_ms: f64) -> [f64; 4] {
+    /// The stiffness at which the bonds form on a packing of stiffness `pack_k_mpa` whose
+    /// contacts overlap `s95` (the 95th percentile of h/d_min over its contacts): `bond_k_mpa`
+    /// if given, else [`bonding_k_mpa`].
+    pub fn bond_k_at(&self, pack_k_mpa: f64, s95: f64) -> f64 {
+        self.bond_k_mpa.unwrap_or_else(|| bonding_k_mpa(pack_k_mpa, s95, self.kappa))
+    }
+
+    /// The durations of the hold and the free standing, ms, for one transit of `transit_ms` (the
+    /// ramp's is [`CureParams::ramp_ms_at`], the stiffening's [`Stiffening::ms`]).
+    pub fn hold_and_relax_ms(&self, transit_ms: f64) -> [f64; 2] {
         let of = |ms: Option<f64>, n: f64| ms.unwrap_or(n * transit_ms);
-        [
-            of(self.stiffen_ms, self.stiffen_transits),
-            of(self.ramp_ms, self.ramp_transits),
-            of(self.hold_ms, self.hold_transits),
-            of(self.relax_ms, self.relax_transits),
-        ]
+        [of(self.hold_ms, self.hold_transits), of(self.relax_ms, self.relax_transits)]
     }
 }
 
@@ -268,6 +292,12 @@ pub struct CureReport {
     /// One wave transit of the packed height at the chain wave speed, ms (the unit of the phases).
     #[serde(default)]
     pub transit_ms: f64,
+    /// The stiffness at which the bonds formed, MPa (see [`bonding_k_mpa`]).
+    #[serde(default)]
+    pub bond_k_mpa: f64,
+    /// The packing's relative overlap h/d_min, 95th percentile over its contacts.
+    #[serde(default)]
+    pub overlap_95: f64,
     /// Steps taken.
     pub steps: u64,
     /// Wall-clock time, s.
@@ -277,7 +307,7 @@ pub struct CureReport {
 /// Progress of a cure, for a progress bar.
 #[derive(Debug, Clone, Copy)]
 pub struct Progress {
-    /// The phase: `stiffen`, `ramp`, `hold`, `stand`.
+    /// The phase: `prestiffen`, `ramp`, `stiffen`, `hold`, `stand`.
     pub phase: &'static str,
     /// Simulated time, ms.
     pub t_ms: f64,
@@ -307,6 +337,10 @@ struct Curing {
     world: World<VolumeLaw>,
     /// Steps taken.
     t: u64,
+    /// The stiffness at which the bonds form, MPa.
+    bond_k_mpa: f64,
+    /// The packing's relative overlap, 95th percentile.
+    overlap_95: f64,
     contacts_before: usize,
     z_before: f64,
     r_before: f64,
@@ -346,26 +380,14 @@ pub fn cure_with(
     let start = Instant::now();
     let n = packed.len();
     let d_min = packed.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
-    // The bonds form in the packing's soft state and the material then stiffens, so that the
-    // bond network is the packing's whatever k (docs/ENGINE.md, "Scale-free protocols"): the
-    // ramp runs at the packing k with its own step and transit, the rest at the material's.
-    let soft = CureParams { k_mpa: pack_k_mpa, ..*p };
-    let (dt_soft, dt) = (soft.dt_ms(&packed.d_mm, &packed.m_g), p.dt_ms(&packed.d_mm, &packed.m_g));
+    // The bonds form in the packing's soft state (stiffened first only as far as a small κ
+    // needs) and the material then stiffens, so that the bond network is the packing's whatever
+    // k (docs/ENGINE.md, "Scale-free protocols"): the ramp runs at the bonding k with its own
+    // step and transit, the stiffenings step at the k they are at, the rest at the material's.
+    let dt_at_k = |k_mpa: f64| CureParams { k_mpa, ..*p }.dt_ms(&packed.d_mm, &packed.m_g);
+    let (dt_soft, dt) = (dt_at_k(pack_k_mpa), dt_at_k(p.k_mpa));
     let material = p.law();
     let law_at = |k_mpa: f64| VolumeLaw { k_mpa, ..material };
-    // One transit of the packed height.
-    let (bottom, top) = packed.extent(2);
-    let transit_ms = p.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
-    let [stiffen_ms, _, hold_ms, relax_ms] = p.phases_ms(transit_ms);
-    let ramp_ms = p.ramp_ms_at(pack_k_mpa, transit_ms);
-    let steps_of = |ms: f64, dt: f64| (ms / dt).round() as u64;
-    let (n_ramp, n_stiffen) = (steps_of(ramp_ms, dt_soft), steps_of(stiffen_ms, dt));
-    let (n_hold, n_relax) = (steps_of(hold_ms, dt), steps_of(relax_ms, dt));
-    // Phase ends, in steps: ramp | stiffen | hold | strip and stand.
-    let (stiffen_at, hold_at, strip_at) = (n_ramp, n_ramp + n_stiffen, n_ramp + n_stiffen + n_hold);
-    let end = strip_at + n_relax;
-    let total_ms = ramp_ms + stiffen_ms + hold_ms + relax_ms;
-    let t_ms = |t: u64| t.min(n_ramp) as f64 * dt_soft + t.saturating_sub(n_ramp) as f64 * dt;
     let mut run = match ckpt.resume::<Curing>() {
         Some(run) => run,
         None => {
@@ -387,9 +409,16 @@ pub fn cure_with(
             if !p.rotations {
                 world.freeze_rotations();
             }
+            // Before the bonds form the packing rearranges as a fluid would: without friction
+            // (with it, sticking contacts hold the grains while the overlaps relax, and a third
+            // of the contacts open; docs/LOAD_CASES.md, "A small κ").
+            world.set_tangential(fluid(p))?;
+            let s95 = overlap_95(&State::of_world(&world));
             Curing {
                 world,
                 t: 0,
+                bond_k_mpa: p.bond_k_at(pack_k_mpa, s95),
+                overlap_95: s95,
                 contacts_before: 0,
                 z_before: 0.0,
                 r_before: 0.0,
@@ -400,6 +429,38 @@ pub fn cure_with(
                 spent_s: 0.0,
             }
         }
+    };
+    let bond_k = run.bond_k_mpa;
+    let dt_bond = dt_at_k(bond_k);
+    // One transit of the packed height at the material's k, and the steps one takes at any k.
+    let (bottom, top) = packed.extent(2);
+    let transit_ms = p.transit_ms(top - bottom, &packed.d_mm, &packed.m_g);
+    let steps_per_transit = transit_ms / dt;
+    let [hold_ms, relax_ms] = p.hold_and_relax_ms(transit_ms);
+    let ramp_ms = p.ramp_ms_at(bond_k, transit_ms);
+    let steps_of = |ms: f64, dt: f64| (ms / dt).round() as u64;
+    let prestiffening = if bond_k == pack_k_mpa {
+        Stiffening { k0_mpa: pack_k_mpa, k1_mpa: bond_k, steps: 0, dt0_ms: dt_soft }
+    } else {
+        Stiffening::over_transits(pack_k_mpa, bond_k, dt_soft, p.prestiffen_transits, steps_per_transit)
+    };
+    let stiffening = match p.stiffen_ms {
+        Some(ms) => Stiffening::over_ms(bond_k, p.k_mpa, dt_bond, ms),
+        None => Stiffening::over_transits(bond_k, p.k_mpa, dt_bond, p.stiffen_transits, steps_per_transit),
+    };
+    let (n_pre, n_ramp, n_stiffen) = (prestiffening.steps, steps_of(ramp_ms, dt_bond), stiffening.steps);
+    let (n_hold, n_relax) = (steps_of(hold_ms, dt), steps_of(relax_ms, dt));
+    // Phase ends, in steps: prestiffen | ramp | stiffen | hold | strip and stand.
+    let ramp_at = n_pre;
+    let (stiffen_at, hold_at) = (ramp_at + n_ramp, ramp_at + n_ramp + n_stiffen);
+    let strip_at = hold_at + n_hold;
+    let end = strip_at + n_relax;
+    let total_ms = prestiffening.ms() + ramp_ms + stiffening.ms() + hold_ms + relax_ms;
+    let t_ms = |t: u64| {
+        prestiffening.ms_until(t)
+            + t.saturating_sub(ramp_at).min(n_ramp) as f64 * dt_bond
+            + stiffening.ms_until(t.saturating_sub(stiffen_at))
+            + t.saturating_sub(hold_at) as f64 * dt
     };
     let every = 200;
     loop {
@@ -413,7 +474,10 @@ pub fn cure_with(
         }
         // What happens at the phase ends (they may coincide), then one step of the phase.
         let world = &mut run.world;
-        if t == 0 {
+        if t == ramp_at {
+            world.params.dt_ms = dt_bond;
+            world.set_law(law_at(bond_k))?;
+            world.set_tangential(p.tangential())?;
             let before = State::of_world(world);
             run.contacts_before = before.contacts.len();
             (run.z_before, run.r_before) = moments(&before.x_mm, &before.m_g);
@@ -424,10 +488,10 @@ pub fn cure_with(
         if t == stiffen_at {
             // From here on a contact that forms is not bonded.
             world.params.kappa_new = 0.0;
-            world.params.dt_ms = dt;
         }
         if t == hold_at {
             world.set_law(material)?;
+            world.params.dt_ms = dt;
         }
         if t == strip_at {
             let held = State::of_world(world);
@@ -440,12 +504,17 @@ pub fn cure_with(
         if t == end {
             break;
         }
-        let phase = if t < stiffen_at {
-            world.set_kappa_all(p.kappa * (t + 1) as f64 / n_ramp as f64);
+        let phase = if t < ramp_at {
+            world.params.dt_ms = prestiffening.dt_at(t);
+            world.set_law(law_at(prestiffening.k_at(t + 1)))?;
+            "prestiffen"
+        } else if t < stiffen_at {
+            world.set_kappa_all(p.kappa * (t + 1 - ramp_at) as f64 / n_ramp as f64);
             "ramp"
         } else if t < hold_at {
-            let s = t + 1 - stiffen_at;
-            world.set_law(law_at(pack_k_mpa + (p.k_mpa - pack_k_mpa) * s as f64 / n_stiffen as f64))?;
+            let s = t - stiffen_at;
+            world.params.dt_ms = stiffening.dt_at(s);
+            world.set_law(law_at(stiffening.k_at(s + 1)))?;
             "stiffen"
         } else if t < strip_at {
             "hold"
@@ -486,6 +555,8 @@ pub fn cure_with(
         keeps_shape: max_deformation_mm < 0.01 * d_min,
         dt_ms: dt,
         transit_ms,
+        bond_k_mpa: bond_k,
+        overlap_95: run.overlap_95,
         steps: world.diagnostics().steps,
         wall_s: run.spent_s + start.elapsed().as_secs_f64(),
     };

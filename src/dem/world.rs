@@ -356,13 +356,26 @@ impl<L: NormalLaw> World<L> {
     /// Sets the tangential law of particle–wall contacts (e.g. an oiled, frictionless
     /// formwork); pairs keep theirs. Refuses a spring stiffer than the time step allows.
     pub fn set_wall_tangential(&mut self, t: Tangential) -> Result<()> {
-        let old = self.wall_tang;
+        self.check_spring("wall kt", &t)?;
         self.wall_tang = t;
-        let dt_max = stable_dt(&self.law, &t, self.xr.iter().zip(&self.mass).map(|(p, m)| (p[3], m[0])));
+        Ok(())
+    }
+
+    /// Sets the tangential law of particle pairs (curing rearranges the packing without
+    /// friction before the bonds form). Tangential history is kept only if the world was made
+    /// with a spring. Refuses a spring stiffer than the time step allows.
+    pub fn set_tangential(&mut self, t: Tangential) -> Result<()> {
+        self.check_spring("kt", &t)?;
+        self.tang = t;
+        Ok(())
+    }
+
+    /// Refuses (naming `field`) a tangential spring `t` stiffer than the time step allows.
+    fn check_spring(&self, field: &str, t: &Tangential) -> Result<()> {
+        let dt_max = stable_dt(&self.law, t, self.xr.iter().zip(&self.mass).map(|(p, m)| (p[3], m[0])));
         if self.params.dt_ms > dt_max {
-            self.wall_tang = old;
             return Err(Error::invalid(
-                "wall kt",
+                field,
                 format!("{} N/mm + {} k_b", t.kt_n_per_mm, t.kt_ratio),
                 format!("a spring that keeps Δt ≤ {dt_max:.3e} ms"),
             ));

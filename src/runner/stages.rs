@@ -146,11 +146,13 @@ pub fn store_packed(
 pub fn cure_recipe(packed_id: &str, p: &CureParams) -> Recipe {
     let f = RecipeValue::F64;
     let ms = |v: Option<f64>| f(v.unwrap_or(f64::NAN));
-    Recipe::new("cure", 2)
+    Recipe::new("cure", 3)
         .with("packed", RecipeValue::Str(packed_id.to_string()))
         .with("k_mpa", f(p.k_mpa))
         .with("kappa", f(p.kappa))
         .with("stiffen_transits", f(p.stiffen_transits))
+        .with("bond_k_mpa", ms(p.bond_k_mpa))
+        .with("prestiffen_transits", f(p.prestiffen_transits))
         .with("ramp_transits", f(p.ramp_transits))
         .with("hold_transits", f(p.hold_transits))
         .with("relax_transits", f(p.relax_transits))
@@ -191,7 +193,7 @@ pub fn store_cured(
             shape_name(&formwork),
             p.k_mpa,
             p.kappa,
-            p.ramp_ms_at(packed_meta.params.k_mpa, report.transit_ms),
+            p.ramp_ms_at(report.bond_k_mpa, report.transit_ms),
             report.contacts_after,
             report.contacts_lost,
             report.keeps_shape

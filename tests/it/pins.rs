@@ -29,14 +29,14 @@ const CASES: [(&str, &str); 7] = [
 const PINNED: [(&str, &str); 10] = [
     ("aggregate", "de8244c0272383521be5299edb6f58369d072b547dfcd00559b5eb7d0c09d689"),
     ("packed", "5d9a8df8ffad444630281579aaa564bb72e9a8270e8e510f3238f60abd578bfa"),
-    ("cured", "e924567946d756799d602adc62df4760dd9414923fcd1fb5e698b739f7a2521d"),
-    ("compression", "b981718b3c867b2049f313bb8e84bffb1cf222d07611408364ab41dedb91c552"),
-    ("tension", "24bdc3f9d94e3c38ed73a68ed1fb9404ed90007815fbc5d504e0964e88888c99"),
-    ("drop", "4ac828850816d326e072dfb688aaf085b281b6b16f5cb29290bc676b3694ac09"),
-    ("cyclic", "ed5f4679f8d3924b87af01af8f9894f7787579cb51604f653d394bf53c73996d"),
-    ("triaxial", "5306c4ec10ed56313e0642328b1c98c2614a31c365b6f502cc037ea95d175fab"),
-    ("spall", "e5a3d6795beabedc76d0e46a9f43c5cd80de269e62ec5e60ece898cd6756d3a0"),
-    ("splitting", "a8d98aa62951b7a3364149e5a1579e9ec9b4d049e832542ae94d7aae6e831731"),
+    ("cured", "7044d8a45923f5ded76c6be64bd294694b665d6fb03781a05ff8c6eaca5e5a0f"),
+    ("compression", "d2ba5391172ed3e000d73994bd03be265864ea917c2870b738b1ddc8a790c69a"),
+    ("tension", "ea6751c344376abe57fd3ed5be27bbb79586e470b7f65775510e1d2e92daf8f8"),
+    ("drop", "ae11b17ac42c300c5884efd5aa494cf66225d5f1238bc06213311b3396711022"),
+    ("cyclic", "a7e1e458616525addac3046224c83bd5fa083733a974639a8af3f80a39cbce8f"),
+    ("triaxial", "bf9adef92b6dff8532c26f356f4cf94b0ca677d5ff8fcef08dad9657ecd530f6"),
+    ("spall", "9b82660a3a96441c54d38d25891cd1fcce9f0291746dbeaab661a09a0c16b2a5"),
+    ("splitting", "56e013bec0a61dddc1edfaa810aeb41eac6f5da63277eee135d3b8d59d9b87e9"),
 ];
 
 #[test]

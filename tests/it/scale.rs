@@ -14,6 +14,19 @@ fn num(v: &Value, k: &str) -> f64 {
     v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
 }
 
+/// The 203-sphere B8 cube (cut 4 mm, `cube:30`, seed 3), packed: its id.
+fn tiny_packed(d: &Path) -> String {
+    let agg = vspec_json(
+        d,
+        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
+    );
+    let packed = vspec_json(
+        d,
+        &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30", "--seed", "3"],
+    );
+    packed["id"].as_str().unwrap().to_string()
+}
+
 /// Cures `packed` with `k_mpa`, then runs compression and tension with their defaults.
 fn cure_and_load(d: &Path, packed: &str, k_mpa: &str) -> (Value, Value, Value) {
     let cured = vspec_json(d, &["cure", packed, "--k-mpa", k_mpa]);
@@ -30,15 +43,8 @@ fn cure_and_load(d: &Path, packed: &str, k_mpa: &str) -> (Value, Value, Value) {
 fn raising_k_by_ten_thousand_keeps_the_steps_and_the_dimensionless_results() {
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
-    let packed = vspec_json(
-        d,
-        &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30", "--seed", "3"],
-    );
-    let packed = packed["id"].as_str().unwrap();
+    let packed = tiny_packed(d);
+    let packed = packed.as_str();
     let (c1, p1, t1) = cure_and_load(d, packed, "1000");
     let (c2, p2, t2) = cure_and_load(d, packed, "1e7");
     // The time step shrinks as k^(−1/2), and so does every duration.
@@ -69,4 +75,33 @@ fn raising_k_by_ten_thousand_keeps_the_steps_and_the_dimensionless_results() {
         ratio(&p1, &t1),
         ratio(&p2, &t2)
     );
+}
+
+#[test]
+fn a_small_kappa_keeps_its_bonds_when_the_packing_first_stiffens_without_friction() {
+    // A bond at rest overlaps √(2κ/3) d (2.6e-4 d at κ = 1e-7); the 50 MPa packing's
+    // self-weight overlaps are about ten times that. Bonded there, most of the weakly loaded
+    // bonds open as the material stiffens and the bed springs back; stiffened first (without
+    // friction) to the k at which its overlaps are a bond's, the packing keeps its contacts.
+    let dir = tempdir();
+    let d = dir.path();
+    let packed = tiny_packed(d);
+    let packed = packed.as_str();
+    let usual = vspec_json(d, &["cure", packed]);
+    let small = ["cure", packed, "--k-mpa", "1e6", "--kappa", "1e-7"];
+    let cured = vspec_json(d, &small);
+    // The bonding k follows the rule k_pack (s95 / √(2κ/3))².
+    let rest = (2.0f64 * 1e-7 / 3.0).sqrt();
+    let want = 50.0 * (num(&cured, "overlap_95") / rest).powi(2);
+    assert!((num(&cured, "bond_k_mpa") / want - 1.0).abs() < 1e-9, "{cured}");
+    assert!(num(&cured, "bond_k_mpa") > 1000.0, "{cured}");
+    let lost = num(&cured, "contacts_lost") / (num(&cured, "contacts_after") + num(&cured, "contacts_lost"));
+    assert!(lost < 0.1, "lost share {lost}: {cured}");
+    assert_eq!(cured["keeps_shape"], true, "{cured}");
+    assert!(num(&cured, "contacts_after") > 0.85 * num(&usual, "contacts_after"), "{cured} vs {usual}");
+    // Bonded at the packing's k instead, a third or more of the bonds break.
+    let soft = vspec_json(d, &[&small[..], &["--bond-k-mpa", "50"]].concat());
+    let lost_soft =
+        num(&soft, "contacts_lost") / (num(&soft, "contacts_after") + num(&soft, "contacts_lost"));
+    assert!(lost_soft > 0.3, "lost share {lost_soft}: {soft}");
 }

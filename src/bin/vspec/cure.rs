@@ -26,9 +26,15 @@ pub struct CureArgs {
     /// Duration of the linear κ ramp, wave transits of the packed height [default: 50]
     #[arg(long, value_name = "N")]
     ramp_transits: Option<f64>,
-    /// Duration of the stiffness ramp from the packing k to the material k, transits [default: 25]
+    /// Duration of the geometric stiffness ramp from the bonding k to the material k, transits at the current k [default: 25]
     #[arg(long, value_name = "N")]
     stiffen_transits: Option<f64>,
+    /// Stiffness at which the bonds form, MPa [default: the packing's, or for a small κ the k at which its overlaps come down to √(2κ/3)]
+    #[arg(long, value_name = "MPA")]
+    bond_k_mpa: Option<f64>,
+    /// Duration of the stiffening from the packing k to the bonding k, transits at the current k [default: 25]
+    #[arg(long, value_name = "N")]
+    prestiffen_transits: Option<f64>,
     /// Settling in the formwork after the κ ramp, transits [default: 25]
     #[arg(long, value_name = "N")]
     hold_transits: Option<f64>,
@@ -72,6 +78,8 @@ impl CureArgs {
             k_mpa: self.k_mpa.unwrap_or(d.k_mpa),
             kappa: self.kappa.unwrap_or(d.kappa),
             stiffen_transits: self.stiffen_transits.unwrap_or(d.stiffen_transits),
+            bond_k_mpa: self.bond_k_mpa,
+            prestiffen_transits: self.prestiffen_transits.unwrap_or(d.prestiffen_transits),
             ramp_transits: self.ramp_transits.unwrap_or(d.ramp_transits),
             hold_transits: self.hold_transits.unwrap_or(d.hold_transits),
             relax_transits: self.relax_transits.unwrap_or(d.relax_transits),
