@@ -16,6 +16,7 @@
 
 pub mod aggregate;
 pub mod bench;
+pub mod calibrate;
 pub mod campaign;
 pub mod cavalieri;
 pub mod checkpoint;

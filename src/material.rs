@@ -124,6 +124,34 @@ pub fn find(name: &str) -> Result<Material> {
         })
 }
 
+/// A calibration shipped with vspec: the contact parameters that `vspec calibrate --target NAME`
+/// finds with its defaults (B8, cut 2 mm, `cylinder:36`, fill height 151.2 mm, seed 1, μ 0.4),
+/// pinned here bit for bit so that a specimen can be cured as a named concrete without
+/// calibrating first (`vspec cure --material NAME`, `vspec quickstart`). `tests/it/calibrate.rs`
+/// checks that the default specimen cured with them meets the class (docs/MATERIALS.md).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shipped {
+    /// The material's name.
+    pub name: &'static str,
+    /// Material stiffness k, MPa.
+    pub k_mpa: f64,
+    /// κ of eq 20.
+    pub kappa: f64,
+    /// Interparticle friction μ.
+    pub mu: f64,
+}
+
+/// The shipped calibrations (C30/37: 5 trials, 295 s on this project's 2-vCPU machine; E 32,653
+/// MPa, f_ct 2.817 MPa on the calibration specimen).
+pub const SHIPPED: [Shipped; 1] =
+    [Shipped { name: "C30/37", k_mpa: 115195558.21427202, kappa: 7.816935314281546e-8, mu: 0.4 }];
+
+/// The shipped calibration of the material `name` (as [`find`] names it), if there is one.
+pub fn shipped(name: &str) -> Option<Shipped> {
+    let m = find(name).ok()?;
+    SHIPPED.iter().copied().find(|s| s.name == m.name)
+}
+
 /// Reads a user material (at most 64 KiB of TOML; `name` defaults to the file's stem).
 pub fn read(path: &Path) -> Result<Material> {
     let text = crate::files::read_text_at_most(path, "material", 1 << 16)?;

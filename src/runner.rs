@@ -7,7 +7,9 @@
 //! - [`loads`]: load cases and their results.
 //! - [`pictures`]: the PNG and VTK files of a result.
 //! - [`checkpoints`]: the files that let a killed run resume.
+//! - [`calibration`]: calibrating to a named concrete, trial by stored trial.
 
+pub mod calibration;
 pub mod checkpoints;
 pub mod loads;
 pub mod pictures;
@@ -22,6 +24,7 @@ use crate::objects::specimen::{SpecimenMeta, SpecimenState};
 pub use crate::objects::specimen::{shape_name, specimen_spheres};
 use crate::store::canonical::Recipe;
 use crate::store::{GcReport, NewObject, ObjectRecord, Store};
+pub use calibration::{Calibrated, Calibration, calibrate, material_params, shipped_params};
 pub use checkpoints::{Checkpointer, Policy};
 pub use loads::{LoadJob, LoadPair, Matched, case_recipe, match_1d, prepare_load, store_case, store_loaded};
 pub use pictures::picture_path;

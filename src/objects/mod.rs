@@ -4,6 +4,7 @@
 
 pub mod aggregate;
 pub mod case;
+pub mod material;
 pub mod result;
 pub mod specimen;
 

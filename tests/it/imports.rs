@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// What each top-level module may import. Anything not listed is forbidden; a module missing
 /// from the map fails the test, so a new module must take its place here.
-const ALLOWED: [(&str, &[&str]); 23] = [
+const ALLOWED: [(&str, &[&str]); 24] = [
     ("error", &[]),
     ("digest", &["error"]),
     ("rng", &["error"]),
@@ -24,12 +24,26 @@ const ALLOWED: [(&str, &[&str]); 23] = [
     ("pack", &["error", "rng", "dem", "geometry", "checkpoint", "resources", "specimen"]),
     ("cure", &["error", "dem", "geometry", "checkpoint", "specimen", "pack"]),
     ("load", &["error", "files", "dem", "geometry", "checkpoint", "specimen", "cure", "spall1d"]),
+    ("calibrate", &["error", "material"]),
     ("cavalieri", &["error", "geometry"]),
     ("bench", &["error", "rng", "dem", "geometry", "digest"]),
     ("store", &["error", "files", "digest"]),
     (
         "objects",
-        &["error", "store", "dem", "specimen", "aggregate", "pack", "cure", "load", "geometry", "grading"],
+        &[
+            "error",
+            "store",
+            "dem",
+            "specimen",
+            "aggregate",
+            "pack",
+            "cure",
+            "load",
+            "geometry",
+            "grading",
+            "material",
+            "calibrate",
+        ],
     ),
     ("report", &["error", "files", "dem", "specimen", "spall1d"]),
     (
@@ -53,6 +67,8 @@ const ALLOWED: [(&str, &[&str]); 23] = [
             "store",
             "objects",
             "report",
+            "material",
+            "calibrate",
         ],
     ),
     ("campaign", &["error", "files", "load", "runner", "store", "objects"]),

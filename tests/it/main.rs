@@ -3,6 +3,7 @@
 mod aggregate;
 mod bad_input;
 mod bench;
+mod calibrate;
 mod cure;
 mod gauges;
 mod help;

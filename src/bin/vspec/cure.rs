@@ -65,6 +65,10 @@ pub struct CureArgs {
     /// Tangential spring with μ > 0, a fraction of each contact's normal bond stiffness [default: 0.2]
     #[arg(long, value_name = "RATIO")]
     kt_ratio: Option<f64>,
+    /// Cure with a calibrated material's parameters: a stored material's id, or a name (C30/37)
+    /// calibrated in this store or shipped with vspec (see `vspec calibrate`)
+    #[arg(long, value_name = "ID|NAME", conflicts_with_all = ["k_mpa", "kappa", "mu", "kt_ratio"])]
+    material: Option<String>,
     /// Print JSON
     #[arg(long)]
     json: bool,
@@ -138,9 +142,12 @@ pub fn cure_json(s: &runner::Stored) -> Result<serde_json::Value> {
 
 /// Runs `vspec cure`.
 pub fn run(root: &Path, args: CureArgs) -> Result<ExitCode> {
-    let p = args.params();
-    p.validate()?;
     let mut store = crate::open_existing_store(root)?;
+    let p = match &args.material {
+        Some(m) => runner::material_params(&store, m)?.1,
+        None => args.params(),
+    };
+    p.validate()?;
     let s = cure_one(&mut store, &args.id, &p)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&cure_json(&s)?)?);

@@ -2,6 +2,7 @@
 
 mod aggregate;
 mod bench;
+mod calibrate;
 mod cure;
 mod grading;
 mod load;
@@ -54,8 +55,8 @@ pub fn open_existing_store(root: &std::path::Path) -> vspec::Result<Runner> {
 #[derive(Subcommand)]
 enum Command {
     /// The whole pipeline on the default store: a B8 aggregate, three clones on 50 × 50 mm²,
-    /// curing, compression and tension; prints the catalog, the Cavalieri comparison and the
-    /// strength table, and writes the pictures.
+    /// cured as C30/37, compression and tension; prints E, f_ct, f_c and ν beside the class's,
+    /// the catalog, the Cavalieri comparison and the strength table, and writes the pictures.
     Quickstart(quickstart::QuickstartArgs),
     /// The paper's 1D spall model (§2, eqs 1–13): a chain of overlapping segments, its left end
     /// driven by a velocity ramp and then released, integrated with Störmer–Verlet.
@@ -67,6 +68,9 @@ enum Command {
     /// Named concretes: the classes of EN 1992-1-1 and the paper's 1D material.
     #[command(subcommand)]
     Material(material::MaterialCommand),
+    /// Find the contact parameters (k, κ) that give a virtual specimen a named concrete's E
+    /// and f_ct, and store them as a material that `cure --material` uses.
+    Calibrate(calibrate::CalibrateArgs),
     /// Draw an aggregate set from a grading curve (or perturb a stored one) and store it.
     #[command(allow_negative_numbers = true)]
     Aggregate(aggregate::AggregateArgs),
@@ -80,7 +84,7 @@ enum Command {
     /// The Cavalieri check: do clones of one aggregate reach the same fill height? Given load
     /// results, compares the clones' peak stress and modulus instead.
     Compare(pack::CompareArgs),
-    /// Cure a packed specimen: stiffen, ramp κ (cohesion), strip the formwork, stand (§5.2).
+    /// Cure a packed specimen: ramp κ (cohesion), stiffen, strip the formwork, stand (§5.2).
     #[command(allow_negative_numbers = true)]
     Cure(cure::CureArgs),
     /// Run a load case on a cured specimen and store the result (`--help` lists the kinds).
@@ -137,6 +141,7 @@ fn main() -> ExitCode {
         Command::Spall1d(args) => spall1d::run(&root, args),
         Command::Grading(cmd) => grading::run(cmd),
         Command::Material(cmd) => material::run(cmd),
+        Command::Calibrate(args) => calibrate::run(&root, args),
         Command::Aggregate(args) => aggregate::run(&root, args),
         Command::Pack(args) => pack::pack(&root, args),
         Command::Clones(args) => pack::clones(&root, args),

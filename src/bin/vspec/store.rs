@@ -26,6 +26,7 @@ pub enum Kind {
     Specimen,
     Case,
     Result,
+    Material,
 }
 
 impl Kind {
@@ -35,6 +36,7 @@ impl Kind {
             Self::Specimen => "specimen",
             Self::Case => "case",
             Self::Result => "result",
+            Self::Material => "material",
         }
     }
 }
