@@ -322,6 +322,7 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     let dir = tempdir();
     let d = dir.path();
     let q = vspec_json(d, &["quickstart"]);
+    assert_eq!(q["material"]["name"], "C30/37", "{q}");
     let clones = q["clones"].as_object().unwrap();
     assert_eq!(clones.len(), 3);
     for (shape, c) in clones {
@@ -343,11 +344,13 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     // quickstart's (no simulation), the drops are new; a rerun simulates nothing.
     let agg =
         vspec_json(d, &["show", clones["cube"]["packed"].as_str().unwrap()])["meta"]["aggregate"].clone();
-    std::fs::write(d.join("ten.toml"), "kind = \"tension\"\n").unwrap();
+    std::fs::write(d.join("ten.toml"), "kind = \"tension\"\ntransits_per_bond_strain = 150\n").unwrap();
     let camp = d.join("camp.toml");
     std::fs::write(
         &camp,
-        format!("clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"),
+        format!(
+            "clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"
+        ),
     )
     .unwrap();
     let c1 = vspec_json(d, &["campaign", camp.to_str().unwrap()]);
@@ -380,4 +383,5 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     assert!(
         out.status.success() && text.contains("the strength table") && text.contains("same aggregate: yes")
     );
+    assert!(text.contains("beside C30/37") && text.contains("shipped calibration"), "{text}");
 }

@@ -1,4 +1,5 @@
-//! `vspec quickstart`: the whole pipeline on the default store, in about a minute and a half.
+//! `vspec quickstart`: the whole pipeline on the default store, on a calibrated C30/37, in
+//! under three minutes.
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -8,10 +9,8 @@ use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
 use vspec::aggregate::{AggregateParams, Convention, Fill};
-use vspec::cure::CureParams;
 use vspec::geometry::formwork::Formwork;
 use vspec::grading::{GradingCurve, Within};
-use vspec::load::Case;
 use vspec::objects::meta_of;
 use vspec::objects::result::ResultMeta;
 use vspec::objects::specimen::{SpecimenMeta, SpecimenState};
@@ -26,13 +25,17 @@ pub struct QuickstartArgs {
     /// Where the specimen pictures go
     #[arg(long, value_name = "DIR", default_value = "quickstart")]
     out: PathBuf,
-    /// Print JSON: {aggregate, clones: {shape: {packed, cured, compression, tension}}, pictures, wall_s}
+    /// Print JSON: {aggregate, material: {name, k_mpa, kappa, mu}, clones: {shape: {packed, cured, compression, tension}}, pictures, wall_s}
     #[arg(long)]
     json: bool,
 }
 
+/// The concrete the quickstart makes.
+const CLASS: &str = "C30/37";
+
 /// Runs `vspec quickstart`: a B8 aggregate (cut 2 mm, about 2,100 spheres), three clones on a
-/// 50 × 50 mm² section, curing, compression and tension on each; prints the catalog, the
+/// 50 × 50 mm² section cured as C30/37 (vspec's shipped calibration), compression and tension on
+/// each (the calibration's cases); prints the properties beside the class's, the catalog, the
 /// Cavalieri comparison and the strength table, and writes the pictures.
 pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
     let start = Instant::now();
@@ -56,9 +59,15 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
     let agg = runner::store_aggregate(&mut store, &params, fill)?;
     say(&format!("1. aggregate {}: {}", &agg.id[..12], agg.record.summary));
     std::fs::create_dir_all(&args.out)?;
-    let (pack_p, cure_p) = (PackParams::default(), CureParams::default());
-    let compression = Case::of_kind("compression")?;
-    let tension = Case::of_kind("tension")?;
+    let target = vspec::material::find(CLASS)?;
+    let shipped = vspec::material::shipped(CLASS).context("the shipped calibration of C30/37")?;
+    say(&format!(
+        "the material: {CLASS}, vspec's shipped calibration (k {:.4e} MPa, κ {:.4e}, μ {}; vspec calibrate --target {CLASS} finds it)",
+        shipped.k_mpa, shipped.kappa, shipped.mu
+    ));
+    let (pack_p, cure_p) = (PackParams::default(), runner::shipped_params(&shipped));
+    let (tension, compression) = runner::calibration::cases()?;
+    let mut properties = Vec::new();
     let mut clones = serde_json::Map::new();
     let (mut packed_ids, mut result_ids, mut pictures) = (Vec::new(), Vec::new(), Vec::new());
     for shape in ["cube", "cylinder", "prism"] {
@@ -88,18 +97,18 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
             pictures.push(runner::picture_path(&store, &r.id, "stress_strain"));
             pictures.push(runner::picture_path(&store, &r.id, "cracks"));
         }
-        let peak = |s: &runner::Stored| {
+        let number = |s: &runner::Stored, key: &str| {
             meta_of::<ResultMeta>(&s.record, "result", "id")
                 .ok()
-                .and_then(|m| m.number("peak_stress_mpa"))
+                .and_then(|m| m.number(key))
                 .unwrap_or(f64::NAN)
         };
+        let (fc, ft) = (number(&lc, "peak_stress_mpa"), number(&lt, "peak_stress_mpa"));
         say(&format!(
-            "4. {shape}: compression peak {:.4} MPa, tension peak {:.4} MPa (ratio {:.1})",
-            peak(&lc),
-            peak(&lt),
-            peak(&lc) / peak(&lt)
+            "4. {shape}: compression peak {fc:.2} MPa, tension peak {ft:.3} MPa (ratio {:.1})",
+            fc / ft
         ));
+        properties.push((shape, number(&lt, "e_mpa"), ft, fc, number(&lc, "poisson_ratio")));
         packed_ids.push(p.id.clone());
         result_ids.push((lc.id.clone(), lt.id.clone()));
         clones.insert(
@@ -114,6 +123,7 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
             "{}",
             serde_json::to_string_pretty(&json!({
                 "aggregate": agg.id,
+                "material": {"name": CLASS, "k_mpa": shipped.k_mpa, "kappa": shipped.kappa, "mu": shipped.mu},
                 "clones": clones,
                 "pictures": pictures,
                 "wall_s": wall_s,
@@ -121,6 +131,16 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
         );
         return Ok(ExitCode::SUCCESS);
     }
+    println!("\nthe clones beside {CLASS} (EN 1992-1-1, Table 3.1)");
+    println!("{:<10} {:>10} {:>9} {:>9} {:>6}", "", "E MPa", "f_ct MPa", "f_c MPa", "ν");
+    for (shape, e, ft, fc, nu) in &properties {
+        println!("{shape:<10} {e:>10.0} {ft:>9.2} {fc:>9.1} {nu:>6.2}");
+    }
+    println!(
+        "{:<10} {:>10.0} {:>9.2} {:>9.1} {:>6}",
+        CLASS, target.ecm_mpa, target.fctm_mpa, target.fcm_mpa, "0.2"
+    );
+    println!("(E from the gauges in tension; f_c and ν in compression, lubricated platens)");
     println!("\n5. the catalog");
     store::catalog(root, store::CatalogArgs { kind: None, json: false })?;
     println!("\nthe Cavalieri comparison of the packed clones");
