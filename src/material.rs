@@ -141,10 +141,14 @@ pub struct Shipped {
     pub mu: f64,
 }
 
-/// The shipped calibrations (C30/37: 5 trials, 295 s on this project's 2-vCPU machine; E 32,653
-/// MPa, f_ct 2.817 MPa on the calibration specimen).
-pub const SHIPPED: [Shipped; 1] =
-    [Shipped { name: "C30/37", k_mpa: 115195558.21427202, kappa: 7.816935314281546e-8, mu: 0.4 }];
+/// The shipped calibrations, each found by `vspec calibrate --target NAME` with its defaults
+/// (2026-12-17, on this project's 2-vCPU machine; docs/MATERIALS.md lists what each gives).
+pub const SHIPPED: [Shipped; 4] = [
+    Shipped { name: "C20/25", k_mpa: 117934795.79613678, kappa: 5.957571836981495e-8, mu: 0.4 },
+    Shipped { name: "C30/37", k_mpa: 115195558.21427202, kappa: 7.816935314281546e-8, mu: 0.4 },
+    Shipped { name: "C40/50", k_mpa: 101167933.05670965, kappa: 1.112195573166448e-7, mu: 0.4 },
+    Shipped { name: "C50/60", k_mpa: 87112302.34117705, kappa: 1.6018354079398293e-7, mu: 0.4 },
+];
 
 /// The shipped calibration of the material `name` (as [`find`] names it), if there is one.
 pub fn shipped(name: &str) -> Option<Shipped> {
