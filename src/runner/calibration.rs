@@ -108,7 +108,6 @@ pub fn calibrate(run: &mut Runner, c: &Calibration, say: &mut dyn FnMut(&str)) -
         c.target.fct_mpa,
         100.0 * c.target.fct_tol
     ));
-    let mut trials: Vec<Trial> = Vec::new();
     let mut records: Vec<TrialRecord> = Vec::new();
     let (mut k, mut kappa) = calibrate::FIRST;
     let (cured, tension_result) = loop {
@@ -122,7 +121,7 @@ pub fn calibrate(run: &mut Runner, c: &Calibration, say: &mut dyn FnMut(&str)) -
             .map_or(0, |r| r.contacts_lost);
         say(&format!(
             "trial {}: k {:.4e} MPa, κ {:.4e}: E {:.0} MPa ({:+.1} %), f_ct {:.3} MPa ({:+.1} %), {lost} bonds lost in curing{}",
-            trials.len() + 1,
+            records.len() + 1,
             k,
             kappa,
             trial.e_mpa,
@@ -131,15 +130,14 @@ pub fn calibrate(run: &mut Runner, c: &Calibration, say: &mut dyn FnMut(&str)) -
             100.0 * (trial.fct_mpa / c.target.fct_mpa - 1.0),
             if t.already_stored { " (stored)" } else { "" }
         ));
-        trials.push(trial);
         records.push(TrialRecord { trial, specimen: cured.id.clone(), tension: t.id.clone() });
         if trial.meets(&c.target) {
             break (cured, t);
         }
-        if trials.len() == c.max_trials {
+        if records.len() == c.max_trials {
             return Err(Error::invalid(
                 "calibration",
-                format!("{} trials", trials.len()),
+                format!("{} trials", records.len()),
                 format!(
                     "E within {:.0} % and f_ct within {:.0} % of {} (last: E {:.0} MPa, f_ct {:.3} MPa); raise --max-trials",
                     100.0 * c.target.e_tol,
@@ -150,10 +148,11 @@ pub fn calibrate(run: &mut Runner, c: &Calibration, say: &mut dyn FnMut(&str)) -
                 ),
             ));
         }
+        let trials: Vec<Trial> = records.iter().map(|r| r.trial).collect();
         (k, kappa) = calibrate::next(&trials, &c.target);
     };
     let comp = store_loaded(run, &cured.id, &compression, "compression", &mut |_| {})?;
-    let last = *trials.last().expect("a trial");
+    let last = records.last().expect("a trial").trial;
     let achieved = Achieved {
         e_mpa: last.e_mpa,
         fct_mpa: last.fct_mpa,
@@ -198,12 +197,12 @@ pub fn material_params(store: &Store, which: &str) -> Result<(String, CureParams
         let m: MaterialMeta = meta_of(&rec, "material", "material")?;
         return Ok((rec.id, m.params));
     }
-    let want = which.trim().to_ascii_uppercase();
+    // The canonical name of a built-in (C30 is C30/37), else the name as given.
+    let want = crate::material::find(which).map_or_else(|_| which.trim().to_string(), |m| m.name);
     let mut hits = Vec::new();
     for rec in store.list(Some("material"))? {
         let m: MaterialMeta = meta_of(&rec, "material", "material")?;
-        let name = m.material.name.to_ascii_uppercase();
-        if name == want || name.split('/').next() == Some(want.as_str()) {
+        if m.material.name.eq_ignore_ascii_case(&want) {
             hits.push((rec.id.clone(), m.params));
         }
     }

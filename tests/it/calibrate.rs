@@ -117,8 +117,7 @@ fn the_shipped_c30_calibration_meets_the_class_on_the_default_specimen() {
     std::fs::write(&case, "kind = \"tension\"\ntransits_per_bond_strain = 150\n").unwrap();
     let t = vspec_json(d, &["load", cured["id"].as_str().unwrap(), "--case", case.to_str().unwrap()]);
     let c30 = vspec_json(d, &["material", "show", "C30/37"]);
-    let report = if t["report"].is_object() { &t["report"] } else { &t };
-    let e = num(report, &["e_mpa"]) / num(&c30, &["ecm_mpa"]);
-    let ft = num(report, &["peak_stress_mpa"]) / num(&c30, &["fctm_mpa"]);
+    let e = num(&t, &["e_mpa"]) / num(&c30, &["ecm_mpa"]);
+    let ft = num(&t, &["peak_stress_mpa"]) / num(&c30, &["fctm_mpa"]);
     assert!((e - 1.0).abs() <= 0.03 && (ft - 1.0).abs() <= 0.05, "E ratio {e}, f_ct ratio {ft}");
 }
