@@ -24,6 +24,7 @@ use crate::checkpoint::Checkpoints;
 use crate::cure::{CureParams, check};
 use crate::dem::vec3::Vec3;
 use crate::dem::{VolumeLaw, World};
+use crate::spall1d::{AfterRamp, VelocityProgram};
 use crate::specimen::{Mark, State, fragments};
 use crate::{Error, Result};
 
@@ -382,6 +383,8 @@ fn spall_run(
     };
     let frame_every = (steps / 20).max(1);
     let mut released = false;
+    let after = if release { AfterRamp::Release } else { AfterRamp::Hold };
+    let program = VelocityProgram { v_mm_per_ms: v, ramp_ms: ramp, after };
     let d_min = state.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
     let mut striker = c.striker_mass_g.map(|m| (m, v));
     if striker.is_some() {
@@ -394,20 +397,26 @@ fn spall_run(
     if let Some(saved) = ckpt.resume::<Spalling>() {
         (world, out, released, striker, first) = saved;
     }
+    if let (None, 1, Some(v0)) = (striker, first, program.at(0.0)) {
+        // The state at t = 0: a kick (a ramp of 0, released) moves off at V.
+        world.drive_axial(&plate, v0);
+    }
     for step in first..=steps {
         if ckpt.due(step) {
             ckpt.save(step, &(&world, &out, released, striker, step))?;
         }
         let t = step as f64 * dt;
         if striker.is_none() {
-            if t <= ramp || !release {
+            match program.during(t - dt, t) {
                 // The plate drives the end axially only: sideways its particles move freely, as
                 // the bar's own material does (paper Fig. 4, and the 1D model it is set beside).
-                let vp = if ramp > 0.0 { v * (t / ramp).min(1.0) } else { v };
-                world.drive_axial(&plate, vp);
-            } else if !released {
-                world.release(&plate, cure.rotations);
-                released = true;
+                // It is released when the 1D chain's driven segment is (docs/SPALL1D.md).
+                Some(vp) => world.drive_axial(&plate, vp),
+                None if !released => {
+                    world.release(&plate, cure.rotations);
+                    released = true;
+                }
+                None => {}
             }
         }
         world.step()?;

@@ -25,19 +25,33 @@ pub struct VelocityProgram {
 impl VelocityProgram {
     /// The prescribed velocity at time `t_ms`, or `None` once the segment is free.
     pub fn at(&self, t_ms: f64) -> Option<f64> {
-        // A relative tolerance keeps the last ramp step prescribed despite the rounding of n·Δt.
-        if t_ms <= self.ramp_ms * (1.0 + 1e-12) {
-            Some(if self.ramp_ms > 0.0 {
-                self.v_mm_per_ms * (t_ms / self.ramp_ms).min(1.0)
-            } else {
-                self.v_mm_per_ms
-            })
-        } else {
-            match self.after {
-                AfterRamp::Release => None,
-                AfterRamp::Hold => Some(self.v_mm_per_ms),
-            }
-        }
+        self.within_ramp(t_ms).then(|| self.ramp_velocity(t_ms)).or(match self.after {
+            AfterRamp::Release => None,
+            AfterRamp::Hold => Some(self.v_mm_per_ms),
+        })
+    }
+
+    /// The velocity prescribed at the end `t1_ms` of the step that starts at `t0_ms`, or `None`
+    /// when the segment moves freely through that step.
+    ///
+    /// Eqs 10–11 advance the state from t⁰ to t¹. The segment is driven through every step that
+    /// starts within the ramp (t⁰ ≤ T): the step that starts at T ends at V, and the first free
+    /// step is the one from T + Δt (docs/SPALL1D.md, "The release step"). A ramp of 0 with
+    /// release is a kick: the velocity is prescribed at t = 0 only.
+    pub fn during(&self, t0_ms: f64, t1_ms: f64) -> Option<f64> {
+        let kick = self.ramp_ms == 0.0 && self.after == AfterRamp::Release;
+        if self.within_ramp(t0_ms) && !kick { Some(self.ramp_velocity(t1_ms)) } else { self.at(t1_ms) }
+    }
+
+    /// Whether `t_ms` lies within the ramp; a relative tolerance keeps the step that starts at
+    /// T inside despite the rounding of n·Δt.
+    fn within_ramp(&self, t_ms: f64) -> bool {
+        t_ms <= self.ramp_ms * (1.0 + 1e-12)
+    }
+
+    /// The ramp's velocity at `t_ms`, held at V after it.
+    fn ramp_velocity(&self, t_ms: f64) -> f64 {
+        if self.ramp_ms > 0.0 { self.v_mm_per_ms * (t_ms / self.ramp_ms).min(1.0) } else { self.v_mm_per_ms }
     }
 }
 
@@ -272,6 +286,12 @@ impl Chain {
         (self.left.and_then(|p| p.at(t_ms)), self.right.and_then(|p| p.at(t_ms)))
     }
 
+    /// Velocities of the left and right end prescribed through the step from `t0` to `t1`
+    /// (see [`VelocityProgram::during`]).
+    fn prescribed_during(&self, t0: f64, t1: f64) -> (Option<f64>, Option<f64>) {
+        (self.left.and_then(|p| p.during(t0, t1)), self.right.and_then(|p| p.during(t0, t1)))
+    }
+
     /// Material position of bond `b` in the undeformed bar: the middle of its overlap, mm.
     fn bond_position_mm(&self, b: usize) -> f64 {
         (b + 1) as f64 * self.c.s0_mm + 0.5 * self.c.lambda0 * self.c.a_mm
@@ -329,7 +349,7 @@ impl Chain {
         let dt = self.dt;
         let m = self.c.m_s_g;
         let t1 = (self.step + 1) as f64 * dt;
-        let (pl, pr) = self.prescribed(t1);
+        let (pl, pr) = self.prescribed_during(self.step as f64 * dt, t1);
         let driven = |i: usize| match (i, pl, pr) {
             (0, Some(v), _) => Some(v),
             (i, _, Some(v)) if i == n - 1 => Some(v),

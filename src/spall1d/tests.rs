@@ -194,3 +194,25 @@ fn series_holds_every_segment_at_every_sample() {
     assert!((s.t_ms[10 * p.n] - 0.1).abs() < 1e-12);
     assert_eq!(s.segment[p.n - 1], (p.n - 1) as u32);
 }
+
+#[test]
+fn the_driven_segment_is_released_on_the_first_step_that_starts_after_the_ramp() {
+    // Table 1's ramp: 1420 steps of 2.5e-4 ms. docs/SPALL1D.md, "The release step".
+    let p = VelocityProgram { v_mm_per_ms: 3.0, ramp_ms: 0.355, after: AfterRamp::Release };
+    let dt = 0.00025;
+    let step = |n: u64| p.during(n as f64 * dt, (n + 1) as f64 * dt);
+    assert_eq!(step(0), Some(3.0 * dt / 0.355));
+    assert!((step(1419).unwrap() - 3.0).abs() < 1e-12, "the step to T ends at V");
+    assert_eq!(step(1420), Some(3.0), "the step that starts at T is driven and ends at V");
+    assert_eq!(step(1421), None, "the step from T + Δt is free");
+    // A rounding of n·Δt just above T does not move the release: 3550 × 1e-4 > 0.355 in binary.
+    let (n, fine) = (3550_u32, 0.0001);
+    assert!(f64::from(n) * fine > 0.355);
+    assert_eq!(p.during(f64::from(n) * fine, f64::from(n + 1) * fine), Some(3.0));
+    // Held, it stays at V; a ramp of 0 released is a kick: V at t = 0, free from the first step.
+    let held = VelocityProgram { after: AfterRamp::Hold, ..p };
+    assert_eq!(held.during(1.0, 1.0 + dt), Some(3.0));
+    let kick = VelocityProgram { ramp_ms: 0.0, ..p };
+    assert_eq!(kick.at(0.0), Some(3.0));
+    assert_eq!(kick.during(0.0, dt), None);
+}

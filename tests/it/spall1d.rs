@@ -34,9 +34,11 @@ fn defaults_give_a_few_large_fragments_and_the_first_crack_at_the_reference_plac
     }
     assert!((f(&c["dt_crit_ms"]) - 2.5533e-4).abs() < 5e-9);
     assert_eq!(v["steps"], 28_000);
+    // The reference implementation's regression target (docs/REFERENCE.md §1.6–1.7): bond 85
+    // at 0.37775 ms, to the step.
     let first = &v["cracks"][0];
-    assert!((70.0..=90.0).contains(&f(&first["x_mm"])), "first crack at {}", first["x_mm"]);
-    assert!((0.37..=0.38).contains(&f(&first["t_ms"])), "first crack at {} ms", first["t_ms"]);
+    assert_eq!(first["bond"], 85, "first crack {first}");
+    assert!((f(&first["t_ms"]) - 0.37775).abs() < 1e-9, "first crack at {} ms", first["t_ms"]);
     let sizes: Vec<u64> =
         v["fragment_sizes"].as_array().unwrap().iter().map(|s| s.as_u64().unwrap()).collect();
     assert_eq!(sizes.iter().sum::<u64>(), 200);
