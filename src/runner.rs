@@ -8,10 +8,12 @@
 //! - [`pictures`]: the PNG and VTK files of a result.
 //! - [`checkpoints`]: the files that let a killed run resume.
 //! - [`calibration`]: calibrating to a named concrete, trial by stored trial.
+//! - [`nominal`]: specimens poured to their nominal height.
 
 pub mod calibration;
 pub mod checkpoints;
 pub mod loads;
+pub mod nominal;
 pub mod pictures;
 pub mod stages;
 
@@ -27,6 +29,7 @@ use crate::store::{GcReport, NewObject, ObjectRecord, Store};
 pub use calibration::{Calibrated, Calibration, calibrate, material_params, shipped_params};
 pub use checkpoints::{Checkpointer, Policy};
 pub use loads::{LoadJob, LoadPair, Matched, case_recipe, match_1d, prepare_load, store_case, store_loaded};
+pub use nominal::{Nominal, pour_to_height};
 pub use pictures::picture_path;
 pub use stages::*;
 

@@ -131,6 +131,24 @@ fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
         (vec![s("pack"), s("--aggregate"), s("zz"), s("--formwork"), s("cube:30")], "id"),
         (vec![s("pack"), s("--aggregate"), packed.clone(), s("--formwork"), s("cube:30")], "aggregate"),
         (vec![s("pack"), s("--aggregate"), agg.clone(), s("--formwork"), s("cube:-1")], "formwork"),
+        (vec![s("pack"), s("--grading"), s("B8"), s("--formwork"), s("cylinder:40")], "height-mm"),
+        (
+            vec![
+                s("pack"),
+                s("--grading"),
+                s("B8"),
+                s("--formwork"),
+                s("cube:40"),
+                s("--height-mm"),
+                s("-5"),
+            ],
+            "height-mm",
+        ),
+        (vec![s("pack"), s("--grading"), s("Q9"), s("--formwork"), s("cube:40")], "Q9"),
+        (
+            vec![s("pack"), s("--grading"), s("B8"), s("--cut-mm"), s("99"), s("--formwork"), s("cube:40")],
+            "cut",
+        ),
         (
             vec![
                 s("pack"),

@@ -243,3 +243,38 @@ fn a_packed_specimen_exports_to_vtk_for_paraview() {
     );
     assert_eq!((again["id"].as_str(), again["already_stored"].as_bool()), (Some(id), Some(true)));
 }
+
+#[test]
+fn a_set_drawn_for_the_formwork_fills_it_to_its_nominal_height() {
+    let dir = tempdir();
+    // docs/PACKING.md, "Nominal height": within D_max/2 of the height, D_max = 8 mm for B8.
+    let args = ["pack", "--grading", "B8", "--cut-mm", "4", "--formwork", "cube:40", "--aggregate-seed", "3"];
+    let cube = vspec_json(dir.path(), &args);
+    let h = cube["fill_height_mm"].as_f64().unwrap();
+    assert!((h - 40.0).abs() <= 4.0, "a cube:40 filled to {h} mm");
+    assert!((cube["h_over_d"].as_f64().unwrap() - h / 40.0).abs() < 1e-12);
+    let passes = cube["nominal"]["passes"].as_array().unwrap();
+    assert_eq!(passes.last().unwrap()["packed"], cube["id"]);
+    // The draw is the ordinary seeded, mass-correct one: its sphere volume is φ·A·H.
+    let agg = passes.last().unwrap()["aggregate"].as_str().unwrap();
+    let shown = vspec_json(dir.path(), &["show", agg]);
+    let a = &shown["meta"]["analysis"];
+    let phi = passes.last().unwrap()["phi"].as_f64().unwrap();
+    let target = phi * 40.0 * 40.0 * 40.0;
+    let got = a["volume_mm3"].as_f64().unwrap();
+    assert!(got >= target && got < target + 4.0 / 3.0 * std::f64::consts::PI * 64.0, "{got} vs {target}");
+    // A rerun computes nothing.
+    let again = vspec_json(dir.path(), &args);
+    assert_eq!(again["id"], cube["id"]);
+    assert_eq!(again["already_stored"], true);
+    // A cylinder says how tall; a taller one is filled to it too.
+    let err =
+        vspec_fails(dir.path(), &["pack", "--grading", "B8", "--cut-mm", "4", "--formwork", "cylinder:40"]);
+    assert!(err.contains("height-mm") && err.contains("cylinder:40"), "{err}");
+    let tall = vspec_json(
+        dir.path(),
+        &["pack", "--grading", "B8", "--cut-mm", "4", "--formwork", "cylinder:40", "--height-mm", "70"],
+    );
+    let h = tall["fill_height_mm"].as_f64().unwrap();
+    assert!((h - 70.0).abs() <= 4.0, "a cylinder:40 filled to {h} mm of 70");
+}

@@ -86,12 +86,25 @@ impl ProtocolArgs {
 #[derive(Args)]
 pub struct PackArgs {
     /// The stored aggregate (id or unique prefix)
-    #[arg(long, value_name = "ID")]
-    aggregate: String,
+    #[arg(long, value_name = "ID", required_unless_present = "grading")]
+    aggregate: Option<String>,
     /// cube:A, box:WxD, cylinder:D, prism:regular:N:SIDE or prism:poly:x1,y1;x2,y2;… (mm),
     /// optionally :H for a fixed height
     #[arg(long, value_name = "SPEC")]
     formwork: String,
+    /// Instead of --aggregate: draw the set from this grading curve (as `vspec aggregate
+    /// --grading`) so that its pour fills the formwork to --height-mm
+    #[arg(long, value_name = "CURVE", conflicts_with = "aggregate")]
+    grading: Option<String>,
+    /// With --grading: the cut-off, mm
+    #[arg(long, value_name = "MM", default_value_t = 2.0)]
+    cut_mm: f64,
+    /// With --grading: the height to fill to, mm [default: a cube's edge; other shapes need it]
+    #[arg(long, value_name = "MM", requires = "grading")]
+    height_mm: Option<f64>,
+    /// With --grading: the seed of the aggregate draw
+    #[arg(long, value_name = "SEED", default_value_t = 1)]
+    aggregate_seed: u64,
     #[command(flatten)]
     protocol: ProtocolArgs,
 }
@@ -279,19 +292,27 @@ fn print_pack(s: &Stored) -> Result<()> {
     Ok(())
 }
 
-/// Packs, with a progress line on stderr when it is a terminal.
-pub fn pack_one(store: &mut Runner, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
+/// Runs `work` with a progress line for pours on stderr when it is a terminal.
+pub fn with_progress<T>(
+    label: &str,
+    work: impl FnOnce(&mut dyn FnMut(&Progress)) -> vspec::Result<T>,
+) -> vspec::Result<T> {
     use std::io::IsTerminal;
     let quiet = !std::io::stderr().is_terminal();
-    let agg = store.resolve(aggregate)?;
-    let mut bar = progress_bar(&formwork.spec);
+    let mut bar = progress_bar(label);
     let mut silent = |_: &Progress| {};
     let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
-    let stored = runner::store_packed(store, &agg, formwork, p, progress);
+    let out = work(progress);
     if !quiet {
         eprintln!();
     }
-    Ok(stored?)
+    out
+}
+
+/// Packs, with a progress line on stderr when it is a terminal.
+pub fn pack_one(store: &mut Runner, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
+    let agg = store.resolve(aggregate)?;
+    Ok(with_progress(&formwork.spec, |progress| runner::store_packed(store, &agg, formwork, p, progress))?)
 }
 
 /// Runs `vspec pack`.
@@ -299,12 +320,62 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
     let formwork = Formwork::parse(&args.formwork)?;
     let p = args.protocol.params();
     p.validate()?;
-    let mut store = crate::open_existing_store(root)?;
-    let s = pack_one(&mut store, &args.aggregate, &formwork, &p)?;
+    let Some(curve) = &args.grading else {
+        let mut store = crate::open_existing_store(root)?;
+        let aggregate = args.aggregate.as_deref().unwrap_or_default();
+        let s = pack_one(&mut store, aggregate, &formwork, &p)?;
+        if args.protocol.json {
+            println!("{}", serde_json::to_string_pretty(&pack_json(&s)?)?);
+        } else {
+            print_pack(&s)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    };
+    let height = match (args.height_mm, runner::nominal::default_height_mm(&formwork)) {
+        (Some(h), _) | (None, Some(h)) => h,
+        (None, None) => bail!(
+            "height-mm = missing: expected the height to fill the {} formwork to, mm (only a cube has a default, its edge)",
+            formwork.spec
+        ),
+    };
+    runner::nominal::check_height(height)?;
+    let draw = vspec::aggregate::AggregateParams {
+        grading: vspec::grading::GradingCurve::resolve(curve)?,
+        cut_mm: args.cut_mm,
+        volume_mm3: formwork.area_mm2() * height,
+        phi: runner::nominal::PHI_FIRST,
+        convention: vspec::aggregate::Convention::Spheres,
+        within: vspec::grading::Within::LogUniform,
+        density_g_per_mm3: 2.65e-3,
+        seed: args.aggregate_seed,
+    };
+    draw.validate()?;
+    let mut store = crate::open_store(root)?;
+    let n = with_progress(&formwork.spec, |progress| {
+        runner::pour_to_height(&mut store, &draw, &formwork, height, &p, progress)
+    })?;
     if args.protocol.json {
-        println!("{}", serde_json::to_string_pretty(&pack_json(&s)?)?);
+        let mut out = pack_json(&n.packed)?;
+        out["nominal"] = json!({"height_mm": n.height_mm, "d_max_mm": n.d_max_mm, "passes": n.passes});
+        println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
-        print_pack(&s)?;
+        for (k, pass) in n.passes.iter().enumerate() {
+            println!(
+                "pass {}: φ {:.4} of A·H in spheres → fill height {:.2} mm (aggregate {}, packed {})",
+                k + 1,
+                pass.phi,
+                pass.fill_height_mm,
+                &pass.aggregate[..12],
+                &pass.packed[..12]
+            );
+        }
+        println!(
+            "filled to {:.2} mm of a nominal {} mm (within D_max/2 = {:.1} mm)",
+            n.fill_height_mm(),
+            n.height_mm,
+            0.5 * n.d_max_mm
+        );
+        print_pack(&n.packed)?;
     }
     Ok(ExitCode::SUCCESS)
 }
