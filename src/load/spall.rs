@@ -48,9 +48,9 @@ struct SpallSpec {
 /// The spall case, resolved (its JSON reads back as this record).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Spall {
-    /// Duration of the plate's velocity ramp, ms. Default 0.35 (Table 1's ramp).
+    /// Duration of the plate's velocity ramp, ms. Default 0.355 (the paper's §2 ramp).
     pub ramp_ms: f64,
-    /// The plate's speed at the end of the ramp, mm/ms (= m/s). Default 1.
+    /// The plate's speed at the end of the ramp, mm/ms (= m/s). Default 3 (the paper's §2).
     pub v_mm_per_ms: f64,
     /// Release the plate after the ramp (true, default) or keep it at speed.
     pub release: bool,
@@ -72,8 +72,8 @@ pub(super) fn parse(body: &str, source: &Path) -> Result<Arc<dyn LoadCase>> {
         body,
         source,
         |c: SpallSpec| Spall {
-            ramp_ms: c.ramp_ms.unwrap_or(0.35),
-            v_mm_per_ms: c.v_mm_per_ms.unwrap_or(1.0),
+            ramp_ms: c.ramp_ms.unwrap_or(0.355),
+            v_mm_per_ms: c.v_mm_per_ms.unwrap_or(3.0),
             release: c.release.unwrap_or(true),
             t_end_ms: c.t_end_ms.unwrap_or(7.0),
             gauges_mm: c.gauges_mm,

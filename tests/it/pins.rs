@@ -35,7 +35,7 @@ const PINNED: [(&str, &str); 10] = [
     ("drop", "ae11b17ac42c300c5884efd5aa494cf66225d5f1238bc06213311b3396711022"),
     ("cyclic", "a7e1e458616525addac3046224c83bd5fa083733a974639a8af3f80a39cbce8f"),
     ("triaxial", "bf9adef92b6dff8532c26f356f4cf94b0ca677d5ff8fcef08dad9657ecd530f6"),
-    ("spall", "c8de1585bf9a8318f48a6d4fdff76a8c4a4d37715fd86dbf37bd97ea73af9ff3"),
+    ("spall", "8da097827576b910181308bd33069f3d0ac981092bcbb3b1a1e85b66af625900"),
     ("splitting", "56e013bec0a61dddc1edfaa810aeb41eac6f5da63277eee135d3b8d59d9b87e9"),
 ];
 
