@@ -56,11 +56,17 @@ pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measure
     // H = z_c + V_above(z_c)/(A φ_slab) with z_c = H − 2 D_max and φ_slab over
     // [2 D_max, z_c]: the pack below z_c is measured as it is, only the rough top 2 D_max is
     // converted with the bulk fraction. A fixed point, reached in a few rounds.
-    let margin = core_margin(v_solid, area, d_max);
-    let mut h = v_solid / (area * 0.6);
-    let mut phi_slab = 0.6;
-    for _ in 0..12 {
+    // The margin is chosen from the fill estimated at φ = 0.6; a denser pack that fills less
+    // than 5 D_max falls back to the short specimens' margin of D_max.
+    let mut margin = core_margin(v_solid, area, d_max);
+    let (mut h, mut phi_slab) = (v_solid / (area * 0.6), 0.6);
+    let mut round = 0;
+    while round < 12 {
         if h - 2.0 * margin < d_max {
+            if margin > d_max {
+                (margin, h, phi_slab, round) = (d_max, v_solid / (area * 0.6), 0.6, 0);
+                continue;
+            }
             return Err(Error::invalid(
                 "formwork",
                 &formwork.spec,
@@ -75,6 +81,7 @@ pub fn measure(x: &[[f64; 3]], d: &[f64], formwork: &Formwork) -> Result<Measure
         let above: f64 =
             x.iter().zip(d).map(|(p, &d)| sphere_slab_volume(d / 2.0, p[2], zc, f64::INFINITY)).sum();
         h = zc + above / (area * phi_slab);
+        round += 1;
     }
     let (lo, hi) = (margin, h - margin);
     let parts: Vec<f64> = (0..4)

@@ -186,3 +186,26 @@ fn a_formworks_walls_hold_a_centred_particle_off_the_sides() {
         assert!(faces[0].contact([0.0, 0.0, 0.5], 1.0).is_some(), "{spec}: the floor");
     }
 }
+
+#[test]
+fn a_dense_fill_just_below_5_dmax_is_measured_with_the_short_margin() {
+    // Five layers of 4 mm spheres on a 3.7 mm lattice in a 37 mm square: solid fraction
+    // (π/6)(4/3.7)³ = 0.661 (overlaps counted twice), fill 18.5 mm. Estimated at φ = 0.6 the set
+    // fills 20.4 mm ≥ 5 D_max, which asks for the 2 D_max margin; the true fill leaves no bulk
+    // region with it, so the measure falls back to the margin of D_max.
+    let a = 3.7;
+    let mut x = Vec::new();
+    for k in 0..5 {
+        for j in 0..10 {
+            for i in 0..10 {
+                x.push([-18.5 + (i as f64 + 0.5) * a, -18.5 + (j as f64 + 0.5) * a, (k as f64 + 0.5) * a]);
+            }
+        }
+    }
+    let d = vec![4.0; x.len()];
+    let v: f64 = d.iter().map(|&d| crate::geometry::ball_volume(d)).sum();
+    assert!(v / (37.0 * 37.0 * 0.6) >= 20.0, "the estimate must ask for the long margin");
+    let m = measure(&x, &d, &Formwork::parse("box:37x37").unwrap()).unwrap();
+    assert_eq!(m.core_margin_mm, 4.0);
+    assert!((m.fill_height_mm - 18.5).abs() < 0.05 * 18.5, "H {}", m.fill_height_mm);
+}
