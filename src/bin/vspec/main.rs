@@ -54,7 +54,7 @@ pub fn open_existing_store(root: &std::path::Path) -> vspec::Result<Runner> {
 
 #[derive(Subcommand)]
 enum Command {
-    /// The whole pipeline on the default store: a B8 aggregate, three clones on 50 × 50 mm²,
+    /// The whole pipeline on the default store: a B8 cube filled to its 40 mm edge and two clones,
     /// cured as C30/37, compression and tension; prints E, f_ct, f_c and ν beside the class's,
     /// the catalog, the Cavalieri comparison and the strength table, and writes the pictures.
     Quickstart(quickstart::QuickstartArgs),

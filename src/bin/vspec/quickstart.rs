@@ -8,7 +8,7 @@ use std::time::Instant;
 use anyhow::{Context, Result};
 use clap::Args;
 use serde_json::json;
-use vspec::aggregate::{AggregateParams, Convention, Fill};
+use vspec::aggregate::{AggregateParams, Convention};
 use vspec::geometry::formwork::Formwork;
 use vspec::grading::{GradingCurve, Within};
 use vspec::objects::meta_of;
@@ -33,8 +33,11 @@ pub struct QuickstartArgs {
 /// The concrete the quickstart makes.
 const CLASS: &str = "C30/37";
 
-/// Runs `vspec quickstart`: a B8 aggregate (cut 2 mm, about 2,100 spheres), three clones on a
-/// 50 × 50 mm² section cured as C30/37 (vspec's shipped calibration), compression and tension on
+/// The cube's edge, mm: the clones' section is its square.
+const EDGE_MM: f64 = 40.0;
+
+/// Runs `vspec quickstart`: a B8 aggregate (cut 2 mm, about 1,900 spheres) drawn for a 40 mm
+/// cube filled to its edge, the cube and its two clones on a 40 × 40 mm² section, cured as C30/37 (vspec's shipped calibration), compression and tension on
 /// each (the calibration's cases); prints the properties beside the class's, the catalog, the
 /// Cavalieri comparison and the strength table, and writes the pictures.
 pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
@@ -45,18 +48,24 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
         }
     };
     let mut store = crate::open_store(root)?;
-    let fill = "box:50x50x60";
-    let params = AggregateParams {
+    // The cube is drawn for: its set fills it to its edge (docs/PACKING.md, "Nominal height"),
+    // and the cylinder and prism are its clones.
+    let cube = Formwork::parse(&format!("cube:{EDGE_MM}"))?;
+    let draw = AggregateParams {
         grading: GradingCurve::resolve("B8")?,
         cut_mm: 2.0,
-        volume_mm3: Fill::parse(fill)?.volume_mm3(),
-        phi: 0.70,
-        convention: Convention::Total,
+        volume_mm3: cube.area_mm2() * EDGE_MM,
+        phi: runner::nominal::PHI_FIRST,
+        convention: Convention::Spheres,
         within: Within::LogUniform,
         density_g_per_mm3: 2.65e-3,
         seed: 1,
     };
-    let agg = runner::store_aggregate(&mut store, &params, fill)?;
+    let pack_p = PackParams::default();
+    let nominal = pack::with_progress(&cube.spec, |progress| {
+        runner::pour_to_height(&mut store, &draw, &cube, EDGE_MM, &pack_p, progress)
+    })?;
+    let agg = nominal.aggregate.clone();
     say(&format!("1. aggregate {}: {}", &agg.id[..12], agg.record.summary));
     std::fs::create_dir_all(&args.out)?;
     let target = vspec::material::find(CLASS)?;
@@ -65,14 +74,19 @@ pub fn run(root: &Path, args: QuickstartArgs) -> Result<ExitCode> {
         "the material: {CLASS}, vspec's shipped calibration (k {:.4e} MPa, κ {:.4e}, μ {}; vspec calibrate --target {CLASS} finds it)",
         shipped.k_mpa, shipped.kappa, shipped.mu
     ));
-    let (pack_p, cure_p) = (PackParams::default(), runner::shipped_params(&shipped));
+    let cure_p = runner::shipped_params(&shipped);
     let (tension, compression) = runner::calibration::cases()?;
     let mut properties = Vec::new();
     let mut clones = serde_json::Map::new();
     let (mut packed_ids, mut result_ids, mut pictures) = (Vec::new(), Vec::new(), Vec::new());
     for shape in ["cube", "cylinder", "prism"] {
-        let formwork = Formwork::parse(&vspec::geometry::formwork::clone_spec(shape, "regular:3", 2500.0)?)?;
-        let p = pack::pack_one(&mut store, &agg.id, &formwork, &pack_p)?;
+        let area = EDGE_MM * EDGE_MM;
+        let formwork = Formwork::parse(&vspec::geometry::formwork::clone_spec(shape, "regular:3", area)?)?;
+        let p = if shape == "cube" {
+            nominal.packed.clone()
+        } else {
+            pack::pack_one(&mut store, &agg.id, &formwork, &pack_p)?
+        };
         let c = cure::cure_one(&mut store, &p.id, &cure_p)?;
         let pm = SpecimenMeta::of(&p.record, "packed", SpecimenState::Packed)?;
         let cr = SpecimenMeta::of(&c.record, "cured", SpecimenState::Cured)?
