@@ -242,8 +242,9 @@ pub struct FragmentReport {
 /// What the spall run measured.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SpallReport {
-    /// Arrival time of the compressive front at each gauge (its stress first reaches a quarter
-    /// of its own largest compression), ms.
+    /// Arrival time of the compressive front at each gauge (its stress change from rest first
+    /// reaches half of the smallest of the gauges' largest compressions, one threshold for
+    /// all), ms.
     pub arrival_ms: Vec<Option<f64>>,
     /// The wave speed: the slope of gauge position against arrival time (least squares), mm/ms
     /// (absent with fewer than two arrivals).
@@ -346,14 +347,20 @@ fn spall_run(
     let mut world = world_of(state, cure)?;
     world.set_walls(&[])?;
     world.params.gravity = [0.0; 3];
+    // The gauges at rest: the cured state's own stresses (tangential forces are left out of the
+    // sections, so a free specimen's normal forces need not sum to zero).
     let plate: Vec<bool> = (0..n).map(|k| state.x_mm[k][2] - state.d_mm[k] / 2.0 < bottom + d_max).collect();
     let dt = world.params.dt_ms;
     let steps = (t_end / dt).ceil() as u64;
-    let every = ((0.005 / dt).round() as u64).max(1);
+    // Samples every 0.005 ms, or every 1/40 of the a-priori transit where that is shorter (a
+    // stiff material's front crosses the gauges in a few µs).
+    let sample_ms = (cure.transit_ms(length, &state.d_mm, &state.m_g) / 40.0).min(0.005);
+    let every = ((sample_ms / dt).round() as u64).max(1);
     let planes_rel: Vec<f64> = (1..40).map(|k| length * k as f64 / 40.0).collect();
     let planes: Vec<f64> = planes_rel.iter().map(|z| bottom + z).collect();
     let gauge_abs: Vec<f64> = gauges.iter().map(|z| bottom + z).collect();
     let bonds0 = state.bonds();
+    let at_rest = sections(&world, &gauge_abs, area);
     let mut out = SpallRun {
         t_ms: Vec::new(),
         gauge_mpa: Vec::new(),
@@ -456,15 +463,22 @@ fn spall_run(
     if let Some((_, vs)) = striker {
         out.report.striker_v_end_mm_per_ms = Some(vs);
     }
-    // Wave speed from the compressive front's arrival at the gauges.
-    // The first time each gauge's stress reaches a quarter of its own largest compression.
+    // Wave speed from the compressive front's arrival at the gauges: the first time each
+    // gauge's stress change from rest reaches one threshold, half of the smallest of the gauges'
+    // largest compressions. Behind the front of a ramp the stress grows alike at every gauge, so
+    // one threshold is reached the same time after the front everywhere, however the
+    // quasi-static compression falls off along the bar.
+    let worst: Vec<f64> = (0..gauges.len())
+        .map(|g| out.gauge_mpa.iter().map(|s| s[g] - at_rest[g]).fold(0.0f64, f64::min))
+        .collect();
+    let threshold = 0.5 * worst.iter().copied().filter(|&w| w < 0.0).fold(f64::NEG_INFINITY, f64::max);
     out.report.arrival_ms = (0..gauges.len())
         .map(|g| {
-            let worst = out.gauge_mpa.iter().map(|s| s[g]).fold(0.0f64, f64::min);
-            if worst >= 0.0 {
+            if worst[g] >= 0.0 {
                 return None;
             }
-            out.t_ms.iter().zip(&out.gauge_mpa).find(|(_, s)| s[g] <= 0.25 * worst).map(|(t, _)| *t)
+            let mut rows = out.t_ms.iter().zip(&out.gauge_mpa);
+            rows.find(|(_, s)| s[g] - at_rest[g] <= threshold).map(|(t, _)| *t)
         })
         .collect();
     let pts: Vec<(f64, f64)> =

@@ -154,9 +154,9 @@ pub fn store_loaded(
 }
 
 /// The 1D model of paper §2 matched to a stored 3D spall result: the same length, diameter,
-/// effective density, loading and end time; E = ρ_eff c² from the measured 3D wave speed; σ_max
-/// from a tension result of the same specimen (the lowest result id if several), else
-/// `sigma_max_mpa`; the dashpot δ scaled from Table 1's 10 g/ms by √(Eρ/(E₁ρ₁)) so that its
+/// effective density, loading and end time; E given (`e_mpa`, e.g. the material's), else
+/// E = ρ_eff c² from the measured 3D wave speed; σ_max given (`sigma_max_mpa`), else from a
+/// tension result of the same specimen (the lowest result id if several); the dashpot δ scaled from Table 1's 10 g/ms by √(Eρ/(E₁ρ₁)) so that its
 /// ratio to the bonds' critical damping stays Table 1's; Δt a quarter of the segment transit
 /// time a/c.
 #[derive(Debug, Clone)]
@@ -165,12 +165,19 @@ pub struct Matched {
     pub params: crate::spall1d::Spall1dParams,
     /// Where σ_max came from: a tension result's id, or `flag`.
     pub sigma_source: String,
+    /// Where E came from: `flag`, or `wave speed` (ρ_eff c²).
+    pub e_source: String,
     /// The 3D report's `spall` block.
     pub spall: SpallReport,
 }
 
 /// Matches the 1D model to the stored spall result `result_id` (see [`Matched`]).
-pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> Result<Matched> {
+pub fn match_1d(
+    store: &Store,
+    result_id: &str,
+    sigma_max_mpa: Option<f64>,
+    e_mpa: Option<f64>,
+) -> Result<Matched> {
     use crate::spall1d::{AfterRamp, Spall1dParams};
     let rec = store.object(result_id)?;
     if rec.kind != "result" {
@@ -211,8 +218,8 @@ pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> R
     }
     tension.sort_by(|a, b| a.0.cmp(&b.0));
     let (sigma, sigma_source) = match (tension.first(), sigma_max_mpa) {
-        (Some((id, p)), _) => (*p, id.clone()),
-        (None, Some(s)) => (s, "flag".to_string()),
+        (_, Some(s)) => (s, "flag".to_string()),
+        (Some((id, p)), None) => (*p, id.clone()),
         (None, None) => {
             return Err(Error::invalid(
                 "sigma-max-mpa",
@@ -225,7 +232,11 @@ pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> R
         }
     };
     let d = Spall1dParams::default();
-    let e = rho * c * c;
+    let (e, e_source) = match e_mpa {
+        Some(e) => (e, "flag"),
+        None => (rho * c * c, "wave speed"),
+    };
+    let c1 = (e / rho).sqrt();
     let n = d.n;
     let params = Spall1dParams {
         length_mm: length,
@@ -234,12 +245,12 @@ pub fn match_1d(store: &Store, result_id: &str, sigma_max_mpa: Option<f64>) -> R
         e_mpa: e,
         sigma_max_mpa: sigma,
         delta_g_per_ms: d.delta_g_per_ms * ((e * rho) / (d.e_mpa * d.density_g_per_mm3)).sqrt(),
-        dt_ms: 0.25 * (length / n as f64) / c,
+        dt_ms: 0.25 * (length / n as f64) / c1,
         t_end_ms: case.t_end_ms,
         ramp_ms: case.ramp_ms,
         v_mm_per_ms: case.v_mm_per_ms,
         after_ramp: if case.release { AfterRamp::Release } else { AfterRamp::Hold },
         ..d
     };
-    Ok(Matched { params, sigma_source, spall })
+    Ok(Matched { params, sigma_source, e_source: e_source.to_string(), spall })
 }

@@ -256,6 +256,18 @@ fn spall_fronts_pass_the_gauges_in_order_a_striker_slows_and_the_1d_model_matche
     let (c3, c1) = (num(&side["wave_speed_mm_per_ms"], "3d"), num(&side["wave_speed_mm_per_ms"], "1d"));
     assert!((c3 - c1).abs() < 1e-6 * c3, "{side}");
     assert!((num(&side["params_1d"], "sigma_max_mpa") - num(&t, "peak_stress_mpa")).abs() < 1e-12);
+    // The front runs at about the bar speed √(E/ρ_eff) of the gauges' E in tension.
+    let bar = (num(&t, "e_mpa") / num(&s1, "rho_eff_g_per_mm3")).sqrt();
+    assert!((c3 / bar - 1.0).abs() < 0.25, "front {c3} mm/ms against √(E/ρ) = {bar} mm/ms");
+    // At a given E and σ_max the 1D bar runs at its own √(E/ρ).
+    let id1 = s1["id"].as_str().unwrap();
+    let given = vspec_json(d, &["spall1d", "--match", id1, "--e-mpa", "20", "--sigma-max-mpa", "0.05"]);
+    assert_eq!(
+        (given["e_source"].as_str(), given["sigma_max_source"].as_str()),
+        (Some("flag"), Some("flag"))
+    );
+    let c_given = (20.0 / num(&given["params_1d"], "density_g_per_mm3")).sqrt();
+    assert!((num(&given["wave_speed_mm_per_ms"], "1d") / c_given - 1.0).abs() < 1e-9, "{given}");
     assert!(vspec_fails(d, &["spall1d", "--match", t["id"].as_str().unwrap()]).contains("spall result"));
     let (twin, _) = cured_copy();
     let s2 = load_case(

@@ -25,9 +25,9 @@ pub struct Spall1dArgs {
     /// Print one JSON object instead of the readable summary.
     #[arg(long)]
     json: bool,
-    /// Match the model to a stored 3D spall result (E from its wave speed, σ_max from the
-    /// specimen's tension result or --sigma-max-mpa, the same length, loading and end time) and
-    /// print both side by side
+    /// Match the model to a stored 3D spall result (E from --e-mpa, else from its wave speed;
+    /// σ_max from --sigma-max-mpa, else the specimen's tension result; the same length, density,
+    /// loading and end time) and print both side by side
     #[arg(long = "match", value_name = "RESULT_ID")]
     match_id: Option<String>,
 }
@@ -176,13 +176,14 @@ pub fn run(root: &Path, args: Spall1dArgs) -> Result<std::process::ExitCode> {
 fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::process::ExitCode> {
     let store = crate::open_existing_store(root)?;
     let id = store.resolve(given)?;
-    let m = vspec::runner::match_1d(&store, &id, args.model.sigma_max_mpa)?;
+    let m = vspec::runner::match_1d(&store, &id, args.model.sigma_max_mpa, args.model.e_mpa)?;
     let r = spall1d::simulate(&m.params, None)?;
     let (s3, p) = (&m.spall, &m.params);
     let first1 = r.cracks.first();
     let side = json!({
         "result": id,
         "sigma_max_source": m.sigma_source,
+        "e_source": m.e_source,
         "params_1d": {
             "length_mm": p.length_mm, "diameter_mm": p.diameter_mm, "density_g_per_mm3": p.density_g_per_mm3,
             "e_mpa": p.e_mpa, "sigma_max_mpa": p.sigma_max_mpa, "delta_g_per_ms": p.delta_g_per_ms,
@@ -200,11 +201,12 @@ fn run_matched(root: &Path, given: &str, args: &Spall1dArgs) -> Result<std::proc
     }
     println!("3D spall result {} beside the 1D model (paper §2) matched to it", &id[..12]);
     println!(
-        "  1D: L0 {:.1} mm, d {:.1} mm, ρ {:.4e} g/mm³, E = ρc² {:.2} MPa, σ_max {:.4} MPa (from {}), δ {:.3} g/ms, N {}, Δt {:.3e} ms",
+        "  1D: L0 {:.1} mm, d {:.1} mm, ρ {:.4e} g/mm³, E {:.2} MPa (from the {}), σ_max {:.4} MPa (from {}), δ {:.3} g/ms, N {}, Δt {:.3e} ms",
         p.length_mm,
         p.diameter_mm,
         p.density_g_per_mm3,
         p.e_mpa,
+        m.e_source,
         p.sigma_max_mpa,
         m.sigma_source,
         p.delta_g_per_ms,
