@@ -105,6 +105,11 @@ pub struct PackArgs {
     /// With --grading: the seed of the aggregate draw
     #[arg(long, value_name = "SEED", default_value_t = 1)]
     aggregate_seed: u64,
+    /// With --grading: the particle density, g/mm³ (the spheres carry all of a specimen's mass,
+    /// so the concrete's density over the packing fraction gives a specimen the concrete's
+    /// density)
+    #[arg(long, value_name = "G_PER_MM3", default_value_t = 2.65e-3)]
+    density: f64,
     #[command(flatten)]
     protocol: ProtocolArgs,
 }
@@ -346,7 +351,7 @@ pub fn pack(root: &Path, args: PackArgs) -> Result<ExitCode> {
         phi: runner::nominal::PHI_FIRST,
         convention: vspec::aggregate::Convention::Spheres,
         within: vspec::grading::Within::LogUniform,
-        density_g_per_mm3: 2.65e-3,
+        density_g_per_mm3: args.density,
         seed: args.aggregate_seed,
     };
     draw.validate()?;
