@@ -61,6 +61,11 @@ fn calibration_meets_the_class_stores_a_material_and_reruns_at_once() {
         assert_eq!(cured["id"], cal["specimen"], "{cured}");
         assert_eq!(cured["already_stored"], true);
     }
+    // The material is the contact law; a protocol flag beside it is a new cure, not dropped.
+    let damped = vspec_json(d, &["cure", packed, "--material", "C30/37", "--damping-ratio", "0.05"]);
+    assert_ne!(damped["id"], cal["specimen"], "{damped}");
+    assert_eq!(damped["params"]["damping_ratio"], 0.05, "{damped}");
+    assert_eq!(damped["params"]["k_mpa"], cal["params"]["k_mpa"], "{damped}");
     // A second target starts from the same first trial, which is stored.
     let c50 = calibrate(d, "C50/60");
     assert_eq!(c50["trials"][0]["specimen"], cal["trials"][0]["specimen"]);

@@ -65,8 +65,9 @@ pub struct CureArgs {
     /// Tangential spring with μ > 0, a fraction of each contact's normal bond stiffness [default: 0.2]
     #[arg(long, value_name = "RATIO")]
     kt_ratio: Option<f64>,
-    /// Cure with a calibrated material's parameters: a stored material's id, or a name (C30/37)
-    /// calibrated in this store or shipped with vspec (see `vspec calibrate`)
+    /// Cure with a calibrated material's contact law (k, κ, μ, the tangential ratio): a stored
+    /// material's id, or a name (C30/37) calibrated in this store or shipped with vspec (see
+    /// `vspec calibrate`); the protocol's flags (durations, damping) apply as given
     #[arg(long, value_name = "ID|NAME", conflicts_with_all = ["k_mpa", "kappa", "mu", "kt_ratio"])]
     material: Option<String>,
     /// Print JSON
@@ -144,7 +145,11 @@ pub fn cure_json(s: &runner::Stored) -> Result<serde_json::Value> {
 pub fn run(root: &Path, args: CureArgs) -> Result<ExitCode> {
     let mut store = crate::open_existing_store(root)?;
     let p = match &args.material {
-        Some(m) => runner::material_params(&store, m)?.1,
+        Some(m) => {
+            // The material is its contact law; the protocol's flags apply as given.
+            let m = runner::material_params(&store, m)?.1;
+            CureParams { k_mpa: m.k_mpa, kappa: m.kappa, mu: m.mu, kt_ratio: m.kt_ratio, ..args.params() }
+        }
         None => args.params(),
     };
     p.validate()?;
