@@ -105,3 +105,30 @@ fn a_small_kappa_keeps_its_bonds_when_the_packing_first_stiffens_without_frictio
         num(&soft, "contacts_lost") / (num(&soft, "contacts_after") + num(&soft, "contacts_lost"));
     assert!(lost_soft > 0.3, "lost share {lost_soft}: {soft}");
 }
+
+#[test]
+fn the_front_in_a_stiff_bar_runs_at_its_bar_speed() {
+    // A B8 cylinder (cut 4 mm) 36 mm across filled to 100 mm, cured stiff (k 1e8 MPa, κ 1e-7:
+    // E of the order of 10⁴ MPa, fronts of a few km/s), driven by the paper's ramp. The front
+    // must pass the gauges at about the bar speed √(E/ρ_eff), E from the gauges in tension.
+    let dir = tempdir();
+    let d = dir.path();
+    let pack =
+        ["pack", "--grading", "B8", "--cut-mm", "4", "--formwork", "cylinder:36", "--height-mm", "100"];
+    let packed = vspec_json(d, &pack);
+    let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap(), "--k-mpa", "1e8", "--kappa", "1e-7"]);
+    let id = cured["id"].as_str().unwrap();
+    let run = |name: &str, body: &str| {
+        let file = d.join(format!("{name}.toml"));
+        std::fs::write(&file, body).unwrap();
+        vspec_json(d, &["load", id, "--case", file.to_str().unwrap()])
+    };
+    let tension = run("tension", "kind = \"tension\"\n");
+    let spall = run("spall", "kind = \"spall\"\nt_end_ms = 0.1\n");
+    let bar = (num(&tension, "e_mpa") / num(&spall, "rho_eff_g_per_mm3")).sqrt();
+    let front = num(&spall["spall"], "wave_speed_mm_per_ms");
+    assert!(bar > 1000.0, "a stiff bar: {bar} mm/ms");
+    // Measured 0.79 here (0.96 on the 200 × 50 mm cylinder of docs/VALIDATION.md, "Fig. 4 in
+    // its regime"); the detector this replaced read 1.6.
+    assert!((front / bar - 1.0).abs() < 0.25, "front {front} mm/ms against √(E/ρ) = {bar} mm/ms");
+}
