@@ -51,6 +51,12 @@ fn calibration_meets_the_class_stores_a_material_and_reruns_at_once() {
     assert_eq!(again["material_id"], cal["material_id"]);
     assert_eq!(again["already_stored"], true);
     assert!(num(&again, &["wall_s"]) < 5.0, "{again}");
+    // f_c against the class: its ratio, and in the text where it falls short, by how much.
+    let fc = num(&cal, &["achieved", "fc_mpa"]) / num(&c30, &["fcm_mpa"]);
+    assert!((num(&cal, &["fc_ratio"]) - fc).abs() < 1e-12, "{cal}");
+    let text = crate::vspec(d, &[&["calibrate", "--target", "C30/37"][..], &TINY].concat());
+    let text = String::from_utf8_lossy(&text.stdout).to_string();
+    assert_eq!(text.contains(&format!("f_c reaches {fc:.2} of the class's 38.0 MPa")), fc < 0.95, "{text}");
     let shown = vspec_json(d, &["show", cal["material_id"].as_str().unwrap()]);
     assert_eq!(shown["kind"], "material", "{shown}");
     // cure --material gives the calibrated specimen again, by name or id.

@@ -117,6 +117,7 @@ pub fn run(root: &Path, args: CalibrateArgs) -> Result<ExitCode> {
                        "pack_k_mpa": meta.pack_k_mpa, "bond_k_mpa": meta.bond_k_mpa},
             "achieved": a,
             "fc_over_fct": a.fc_mpa / a.fct_mpa,
+            "fc_ratio": a.fc_mpa / t.fc_mpa,
             "target_fc_over_fct": t.fc_mpa / t.fct_mpa,
             "iterations": meta.trials.len(),
             "trials": trials,
@@ -151,6 +152,17 @@ pub fn run(root: &Path, args: CalibrateArgs) -> Result<ExitCode> {
     row("E (compression) MPa", a.e_compression_mpa, t.e_mpa);
     row("ε at f_c ‰", 1000.0 * a.strain_at_peak, 1000.0 * meta.material.eps_c1);
     println!("  ν (compression) {:.3} (concrete: about 0.2)", a.poisson_ratio);
+    if a.fc_mpa < (1.0 - t.fct_tol) * t.fc_mpa {
+        println!(
+            "  f_c reaches {:.2} of the class's {:.1} MPa, and k and κ cannot raise it: they set E and f_ct, and f_c follows\n  \
+             as f_c/f_ct = {:.1}. Friction raises f_c/f_ct (measured 4.8 at μ 0.3 to 8.5 at μ 0.5 on the 2,192-sphere\n  \
+             calibration cylinder, docs/MATERIALS.md, \"Calibration\"; try --mu), rotations are already frozen in the cured\n  \
+             material (rolling resistance at its limit), and the rest needs interlocking grain shapes, which spheres lack.",
+            a.fc_mpa / t.fc_mpa,
+            t.fc_mpa,
+            a.fc_mpa / a.fct_mpa
+        );
+    }
     println!("  cure a specimen with it: vspec cure PACKED_ID --material {}", &id[..12]);
     println!("done in {:.1} s", start.elapsed().as_secs_f64());
     Ok(ExitCode::SUCCESS)
