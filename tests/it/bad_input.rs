@@ -205,13 +205,20 @@ fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
     for (args, needle) in &cases {
         let refs: Vec<&str> = args.iter().map(String::as_str).collect();
         let out = vspec(d, &refs);
-        let err = String::from_utf8_lossy(&out.stderr).to_string();
+        // Under --json the error is one JSON object on stdout, else one line on stderr; the
+        // exit code is 2 (docs/STORE.md, "Exit codes").
+        let json = refs.contains(&"--json");
+        let (err, other) = if json { (&out.stdout, &out.stderr) } else { (&out.stderr, &out.stdout) };
+        let err = String::from_utf8_lossy(err).to_string();
         let one_line = err.trim_end().lines().count() == 1;
-        let ok = !out.status.success()
+        let parsed =
+            !json || serde_json::from_str::<serde_json::Value>(&err).is_ok_and(|v| v["error"].is_object());
+        let ok = out.status.code() == Some(2)
             && one_line
+            && parsed
             && err.contains(needle)
             && !err.contains("panicked")
-            && out.stdout.is_empty();
+            && other.is_empty();
         if !ok {
             failures
                 .push(format!("{refs:?}: exit {:?}, stderr {err:?} (wanted {needle:?})", out.status.code()));

@@ -49,3 +49,44 @@ fn the_load_case_manual_lists_every_registered_kind_and_its_file() {
         assert!(std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(file).is_file(), "{row}");
     }
 }
+
+#[test]
+fn the_command_line_exits_2_on_bad_input_speaks_json_and_survives_a_closed_pipe() {
+    let dir = tempdir();
+    let d = dir.path();
+    // docs/STORE.md, "Exit codes": bad input, usage and other errors exit 2.
+    let bad = vspec(d, &["aggregate", "--grading", "B8", "--cut-mm", "-1", "--fill", "cube:50", "--json"]);
+    assert_eq!(bad.status.code(), Some(2));
+    let e: serde_json::Value = serde_json::from_slice(&bad.stdout).expect("one JSON object on stdout");
+    assert_eq!(e["error"]["field"], "cut-mm", "{e}");
+    assert_eq!(e["error"]["value"], "-1 mm", "{e}");
+    assert!(e["error"]["expected"].as_str().unwrap().contains("cut"), "{e}");
+    assert_eq!(vspec(d, &["grading", "lst"]).status.code(), Some(2), "usage");
+    assert_eq!(vspec(d, &["--threads", "0", "grading", "list"]).status.code(), Some(2));
+    // A read-only command on a store that does not exist says so, and creates nothing.
+    let none = vspec(d, &["--store", "typo", "catalog"]);
+    assert_eq!(none.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&none.stderr).contains("typo"), "{none:?}");
+    assert!(!d.join("typo").exists());
+    // `--threads` is global; the results are those of any thread count.
+    let one = vspec(d, &["--threads", "1", "spall1d", "--t-end-ms", "0.5", "--json"]);
+    let two = vspec(d, &["--threads", "2", "spall1d", "--t-end-ms", "0.5", "--json"]);
+    assert!(one.status.success() && one.stdout == two.stdout);
+    // A reader that goes away (`vspec … | head`) ends the command quietly.
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(["spall1d", "--json"])
+        .current_dir(d)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    drop(child.stdout.take());
+    let out = child.wait_with_output().unwrap();
+    assert!(!String::from_utf8_lossy(&out.stderr).contains("panicked"), "{out:?}");
+    assert_eq!(out.status.code(), Some(0));
+    // Completions for the usual shells.
+    for shell in ["bash", "zsh", "fish"] {
+        let c = vspec(d, &["completions", shell]);
+        assert!(c.status.success() && String::from_utf8_lossy(&c.stdout).contains("calibrate"), "{shell}");
+    }
+}

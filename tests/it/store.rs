@@ -82,7 +82,7 @@ fn verify_exits_non_zero_on_a_tampered_file() {
     let file_b = dir.path().join("specimens").join(b["file"].as_str().unwrap());
     std::fs::copy(&file_b, &file_a).unwrap(); // a's name, b's content
     let out = vspec(dir.path(), &["verify", "--json"]);
-    assert!(!out.status.success());
+    assert_eq!(out.status.code(), Some(1), "a check that found a failure exits 1");
     let r: Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(r["mismatch"][0]["id"], a["id"]);
     assert_eq!(r["mismatch"][0]["found"], b["id"]);

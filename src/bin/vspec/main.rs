@@ -33,6 +33,9 @@ struct Cli {
     /// Ignore any checkpoint and start the run afresh.
     #[arg(long, global = true)]
     fresh: bool,
+    /// Worker threads [default: one per core]; the results are the same for any number.
+    #[arg(long, global = true, value_name = "N")]
+    threads: Option<usize>,
     #[command(subcommand)]
     command: Command,
 }
@@ -112,23 +115,77 @@ enum Command {
     /// Benchmarks of whole workloads.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Print a shell completion script: `vspec completions bash > /etc/bash_completion.d/vspec`.
+    Completions {
+        /// The shell
+        #[arg(value_enum)]
+        shell: clap_complete::Shell,
+    },
+}
+
+/// Exit codes (docs/STORE.md, "Exit codes"): a check that found a failure (compare FAIL,
+/// verify MISMATCH) exits 1; bad input, usage and any other error exit 2.
+const FAILED: u8 = 2;
+
+/// Prints a failed command's error: one line on stderr, or under `--json` one JSON object on
+/// stdout, `{"error": {"field", "value", "expected"}}` (or `{"error": {"message"}}` for an error
+/// that names no field).
+fn report(message: &str, json: bool) {
+    if !json {
+        eprintln!("error: {message}");
+        return;
+    }
+    // Every field error reads "FIELD = VALUE: expected EXPECTED" (vspec::Error::InvalidParameter).
+    let parts = message.split_once(" = ").and_then(|(f, rest)| {
+        rest.split_once(": expected ").map(|(v, e)| (f.to_string(), v.to_string(), e.to_string()))
+    });
+    let error = match parts {
+        Some((field, value, expected)) if !field.contains(' ') => {
+            serde_json::json!({"field": field, "value": value, "expected": expected})
+        }
+        _ => serde_json::json!({"message": message}),
+    };
+    println!("{}", serde_json::json!({ "error": error }));
+}
+
+/// A write to a closed pipe (`vspec … | head`) ends the command quietly instead of panicking.
+fn quiet_on_closed_pipes() {
+    let default = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let text = info.payload_as_str().unwrap_or_default();
+        if text.contains("Broken pipe") || text.contains("failed printing to stdout") {
+            std::process::exit(0);
+        }
+        default(info);
+    }));
 }
 
 fn main() -> ExitCode {
+    quiet_on_closed_pipes();
+    let json = std::env::args().any(|a| a == "--json");
     let cli = match Cli::try_parse() {
         Ok(cli) => cli,
         Err(e) if e.use_stderr() => {
             // One line: clap's first paragraph names the flag, the value and what was expected.
             let text = e.to_string();
             let first: Vec<&str> = text.lines().map(str::trim).take_while(|l| !l.is_empty()).collect();
-            eprintln!("{}", first.join(" "));
-            return ExitCode::from(2);
+            let line = first.join(" ");
+            report(line.strip_prefix("error: ").unwrap_or(&line), json);
+            return ExitCode::from(FAILED);
         }
         Err(e) => {
             let _ = e.print();
             return ExitCode::SUCCESS;
         }
     };
+    if let Some(n) = cli.threads {
+        if n == 0 {
+            report("threads = 0: expected at least 1 worker thread", json);
+            return ExitCode::from(FAILED);
+        }
+        // The pool is built once, before any work; a second build cannot happen here.
+        let _ = rayon::ThreadPoolBuilder::new().num_threads(n).build_global();
+    }
     let root = cli.store;
     let _ = CHECKPOINTS.set(Policy {
         every_steps: cli.checkpoint_every,
@@ -158,12 +215,17 @@ fn main() -> ExitCode {
         Command::Gc(args) => store::gc(&root, args),
         Command::Export(args) => store::export(&root, args),
         Command::Bench(cmd) => bench::run(cmd),
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            clap_complete::generate(shell, &mut Cli::command(), "vspec", &mut std::io::stdout());
+            Ok(ExitCode::SUCCESS)
+        }
     };
     match result {
         Ok(code) => code,
         Err(e) => {
-            eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            report(&format!("{e:#}"), json);
+            ExitCode::from(FAILED)
         }
     }
 }

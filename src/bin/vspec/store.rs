@@ -65,7 +65,7 @@ pub struct VerifyArgs {
 pub struct ExportArgs {
     /// The object's id or a unique prefix of it.
     id: String,
-    /// Write the object's table as CSV to this file (a header line, then one row per particle).
+    /// Write the object's table as CSV to this file, or to stdout with `-` (a header line, then one row per particle).
     #[arg(long, value_name = "FILE", required_unless_present = "vtk")]
     csv: Option<PathBuf>,
     /// Write a specimen's particles as legacy VTK points with `diameter_mm` and `id`, for
@@ -84,11 +84,8 @@ fn short(id: &str) -> &str {
 
 /// Runs `vspec catalog`.
 pub fn catalog(root: &Path, args: CatalogArgs) -> Result<ExitCode> {
-    let rows = if root.join(vspec::store::CATALOG).is_file() {
-        crate::open_existing_store(root)?.list(args.kind.map(Kind::name))?
-    } else {
-        Vec::new()
-    };
+    // A store that does not exist is an error (a typo in --store), not an empty listing.
+    let rows = crate::open_existing_store(root)?.list(args.kind.map(Kind::name))?;
     if args.json {
         let v: Vec<_> = rows
             .iter()
@@ -229,17 +226,23 @@ pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
     let cols: Vec<(&str, ColumnData<'_>)> =
         t.columns.iter().map(|(n, c)| (n.as_str(), c.as_data())).collect();
     let rows = cols.first().map_or(0, |(_, c)| c.len());
-    vspec::files::write_atomically(csv, |file| {
-        let lines = || -> std::io::Result<()> {
-            let mut out = std::io::BufWriter::new(file);
-            writeln!(out, "{}", cols.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(","))?;
-            for row in 0..rows {
-                let line: Vec<String> = cols.iter().map(|(_, c)| c.display(row)).collect();
-                writeln!(out, "{}", line.join(","))?;
-            }
-            out.flush()
+    let write = |out: &mut dyn Write| -> std::io::Result<()> {
+        writeln!(out, "{}", cols.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(","))?;
+        for row in 0..rows {
+            let line: Vec<String> = cols.iter().map(|(_, c)| c.display(row)).collect();
+            writeln!(out, "{}", line.join(","))?;
+        }
+        out.flush()
+    };
+    if csv.as_os_str() == "-" {
+        // `--csv -`: the table on stdout, nothing else.
+        return match write(&mut std::io::BufWriter::new(std::io::stdout().lock())) {
+            Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => Err(e.into()),
+            _ => Ok(ExitCode::SUCCESS),
         };
-        lines().map_err(|e| vspec::Error::io(csv, e))
+    }
+    vspec::files::write_atomically(csv, |file| {
+        write(&mut std::io::BufWriter::new(file)).map_err(|e| vspec::Error::io(csv, e))
     })?;
     println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), csv.display());
     Ok(ExitCode::SUCCESS)
