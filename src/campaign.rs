@@ -192,12 +192,14 @@ pub fn run(
     Ok(Outcome { results, computed: fresh, tables })
 }
 
-/// Writes the results table (one row per result) as `<out>.parquet` and `<out>.csv`.
+/// Writes the results table (one row per result) as `<out>.parquet` and `<out>.csv`. A value
+/// that does not apply to a result (no peak in a drop, no E in a spall) is null in Parquet and
+/// empty in the CSV, whose text fields are quoted where they need it.
 pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
     let metas: Vec<ResultMeta> =
         results.iter().map(|s| meta_of(&s.record, "result", "results")).collect::<Result<_>>()?;
     let text = |f: &dyn Fn(&ResultMeta) -> String| metas.iter().map(f).collect::<Vec<String>>();
-    let num = |k: &str| metas.iter().map(|m| m.number(k).unwrap_or(f64::NAN)).collect::<Vec<f64>>();
+    let num = |k: &str| metas.iter().map(|m| m.number(k).filter(|x| x.is_finite())).collect::<Vec<_>>();
     let strs = [
         ("result", results.iter().map(|s| s.id.clone()).collect::<Vec<String>>()),
         ("specimen", text(&|m| m.specimen.clone())),
@@ -213,14 +215,16 @@ pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
         "e_platen_mpa",
         "r2_linear",
         "poisson_ratio",
-        "broken",
         "transits_to_peak",
         "largest_fragment_mass_share",
     ];
-    let nums: Vec<(&str, Vec<f64>)> = keys.iter().map(|k| (*k, num(k))).collect();
+    let nums: Vec<(&str, Vec<Option<f64>>)> = keys.iter().map(|k| (*k, num(k))).collect();
+    // Bonds broken is a count.
+    let broken: Vec<Option<u64>> = num("broken").iter().map(|b| b.map(|b| b as u64)).collect();
     let mut columns: Vec<Column<'_>> =
         strs.iter().map(|(n, v)| Column { name: n, data: ColumnData::Str(v) }).collect();
-    columns.extend(nums.iter().map(|(n, v)| Column { name: n, data: ColumnData::F64(v) }));
+    columns.extend(nums.iter().map(|(n, v)| Column { name: n, data: ColumnData::OptF64(v) }));
+    columns.push(Column { name: "broken", data: ColumnData::OptU64(&broken) });
     let with = |ext: &str| {
         let mut p = out.as_os_str().to_owned();
         p.push(ext);
@@ -230,16 +234,42 @@ pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
     if let Some(dir) = parquet.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     }
-    write_table(&parquet, &columns, &[("vspec_table", "vspec/campaign-results/v1")])?;
-    let mut body = columns.iter().map(|c| c.name).collect::<Vec<_>>().join(",");
-    body.push('\n');
-    for row in 0..results.len() {
-        body.push_str(&columns.iter().map(|c| c.data.display(row)).collect::<Vec<_>>().join(","));
-        body.push('\n');
-    }
-    crate::files::write_atomically(&csv, |f| {
-        use std::io::Write;
-        f.write_all(body.as_bytes()).map_err(|e| Error::io(&csv, e))
-    })?;
+    write_table(&parquet, &columns, &[("vspec_table", "vspec/campaign-results/v2")])?;
+    write_csv(&csv, &columns, results.len())?;
     Ok(vec![parquet, csv])
+}
+
+/// Writes `columns` (`rows` long) as CSV at `path`: a header, then one record per row, quoted
+/// where a field needs it; a null is an empty field.
+pub fn write_csv(path: &Path, columns: &[Column<'_>], rows: usize) -> Result<()> {
+    let csv_err = |e: csv::Error| Error::io(path, std::io::Error::other(e));
+    crate::files::write_atomically(path, |f| {
+        let mut w = csv::Writer::from_writer(f);
+        w.write_record(columns.iter().map(|c| c.name)).map_err(csv_err)?;
+        for row in 0..rows {
+            w.write_record(columns.iter().map(|c| c.data.display(row))).map_err(csv_err)?;
+        }
+        w.flush().map_err(|e| Error::io(path, e))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_are_quoted_where_they_need_it_and_nulls_are_empty() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("t.csv");
+        let names: Vec<String> =
+            ["plain", "with, comma", "say \"hi\""].iter().map(|s| s.to_string()).collect();
+        let x = [Some(0.25), None, Some(1e-300)];
+        let cols = [
+            Column { name: "case", data: ColumnData::Str(&names) },
+            Column { name: "e_mpa", data: ColumnData::OptF64(&x) },
+        ];
+        write_csv(&path, &cols, 3).unwrap();
+        let text = std::fs::read_to_string(&path).unwrap();
+        assert_eq!(text, "case,e_mpa\nplain,0.25\n\"with, comma\",\n\"say \"\"hi\"\"\",1e-300\n");
+    }
 }

@@ -71,6 +71,21 @@ pub fn content_id(layout: &str, tables: &[TableRef<'_>]) -> String {
                         buf.extend_from_slice(x.as_bytes());
                     }
                 }
+                // Nullable columns: a presence byte (0 null, 1 a value) before each value.
+                ColumnData::OptF64(v) => {
+                    h.update([8]);
+                    for x in v.iter() {
+                        buf.push(u8::from(x.is_some()));
+                        buf.extend_from_slice(&x.unwrap_or(0.0).to_bits().to_le_bytes());
+                    }
+                }
+                ColumnData::OptU64(v) => {
+                    h.update([9]);
+                    for x in v.iter() {
+                        buf.push(u8::from(x.is_some()));
+                        buf.extend_from_slice(&x.unwrap_or(0).to_le_bytes());
+                    }
+                }
             }
             h.update(&buf);
         }

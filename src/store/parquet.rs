@@ -5,7 +5,9 @@ use std::fs::File;
 use std::path::Path;
 use std::sync::Arc;
 
-use arrow_array::{Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array};
+use arrow_array::{
+    Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array,
+};
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
 use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -27,6 +29,10 @@ pub enum ColumnData<'a> {
     U16(&'a [u16]),
     /// UTF-8 strings (result tables: ids, names).
     Str(&'a [String]),
+    /// 64-bit floats that may be missing (null: a value that does not apply).
+    OptF64(&'a [Option<f64>]),
+    /// Unsigned 64-bit integers that may be missing.
+    OptU64(&'a [Option<u64>]),
 }
 
 /// The values of one column, owned (as read back from a file).
@@ -71,6 +77,8 @@ impl ColumnData<'_> {
             Self::U32(v) => v.len(),
             Self::U16(v) => v.len(),
             Self::Str(v) => v.len(),
+            Self::OptF64(v) => v.len(),
+            Self::OptU64(v) => v.len(),
         }
     }
 
@@ -79,14 +87,21 @@ impl ColumnData<'_> {
         self.len() == 0
     }
 
-    /// The value at `row` as text (shortest form that reads back exactly).
+    /// The value at `row` as text (a form that reads back exactly; empty for a null).
     pub fn display(&self, row: usize) -> String {
         match self {
             Self::F64(v) => format!("{}", v[row]),
             Self::U32(v) => v[row].to_string(),
             Self::U16(v) => v[row].to_string(),
             Self::Str(v) => v[row].clone(),
+            Self::OptF64(v) => v[row].map(|x| format!("{x:?}")).unwrap_or_default(),
+            Self::OptU64(v) => v[row].map(|x| x.to_string()).unwrap_or_default(),
         }
+    }
+
+    /// Whether the column may hold nulls.
+    fn nullable(&self) -> bool {
+        matches!(self, Self::OptF64(_) | Self::OptU64(_))
     }
 
     fn data_type(&self) -> DataType {
@@ -95,6 +110,8 @@ impl ColumnData<'_> {
             Self::U32(_) => DataType::UInt32,
             Self::U16(_) => DataType::UInt16,
             Self::Str(_) => DataType::Utf8,
+            Self::OptF64(_) => DataType::Float64,
+            Self::OptU64(_) => DataType::UInt64,
         }
     }
 
@@ -104,6 +121,8 @@ impl ColumnData<'_> {
             Self::U32(v) => Arc::new(UInt32Array::from(v.to_vec())),
             Self::U16(v) => Arc::new(UInt16Array::from(v.to_vec())),
             Self::Str(v) => Arc::new(StringArray::from(v.to_vec())),
+            Self::OptF64(v) => Arc::new(Float64Array::from(v.to_vec())),
+            Self::OptU64(v) => Arc::new(UInt64Array::from(v.to_vec())),
         }
     }
 }
@@ -112,13 +131,13 @@ fn parquet_err(path: &Path, e: &dyn std::fmt::Display) -> Error {
     Error::Parquet { path: path.to_path_buf(), message: e.to_string() }
 }
 
-/// Writes `columns` (all of equal length, none nullable) as one Parquet table at `path`, with
+/// Writes `columns` (all of equal length; only the `Opt` kinds nullable) as one Parquet table at `path`, with
 /// `metadata` as the file's key–value metadata. The data reach the disk (fsync) before the rename.
 pub fn write_table(path: &Path, columns: &[Column<'_>], metadata: &[(&str, &str)]) -> Result<()> {
     // The metadata go both into the Arrow schema (embedded by the writer; pyarrow's
     // `schema.metadata`) and into the file's key–value metadata (DuckDB, `parquet-tools`).
     let schema = Arc::new(Schema::new_with_metadata(
-        columns.iter().map(|c| Field::new(c.name, c.data.data_type(), false)).collect::<Vec<_>>(),
+        columns.iter().map(|c| Field::new(c.name, c.data.data_type(), c.data.nullable())).collect::<Vec<_>>(),
         metadata
             .iter()
             .map(|(k, v)| ((*k).to_string(), (*v).to_string()))
@@ -220,6 +239,28 @@ pub fn read_table(path: &Path) -> Result<TableBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn optional_columns_are_nullable_and_their_nulls_are_nulls_in_the_file() {
+        use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("n.parquet");
+        let (x, n) = ([Some(1.5), None, Some(-0.0)], [None, Some(3u64), Some(u64::MAX)]);
+        let cols = [
+            Column { name: "x", data: ColumnData::OptF64(&x) },
+            Column { name: "n", data: ColumnData::OptU64(&n) },
+        ];
+        write_table(&path, &cols, &[]).unwrap();
+        let file = std::fs::File::open(&path).unwrap();
+        let batch =
+            ParquetRecordBatchReaderBuilder::try_new(file).unwrap().build().unwrap().next().unwrap().unwrap();
+        let xs = batch.column(0).as_any().downcast_ref::<Float64Array>().unwrap();
+        let ns = batch.column(1).as_any().downcast_ref::<UInt64Array>().unwrap();
+        assert!(batch.schema().field(0).is_nullable() && batch.schema().field(1).is_nullable());
+        assert_eq!(xs.iter().collect::<Vec<_>>(), x.to_vec());
+        assert_eq!(ns.iter().collect::<Vec<_>>(), n.to_vec());
+        assert_eq!((cols[0].data.display(1), cols[1].data.display(0)), (String::new(), String::new()));
+    }
 
     #[test]
     fn a_table_round_trips_bit_for_bit_with_its_metadata() {

@@ -382,6 +382,15 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     }
     let csv = std::fs::read_to_string(d.join("camp.results.csv")).unwrap();
     assert_eq!(csv.lines().count(), 10);
+    // A value that does not apply is empty (null), not NaN; bonds broken are a count.
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    assert!(!csv.contains("NaN"), "{csv}");
+    for line in csv.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        assert_eq!(f[col("peak_stress_mpa")].is_empty(), f[col("case")] == "drop", "{line}");
+        assert!(f[col("broken")].parse::<u64>().is_ok(), "{line}");
+    }
     let bad = d.join("bad.toml");
     std::fs::write(&bad, format!("clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\nrate = 1\n"))
         .unwrap();
