@@ -29,9 +29,10 @@ use crate::files::abort_point;
 use crate::{Error, Result};
 
 /// The catalog's migrations, in order: (name, SQL). Never edit a landed one; add the next.
-const MIGRATIONS: [(&str, &str); 2] = [
+const MIGRATIONS: [(&str, &str); 3] = [
     ("01-init", include_str!("../../migrations/01-init/up.sql")),
     ("02-file-hash", include_str!("../../migrations/02-file-hash/up.sql")),
+    ("03-views", include_str!("../../migrations/03-views/up.sql")),
 ];
 
 /// The file name of the catalog inside the store root.

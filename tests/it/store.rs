@@ -153,6 +153,61 @@ print(json.dumps({
 }
 
 #[test]
+fn the_views_and_the_query_snippets_of_the_schema_document_work() {
+    // A tiny cured cube with a tension and a drop result (a drop has no peak: null).
+    let dir = tempdir();
+    let d = dir.path();
+    let (_, packed) = crate::cube30_packed(d);
+    let cured = crate::vspec_json(d, &["cure", &packed]);
+    let id = cured["id"].as_str().unwrap();
+    for (name, body) in
+        [("tension", "kind = \"tension\"\nmax_strain = 0.004\n"), ("drop", "kind = \"drop\"\n")]
+    {
+        std::fs::write(d.join(format!("{name}.toml")), body).unwrap();
+        crate::vspec_json(d, &["load", id, "--case", &format!("{name}.toml")]);
+    }
+    // The views, through rusqlite.
+    let db = rusqlite::Connection::open(d.join("specimens/catalog.sqlite")).unwrap();
+    let (state, bonds, kappa): (String, i64, f64) = db
+        .query_row("SELECT state, bonds, kappa FROM specimens_v WHERE id = ?1", [id], |r| {
+            Ok((r.get(0)?, r.get(1)?, r.get(2)?))
+        })
+        .unwrap();
+    assert_eq!((state.as_str(), bonds), ("cured", cured["contacts_after"].as_i64().unwrap()));
+    assert_eq!(kappa, cured["params"]["kappa"].as_f64().unwrap());
+    let peaks: Vec<(String, Option<f64>)> = db
+        .prepare("SELECT kind, peak_stress_mpa FROM results_v ORDER BY kind")
+        .unwrap()
+        .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    assert_eq!(peaks.len(), 2);
+    assert!(peaks[0].0 == "drop" && peaks[0].1.is_none(), "{peaks:?}");
+    assert!(peaks[1].0 == "tension" && peaks[1].1.is_some_and(|p| p > 0.0), "{peaks:?}");
+    // Every ```python snippet of docs/STORE.md's "Querying it" runs (CI installs pandas,
+    // duckdb and pyarrow; VSPEC_REQUIRE_DUCKDB=1 makes their absence a failure).
+    let required = std::env::var("VSPEC_REQUIRE_DUCKDB").is_ok_and(|v| v == "1");
+    let probe = "import duckdb, pandas, pyarrow";
+    if !Command::new("python3").args(["-c", probe]).status().is_ok_and(|s| s.success()) {
+        assert!(!required, "VSPEC_REQUIRE_DUCKDB=1 but python3 cannot {probe}");
+        eprintln!("skipped the snippets: python3 lacks duckdb, pandas or pyarrow (.ci/run installs them)");
+        return;
+    }
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/STORE.md")).unwrap();
+    let section = doc.split("### Querying it").nth(1).expect("the section");
+    let snippets: Vec<&str> =
+        section.split("```python\n").skip(1).map(|b| b.split("```").next().unwrap()).collect();
+    assert_eq!(snippets.len(), 4, "sqlite3, pandas, DuckDB and pyarrow");
+    for code in snippets {
+        let out = Command::new("python3").args(["-c", code]).current_dir(d).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{code}\n{}", String::from_utf8_lossy(&out.stderr));
+        assert!(text.contains("tension") || text.contains("vspec/result/v1"), "{code}\n{text}");
+    }
+}
+
+#[test]
 fn many_first_writers_open_a_new_store_at_once_and_lose_nothing() {
     // Seen once in about 50 tries before the fix: four writers on a new store, one lost to
     // "database is locked" (the switch to WAL does not wait for the busy timeout).
