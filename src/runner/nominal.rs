@@ -20,7 +20,7 @@ use crate::{Error, Result};
 
 /// The first estimate of the solid fraction a gravity pour reaches, counting the spheres alone.
 /// Measured φ_slab: 0.64–0.65 for B8 cut 2 mm in sections of 36–56 mm, 0.57–0.61 for B8 cut
-/// 4 mm (docs/PACKING.md, "Nominal height").
+/// 4 mm, 0.71 for B16 cut 2 mm (docs/PACKING.md, "Nominal height").
 pub const PHI_FIRST: f64 = 0.62;
 
 /// The most passes before the search gives up.
