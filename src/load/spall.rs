@@ -347,8 +347,6 @@ fn spall_run(
     let mut world = world_of(state, cure)?;
     world.set_walls(&[])?;
     world.params.gravity = [0.0; 3];
-    // The gauges at rest: the cured state's own stresses (tangential forces are left out of the
-    // sections, so a free specimen's normal forces need not sum to zero).
     let plate: Vec<bool> = (0..n).map(|k| state.x_mm[k][2] - state.d_mm[k] / 2.0 < bottom + d_max).collect();
     let dt = world.params.dt_ms;
     let steps = (t_end / dt).ceil() as u64;
@@ -360,6 +358,8 @@ fn spall_run(
     let planes: Vec<f64> = planes_rel.iter().map(|z| bottom + z).collect();
     let gauge_abs: Vec<f64> = gauges.iter().map(|z| bottom + z).collect();
     let bonds0 = state.bonds();
+    // The gauges at rest: the cured state's own stresses (tangential forces are left out of the
+    // sections, so a free specimen's normal forces need not sum to zero).
     let at_rest = sections(&world, &gauge_abs, area);
     let mut out = SpallRun {
         t_ms: Vec::new(),
