@@ -86,6 +86,19 @@ pub fn content_id(layout: &str, tables: &[TableRef<'_>]) -> String {
                         buf.extend_from_slice(&x.unwrap_or(0).to_le_bytes());
                     }
                 }
+                ColumnData::OptStr(v) => {
+                    h.update([10]);
+                    for x in v.iter() {
+                        buf.push(u8::from(x.is_some()));
+                        let x = x.as_deref().unwrap_or("");
+                        buf.extend_from_slice(&(x.len() as u64).to_le_bytes());
+                        buf.extend_from_slice(x.as_bytes());
+                    }
+                }
+                ColumnData::OptBool(v) => {
+                    h.update([11]);
+                    v.iter().for_each(|x| buf.push(x.map_or(0, |b| 1 + u8::from(b))));
+                }
             }
             h.update(&buf);
         }

@@ -6,7 +6,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{
-    Array, ArrayRef, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array, UInt64Array,
+    Array, ArrayRef, BooleanArray, Float64Array, RecordBatch, StringArray, UInt16Array, UInt32Array,
+    UInt64Array,
 };
 use arrow_schema::{DataType, Field, Schema};
 use parquet::arrow::ArrowWriter;
@@ -33,6 +34,10 @@ pub enum ColumnData<'a> {
     OptF64(&'a [Option<f64>]),
     /// Unsigned 64-bit integers that may be missing.
     OptU64(&'a [Option<u64>]),
+    /// UTF-8 strings that may be missing.
+    OptStr(&'a [Option<String>]),
+    /// Flags that may be missing.
+    OptBool(&'a [Option<bool>]),
 }
 
 /// The values of one column, owned (as read back from a file).
@@ -79,6 +84,8 @@ impl ColumnData<'_> {
             Self::Str(v) => v.len(),
             Self::OptF64(v) => v.len(),
             Self::OptU64(v) => v.len(),
+            Self::OptStr(v) => v.len(),
+            Self::OptBool(v) => v.len(),
         }
     }
 
@@ -96,12 +103,14 @@ impl ColumnData<'_> {
             Self::Str(v) => v[row].clone(),
             Self::OptF64(v) => v[row].map(|x| format!("{x:?}")).unwrap_or_default(),
             Self::OptU64(v) => v[row].map(|x| x.to_string()).unwrap_or_default(),
+            Self::OptStr(v) => v[row].clone().unwrap_or_default(),
+            Self::OptBool(v) => v[row].map(|x| x.to_string()).unwrap_or_default(),
         }
     }
 
     /// Whether the column may hold nulls.
     fn nullable(&self) -> bool {
-        matches!(self, Self::OptF64(_) | Self::OptU64(_))
+        matches!(self, Self::OptF64(_) | Self::OptU64(_) | Self::OptStr(_) | Self::OptBool(_))
     }
 
     fn data_type(&self) -> DataType {
@@ -112,6 +121,8 @@ impl ColumnData<'_> {
             Self::Str(_) => DataType::Utf8,
             Self::OptF64(_) => DataType::Float64,
             Self::OptU64(_) => DataType::UInt64,
+            Self::OptStr(_) => DataType::Utf8,
+            Self::OptBool(_) => DataType::Boolean,
         }
     }
 
@@ -123,6 +134,8 @@ impl ColumnData<'_> {
             Self::Str(v) => Arc::new(StringArray::from(v.to_vec())),
             Self::OptF64(v) => Arc::new(Float64Array::from(v.to_vec())),
             Self::OptU64(v) => Arc::new(UInt64Array::from(v.to_vec())),
+            Self::OptStr(v) => Arc::new(StringArray::from(v.to_vec())),
+            Self::OptBool(v) => Arc::new(BooleanArray::from(v.to_vec())),
         }
     }
 }
@@ -246,9 +259,13 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("n.parquet");
         let (x, n) = ([Some(1.5), None, Some(-0.0)], [None, Some(3u64), Some(u64::MAX)]);
+        let t = [Some("a".to_string()), Some(String::new()), None];
+        let b = [Some(true), None, Some(false)];
         let cols = [
             Column { name: "x", data: ColumnData::OptF64(&x) },
             Column { name: "n", data: ColumnData::OptU64(&n) },
+            Column { name: "t", data: ColumnData::OptStr(&t) },
+            Column { name: "b", data: ColumnData::OptBool(&b) },
         ];
         write_table(&path, &cols, &[]).unwrap();
         let file = std::fs::File::open(&path).unwrap();
@@ -259,6 +276,10 @@ mod tests {
         assert!(batch.schema().field(0).is_nullable() && batch.schema().field(1).is_nullable());
         assert_eq!(xs.iter().collect::<Vec<_>>(), x.to_vec());
         assert_eq!(ns.iter().collect::<Vec<_>>(), n.to_vec());
+        let ts = batch.column(2).as_any().downcast_ref::<StringArray>().unwrap();
+        assert_eq!(ts.iter().collect::<Vec<_>>(), [Some("a"), Some(""), None]);
+        let bs = batch.column(3).as_any().downcast_ref::<BooleanArray>().unwrap();
+        assert_eq!(bs.iter().collect::<Vec<_>>(), b.to_vec());
         assert_eq!((cols[0].data.display(1), cols[1].data.display(0)), (String::new(), String::new()));
     }
 
