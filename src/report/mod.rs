@@ -1,5 +1,6 @@
 //! Pictures: a small RGB raster with text, and the plots drawn on it.
 
+pub mod chart;
 pub mod plot;
 pub mod raster;
 pub mod render;

@@ -92,16 +92,22 @@ impl Canvas {
 
     /// Writes the canvas as an 8-bit RGB PNG, crash-safely ([`write_atomically`]).
     pub fn save_png(&self, path: &Path) -> Result<()> {
-        let png_err = |e: png::EncodingError| Error::Png { path: path.to_path_buf(), message: e.to_string() };
-        write_atomically(path, |file| {
-            let mut encoder = png::Encoder::new(BufWriter::new(file), self.width as u32, self.height as u32);
-            encoder.set_color(png::ColorType::Rgb);
-            encoder.set_depth(png::BitDepth::Eight);
-            let mut writer = encoder.write_header().map_err(png_err)?;
-            writer.write_image_data(&self.pixels).map_err(png_err)?;
-            writer.finish().map_err(png_err)
-        })
+        write_rgb_png(path, self.width as u32, self.height as u32, &self.pixels)
     }
+}
+
+/// Writes `pixels` (8-bit RGB, row-major from the top left, `width` × `height`) as a PNG,
+/// crash-safely ([`write_atomically`]).
+pub fn write_rgb_png(path: &Path, width: u32, height: u32, pixels: &[u8]) -> Result<()> {
+    let png_err = |e: png::EncodingError| Error::Png { path: path.to_path_buf(), message: e.to_string() };
+    write_atomically(path, |file| {
+        let mut encoder = png::Encoder::new(BufWriter::new(file), width, height);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        let mut writer = encoder.write_header().map_err(png_err)?;
+        writer.write_image_data(pixels).map_err(png_err)?;
+        writer.finish().map_err(png_err)
+    })
 }
 
 /// Tick positions for an axis over [lo, hi]: multiples of 1, 2 or 5 × 10^k, about `target` of
