@@ -100,6 +100,18 @@ fn range(v: impl Iterator<Item = f64>, zero: bool) -> (f64, f64) {
     (if zero && lo == 0.0 { 0.0 } else { lo - pad }, hi + pad)
 }
 
+/// A tick label: 4 significant digits, in exponent form outside 1e-3 … 1e5.
+pub fn number(v: f64) -> String {
+    let a = v.abs();
+    if a != 0.0 && !(1e-3..1e5).contains(&a) {
+        let s = format!("{v:.2e}");
+        return s.replace(".00e", "e").replace("0e", "e");
+    }
+    let s = format!("{:.4}", (v * 1e4).round() / 1e4);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s == "-0" { "0".into() } else { s.to_string() }
+}
+
 fn rgb(c: [u8; 3]) -> RGBColor {
     RGBColor(c[0], c[1], c[2])
 }
@@ -153,21 +165,33 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Chart) -> DrawRes
                 String::new()
             };
         }
-        if log { format!("{:.2e}", 10f64.powf(*v)) } else { format!("{}", (v * 1e6).round() / 1e6) }
+        if !log {
+            return number(*v);
+        }
+        // On a log axis only the ticks at 1, 2 and 5 × 10^k are labelled (within 3 %).
+        let k = v.floor();
+        [1.0f64, 2.0, 5.0, 10.0]
+            .iter()
+            .find(|n| (v - k - n.log10()).abs() < 0.012)
+            .map_or_else(String::new, |n| number(n * 10f64.powf(k)))
     };
     let n_x = match &c.x {
         XAxis::Categories(n) => n.len().max(1),
-        _ => 8,
+        XAxis::Numeric { log: true } => 60,
+        XAxis::Numeric { log: false } => 8,
     };
-    chart
-        .configure_mesh()
-        .x_desc(&c.x_label)
+    let mut mesh = chart.configure_mesh();
+    if log {
+        mesh.disable_x_mesh();
+    }
+    mesh.x_desc(&c.x_label)
         .y_desc(&c.y_label)
         .x_labels(n_x)
         .x_label_formatter(&x_fmt)
+        .y_label_formatter(&|v| number(*v))
         .label_style((FONT, 14))
         .axis_desc_style((FONT, 16))
-        .light_line_style(RGBColor(235, 235, 235))
+        .light_line_style(WHITE)
         .draw()?;
     if let Some((_, label)) = &c.right {
         chart
@@ -256,6 +280,13 @@ pub fn write(chart: &Chart, png: &Path, svg: Option<&Path>, width: u32, height: 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tick_labels_are_short_and_exact_enough() {
+        let got: Vec<String> =
+            [0.0, 2.5, -0.1, 1e-7, 3.2e-7, 32837.0, 2e6, 0.00012].iter().map(|&v| number(v)).collect();
+        assert_eq!(got, ["0", "2.5", "-0.1", "1e-7", "3.2e-7", "32837", "2e6", "1.2e-4"]);
+    }
 
     #[test]
     fn the_embedded_font_parses_and_a_chart_draws_its_text() {
