@@ -248,6 +248,11 @@ impl AggregateParams {
         self.classes().iter().map(|&(_, lo, hi, v)| v / sphere_volume((lo * hi).sqrt())).sum()
     }
 
+    /// The sphere volume the draw aims at, mm³ (each class's target, summed).
+    pub fn expected_volume_mm3(&self) -> f64 {
+        self.classes().iter().map(|c| c.3).sum()
+    }
+
     /// The modelled classes, largest first: (class index, lo mm, hi mm, target sphere volume mm³).
     fn classes(&self) -> Vec<(u16, f64, f64, f64)> {
         let g = &self.grading;

@@ -60,36 +60,7 @@ impl Campaign {
         let file_err = |message: String| Error::File { path: path.to_path_buf(), line: 0, message };
         let raw: CampaignFile =
             toml::from_str(&text).map_err(|e| crate::files::toml_error(path, &text, &e))?;
-        let base = path.parent().unwrap_or(Path::new("."));
-        let mut cases = Vec::with_capacity(raw.cases.len());
-        for (k, mut table) in raw.cases.into_iter().enumerate() {
-            let name = match table.remove("name") {
-                Some(toml::Value::String(n)) => Some(n),
-                Some(other) => {
-                    return Err(Error::invalid_at("cases", k, format!("name = {other}"), "a name in quotes"));
-                }
-                None => None,
-            };
-            let case = match table.get("file") {
-                Some(toml::Value::String(f)) if table.len() == 1 => {
-                    let path = base.join(f);
-                    let case = Case::read(&path)?;
-                    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
-                    cases.push((name.or(stem).unwrap_or_else(|| case.kind().into()), case));
-                    continue;
-                }
-                Some(_) => {
-                    return Err(Error::invalid_at(
-                        "cases",
-                        k,
-                        "file with other keys",
-                        "either file = \"CASE.toml\" alone or an inline case",
-                    ));
-                }
-                None => Case::parse(&toml::to_string(&table).unwrap_or_default(), path)?,
-            };
-            cases.push((name.unwrap_or_else(|| case.kind().into()), case));
-        }
+        let cases = parse_cases(raw.cases, path)?;
         if cases.is_empty() {
             return Err(file_err("cases: expected at least one [[cases]] table".into()));
         }
@@ -137,6 +108,48 @@ impl Campaign {
     }
 }
 
+/// The cases of a campaign or study, in order, with their names (an inline `name`, a case
+/// file's stem, or the kind): each table is an inline case or `file = "CASE.toml"`, read
+/// relative to `path`.
+pub fn parse_cases(raw: Vec<toml::Table>, path: &Path) -> Result<Vec<(String, Case)>> {
+    let base = path.parent().unwrap_or(Path::new("."));
+    let mut cases = Vec::with_capacity(raw.len());
+    for (k, mut table) in raw.into_iter().enumerate() {
+        let name = match table.remove("name") {
+            Some(toml::Value::String(n)) => Some(n),
+            Some(other) => {
+                return Err(Error::invalid_at("cases", k, format!("name = {other}"), "a name in quotes"));
+            }
+            None => None,
+        };
+        let case = match table.get("file") {
+            Some(toml::Value::String(f)) if table.len() == 1 => {
+                let path = base.join(f);
+                let case = Case::read(&path)?;
+                let stem = path.file_stem().map(|s| s.to_string_lossy().to_string());
+                cases.push((name.or(stem).unwrap_or_else(|| case.kind().into()), case));
+                continue;
+            }
+            Some(_) => {
+                return Err(Error::invalid_at(
+                    "cases",
+                    k,
+                    "file with other keys",
+                    "either file = \"CASE.toml\" alone or an inline case",
+                ));
+            }
+            None => Case::parse(&toml::to_string(&table).unwrap_or_default(), path).map_err(|e| match e {
+                Error::InvalidParameter { name, value, expected } => {
+                    Error::InvalidParameter { name: format!("cases[{k}].{name}"), value, expected }
+                }
+                e => e,
+            })?,
+        };
+        cases.push((name.unwrap_or_else(|| case.kind().into()), case));
+    }
+    Ok(cases)
+}
+
 /// What a campaign did.
 #[derive(Debug, Clone)]
 pub struct Outcome {
@@ -164,13 +177,26 @@ pub fn run(
             pairs.push(runner::prepare_load(store, id, case, name)?);
         }
     }
+    let results = run_pairs(store, pairs, progress)?;
+    let fresh = results.iter().filter(|s| !s.already_stored).count();
+    let tables = write_results(&results, out)?;
+    Ok(Outcome { results, computed: fresh, tables })
+}
+
+/// Runs the pairs that are not stored in parallel (each is deterministic whatever the thread
+/// count) and stores each as soon as it is done, so that an interrupted run keeps its finished
+/// pairs; returns every pair's result in order. `progress(done, total)` is called as pairs
+/// finish.
+pub fn run_pairs(
+    store: &mut Runner,
+    pairs: Vec<LoadPair>,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<Stored>> {
     let total = pairs.len();
     let done = std::sync::atomic::AtomicUsize::new(
         pairs.iter().filter(|p| matches!(p, LoadPair::Stored(_))).count(),
     );
     progress(done.load(std::sync::atomic::Ordering::Relaxed), total);
-    // Simulations in parallel; each is deterministic whatever the thread count, and each is
-    // stored as soon as it is done, so an interrupted campaign keeps its finished pairs.
     let shared = std::sync::Mutex::new(&mut *store);
     let stored: Vec<Result<Stored>> = pairs
         .into_par_iter()
@@ -186,11 +212,21 @@ pub fn run(
             }
         })
         .collect();
-    let results: Vec<Stored> = stored.into_iter().collect::<Result<_>>()?;
-    let fresh = results.iter().filter(|s| !s.already_stored).count();
-    let tables = write_results(&results, out)?;
-    Ok(Outcome { results, computed: fresh, tables })
+    stored.into_iter().collect()
 }
+
+/// The numbers of a result that its tables carry (null where one does not apply).
+pub const RESULT_NUMBERS: [&str; 9] = [
+    "peak_stress_mpa",
+    "strain_at_peak",
+    "strain_at_peak_platen",
+    "e_mpa",
+    "e_platen_mpa",
+    "r2_linear",
+    "poisson_ratio",
+    "transits_to_peak",
+    "largest_fragment_mass_share",
+];
 
 /// Writes the results table (one row per result) as `<out>.parquet` and `<out>.csv`. A value
 /// that does not apply to a result (no peak in a drop, no E in a spall) is null in Parquet and
@@ -207,18 +243,7 @@ pub fn write_results(results: &[Stored], out: &Path) -> Result<Vec<PathBuf>> {
         ("case", text(&|m| m.case_name.clone())),
         ("case_key", text(&|m| m.case_key.clone())),
     ];
-    let keys = [
-        "peak_stress_mpa",
-        "strain_at_peak",
-        "strain_at_peak_platen",
-        "e_mpa",
-        "e_platen_mpa",
-        "r2_linear",
-        "poisson_ratio",
-        "transits_to_peak",
-        "largest_fragment_mass_share",
-    ];
-    let nums: Vec<(&str, Vec<Option<f64>>)> = keys.iter().map(|k| (*k, num(k))).collect();
+    let nums: Vec<(&str, Vec<Option<f64>>)> = RESULT_NUMBERS.iter().map(|k| (*k, num(k))).collect();
     // Bonds broken is a count.
     let broken: Vec<Option<u64>> = num("broken").iter().map(|b| b.map(|b| b as u64)).collect();
     let mut columns: Vec<Column<'_>> =

@@ -40,5 +40,6 @@ pub mod runner;
 pub mod spall1d;
 pub mod specimen;
 pub mod store;
+pub mod study;
 
 pub use error::{Error, Result};

@@ -262,6 +262,12 @@ pub fn core_margin(v_solid: f64, area: f64, d_max: f64) -> f64 {
 /// enough particles for a bulk region (a fill of at least 3 D_max at least at φ = 0.5).
 pub fn check_formwork(formwork: &Formwork, d: &[f64]) -> Result<()> {
     let d_max = d.iter().copied().fold(0.0, f64::max);
+    check_formwork_for(formwork, d_max, d.iter().map(|&d| ball_volume(d)).sum::<f64>())
+}
+
+/// [`check_formwork`] for a set of largest diameter `d_max` (mm) and sphere volume `volume`
+/// (mm³), before it is drawn.
+pub fn check_formwork_for(formwork: &Formwork, d_max: f64, volume: f64) -> Result<()> {
     let w = formwork.min_width_mm();
     if w < 3.0 * d_max {
         return Err(Error::invalid(
@@ -270,7 +276,6 @@ pub fn check_formwork(formwork: &Formwork, d: &[f64]) -> Result<()> {
             format!("a section at least 3 D_max = {:.2} mm wide (it is {w:.2} mm)", 3.0 * d_max),
         ));
     }
-    let volume = d.iter().map(|&d| ball_volume(d)).sum::<f64>();
     let lowest = volume / (formwork.area_mm2() * PHI_CEILING);
     let highest = volume / (formwork.area_mm2() * PHI_FLOOR);
     if let Some(h) = formwork.height_mm {

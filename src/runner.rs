@@ -28,8 +28,10 @@ use crate::store::canonical::Recipe;
 use crate::store::{GcReport, NewObject, ObjectRecord, Store};
 pub use calibration::{Calibrated, Calibration, calibrate, material_params, shipped_params};
 pub use checkpoints::{Checkpointer, Policy};
-pub use loads::{LoadJob, LoadPair, Matched, case_recipe, match_1d, prepare_load, store_case, store_loaded};
-pub use nominal::{Nominal, pour_to_height};
+pub use loads::{
+    LoadJob, LoadPair, Matched, case_recipe, load_recipe, match_1d, prepare_load, store_case, store_loaded,
+};
+pub use nominal::{Nominal, pour_to_height, stored_pour};
 pub use pictures::picture_path;
 pub use stages::*;
 
@@ -74,6 +76,13 @@ impl Runner {
         let Some(id) = self.store.recipe_object(&key)? else { return Ok(None) };
         let record = self.store.object(&id)?;
         Ok(Some(Stored { id, recipe_key: key, already_stored: true, resumed_at_step: None, record }))
+    }
+
+    /// The stored object `id` (its full id, or a unique prefix) as a stage's result.
+    pub fn lookup_id(&self, id: &str) -> Result<Stored> {
+        let record = self.store.object(id)?;
+        let recipe_key = record.recipes.first().map(|r| r.key.clone()).unwrap_or_default();
+        Ok(Stored { id: record.id.clone(), recipe_key, already_stored: true, resumed_at_step: None, record })
     }
 
     /// Stores `object`, made by `recipe` from `parents` ((role, id)), and drops the run's
@@ -128,6 +137,35 @@ pub fn memo(
     let mut ckpt = run.checkpointer(&recipe.key(), recipe.stage)?;
     let object = make(&run.store, &mut ckpt).inspect_err(|_| ckpt.finish())?;
     run.commit(recipe, parents, &object, ckpt.resumed_at())
+}
+
+/// The Cavalieri check ([`crate::cavalieri::compare`]) of the stored packed specimens `ids`
+/// (full ids or unique prefixes; the first is the reference). The wall layer's effective
+/// diameter is the first specimen's volume-weighted mean diameter.
+pub fn cavalieri_check(store: &Store, ids: &[String]) -> Result<crate::cavalieri::Comparison> {
+    let mut specimens = Vec::new();
+    let mut d_wall: f64 = 0.0;
+    for given in ids {
+        let id = store.resolve(given)?;
+        let m = SpecimenMeta::of(&store.object(&id)?, "id", SpecimenState::Packed)?;
+        if d_wall == 0.0 {
+            let (_, d) = specimen_spheres(store, &id)?;
+            let (sv, svd) = d.iter().fold((0.0, 0.0), |(a, b), &x| (a + x * x * x, b + x * x * x * x));
+            d_wall = svd / sv;
+        }
+        specimens.push(crate::cavalieri::Specimen {
+            id: id.clone(),
+            aggregate: m.aggregate.clone(),
+            shape: m.formwork.shape.clone(),
+            area_mm2: m.formwork.area_mm2,
+            perimeter_mm: m.formwork.perimeter_mm,
+            fill_height_mm: m.report.measures.fill_height_mm,
+            phi_bulk: m.report.measures.phi_bulk,
+            phi_slab_stat_rel: m.report.measures.phi_slab_stat_rel,
+            core_margin_mm: m.report.measures.core_margin_mm,
+        });
+    }
+    Ok(crate::cavalieri::compare(specimens, d_wall))
 }
 
 /// The full id and metadata of the stored specimen `id` (a prefix will do), refused (naming

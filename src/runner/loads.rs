@@ -38,6 +38,13 @@ pub fn store_case(store: &mut Runner, case: &Case) -> Result<Stored> {
     memo(store, &case_recipe(case), &[], |_, _| Ok(case_object(case)))
 }
 
+/// The recipe of `case` on the cured specimen `specimen_id` (its full id).
+pub fn load_recipe(specimen_id: &str, case: &Case) -> Recipe {
+    Recipe::new("load", 5)
+        .with("specimen", RecipeValue::Str(specimen_id.to_string()))
+        .with("case", RecipeValue::Str(case_recipe(case).key()))
+}
+
 /// A load case to run on a stored cured specimen: everything read from the store, so that the
 /// simulation ([`LoadJob::run`]) needs no store and jobs can run in parallel.
 #[derive(Debug, Clone)]
@@ -74,9 +81,7 @@ pub enum LoadPair {
 pub fn prepare_load(store: &Runner, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadPair> {
     let (id, specimen) = specimen_meta(store, specimen_id, "specimen", SpecimenState::Cured)?;
     let case_key = case_recipe(case).key();
-    let recipe = Recipe::new("load", 5)
-        .with("specimen", RecipeValue::Str(id.clone()))
-        .with("case", RecipeValue::Str(case_key.clone()));
+    let recipe = load_recipe(&id, case);
     if let Some(stored) = store.lookup(&recipe)? {
         return Ok(LoadPair::Stored(Box::new(stored)));
     }

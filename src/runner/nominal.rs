@@ -87,6 +87,41 @@ pub fn pour_to_height(
     p: &PackParams,
     progress: &mut dyn FnMut(&Progress),
 ) -> Result<Nominal> {
+    let found = search(draw, formwork, height_mm, &mut |params, fill| {
+        let aggregate = store_aggregate(store, params, fill)?;
+        let packed = store_packed(store, &aggregate.id, formwork, p, progress)?;
+        Ok(Some((aggregate, packed)))
+    })?;
+    found.ok_or_else(|| Error::Store("a pour to a nominal height stopped without a result".into()))
+}
+
+/// The specimen [`pour_to_height`] would give, if every pass of its search is stored already;
+/// `None` (computing nothing) if one is not.
+pub fn stored_pour(
+    store: &Runner,
+    draw: &AggregateParams,
+    formwork: &Formwork,
+    height_mm: f64,
+    p: &PackParams,
+) -> Result<Option<Nominal>> {
+    search(draw, formwork, height_mm, &mut |params, _| {
+        let Some(aggregate) = store.lookup(&super::aggregate_recipe(params))? else { return Ok(None) };
+        let packed = store.lookup(&super::pack_recipe(&aggregate.id, formwork, p))?;
+        Ok(packed.map(|packed| (aggregate, packed)))
+    })
+}
+
+/// One pass of the search: the aggregate and packed specimen of a draw, or `None`.
+type PassFn<'a> = dyn FnMut(&AggregateParams, &str) -> Result<Option<(Stored, Stored)>> + 'a;
+
+/// The search of [`pour_to_height`]: `pass(draw, fill)` gives each pass's aggregate and packed
+/// specimen (or `None`, which ends the search with `None`).
+fn search(
+    draw: &AggregateParams,
+    formwork: &Formwork,
+    height_mm: f64,
+    pass: &mut PassFn<'_>,
+) -> Result<Option<Nominal>> {
     check_height(height_mm)?;
     let d_max = draw.grading.sieves_mm.last().copied().unwrap_or(f64::NAN);
     let volume = formwork.area_mm2() * height_mm;
@@ -96,8 +131,7 @@ pub fn pour_to_height(
         let params =
             AggregateParams { volume_mm3: volume, phi, convention: Convention::Spheres, ..draw.clone() };
         let fill = format!("{} to {height_mm} mm", formwork.spec);
-        let aggregate = store_aggregate(store, &params, &fill)?;
-        let packed = store_packed(store, &aggregate.id, formwork, p, progress)?;
+        let Some((aggregate, packed)) = pass(&params, &fill)? else { return Ok(None) };
         let h =
             SpecimenMeta::of(&packed.record, "packed", SpecimenState::Packed)?.report.measures.fill_height_mm;
         passes.push(Pass {
@@ -107,7 +141,7 @@ pub fn pour_to_height(
             packed: packed.id.clone(),
         });
         if (h - height_mm).abs() <= 0.5 * d_max {
-            return Ok(Nominal { height_mm, d_max_mm: d_max, aggregate, packed, passes });
+            return Ok(Some(Nominal { height_mm, d_max_mm: d_max, aggregate, packed, passes }));
         }
         if passes.len() == MAX_PASSES {
             let tried: Vec<String> =

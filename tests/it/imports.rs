@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// What each top-level module may import. Anything not listed is forbidden; a module missing
 /// from the map fails the test, so a new module must take its place here.
-const ALLOWED: [(&str, &[&str]); 24] = [
+const ALLOWED: [(&str, &[&str]); 25] = [
     ("error", &[]),
     ("digest", &["error"]),
     ("rng", &["error"]),
@@ -72,6 +72,25 @@ const ALLOWED: [(&str, &[&str]); 24] = [
         ],
     ),
     ("campaign", &["error", "files", "load", "runner", "store", "objects"]),
+    (
+        "study",
+        &[
+            "error",
+            "files",
+            "aggregate",
+            "pack",
+            "cure",
+            "load",
+            "geometry",
+            "grading",
+            "cavalieri",
+            "runner",
+            "store",
+            "objects",
+            "report",
+            "campaign",
+        ],
+    ),
 ];
 
 /// Modules compiled for tests only, which may reach anything.

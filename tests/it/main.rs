@@ -16,6 +16,7 @@ mod safety;
 mod scale;
 mod spall1d;
 mod store;
+mod study;
 
 use std::path::Path;
 use std::process::{Command, Output};

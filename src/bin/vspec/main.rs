@@ -9,9 +9,11 @@ mod load;
 mod material;
 mod pack;
 mod plot;
+mod progress;
 mod quickstart;
 mod spall1d;
 mod store;
+mod study;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -93,6 +95,10 @@ enum Command {
     /// Run a load case on a cured specimen and store the result (`--help` lists the kinds).
     #[command(after_help = load::kinds_help())]
     Load(load::LoadArgs),
+    /// Studies: one TOML file from grading to results; every list value is a grid axis, and
+    /// what is stored is not run again (docs/STUDIES.md).
+    #[command(subcommand)]
+    Study(study::StudyCommand),
     /// Run specimens × load cases; pairs already in the store are not rerun.
     #[command(after_help = load::kinds_help())]
     Campaign(load::CampaignArgs),
@@ -207,6 +213,7 @@ fn main() -> ExitCode {
         Command::Load(args) => load::load(&root, args),
         Command::Results(args) => load::results(&root, args),
         Command::Campaign(args) => load::campaign(&root, args),
+        Command::Study(cmd) => study::run(&root, cmd),
         Command::Plot(args) => plot::run(&root, args),
         Command::Render(args) => pack::render(&root, args),
         Command::Catalog(args) => store::catalog(&root, args),

@@ -8,11 +8,10 @@ use std::process::ExitCode;
 use anyhow::{Result, bail};
 use clap::Args;
 use serde_json::{Value, json};
-use vspec::cavalieri::{self, Specimen};
 use vspec::geometry::formwork::Formwork;
 use vspec::objects::meta_of;
 use vspec::objects::result::ResultMeta;
-use vspec::objects::specimen::{SpecimenMeta, SpecimenState};
+use vspec::objects::specimen::SpecimenMeta;
 use vspec::pack::{PackParams, Progress};
 use vspec::runner::{self, Runner, Stored};
 use vspec::store::Store;
@@ -498,30 +497,7 @@ pub fn compare(root: &Path, args: CompareArgs) -> Result<ExitCode> {
     if store.object(&first)?.kind == "result" {
         return compare_results(&store, &args);
     }
-    let mut specimens = Vec::new();
-    let mut d_wall: f64 = 0.0;
-    for given in &args.ids {
-        let id = store.resolve(given)?;
-        let m = SpecimenMeta::of(&store.object(&id)?, "id", SpecimenState::Packed)?;
-        if d_wall == 0.0 {
-            // The wall layer's effective diameter: the volume-weighted mean diameter.
-            let (_, d) = runner::specimen_spheres(&store, &id)?;
-            let (sv, svd) = d.iter().fold((0.0, 0.0), |(a, b), &x| (a + x * x * x, b + x * x * x * x));
-            d_wall = svd / sv;
-        }
-        specimens.push(Specimen {
-            id: id.clone(),
-            aggregate: m.aggregate.clone(),
-            shape: m.formwork.shape.clone(),
-            area_mm2: m.formwork.area_mm2,
-            perimeter_mm: m.formwork.perimeter_mm,
-            fill_height_mm: m.report.measures.fill_height_mm,
-            phi_bulk: m.report.measures.phi_bulk,
-            phi_slab_stat_rel: m.report.measures.phi_slab_stat_rel,
-            core_margin_mm: m.report.measures.core_margin_mm,
-        });
-    }
-    let c = cavalieri::compare(specimens, d_wall);
+    let c = runner::cavalieri_check(&store, &args.ids)?;
     if args.json {
         println!("{}", serde_json::to_string_pretty(&c)?);
     } else {
