@@ -197,6 +197,7 @@ fn draw<DB: DrawingBackend>(root: &DrawingArea<DB, Shift>, c: &Chart) -> DrawRes
         chart
             .configure_secondary_axes()
             .y_desc(label)
+            .y_label_formatter(&|v| number(*v))
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
             .draw()?;
