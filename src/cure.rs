@@ -450,6 +450,13 @@ pub fn cure_with(
     };
     let (n_pre, n_ramp, n_stiffen) = (prestiffening.steps, steps_of(ramp_ms, dt_bond), stiffening.steps);
     let (n_hold, n_relax) = (steps_of(hold_ms, dt), steps_of(relax_ms, dt));
+    let all_steps = [n_pre, n_ramp, n_stiffen, n_hold, n_relax].iter().map(|&n| n as f64).sum::<f64>();
+    crate::resources::check_duration(
+        "cure",
+        &format!("{all_steps:.3e} steps"),
+        all_steps,
+        packed.len() as f64,
+    )?;
     // Phase ends, in steps: prestiffen | ramp | stiffen | hold | strip and stand.
     let ramp_at = n_pre;
     let (stiffen_at, hold_at) = (ramp_at + n_ramp, ramp_at + n_ramp + n_stiffen);

@@ -58,9 +58,50 @@ pub fn check_fits(field: &str, count: f64, bytes_per: f64) -> Result<()> {
     Ok(())
 }
 
+/// The longest run accepted, s: one year. A run estimated to take longer could never finish
+/// on one machine and is refused up front.
+pub const LONGEST_RUN_S: f64 = 365.25 * 86_400.0;
+
+/// The engine's fastest measured cost of one particle (or segment) step, s: a lower bound, so
+/// that a run refused as too long is too long on any machine this code runs on (measured:
+/// 5e-8 s per segment step of the 1D chain, 1.5e-7 s per particle step of a cured specimen on
+/// this project's machine).
+pub const FASTEST_S_PER_UNIT_STEP: f64 = 1e-8;
+
+/// Refuses a run of `steps` steps of `units` particles (or segments) that would take more than
+/// [`LONGEST_RUN_S`] even at [`FASTEST_S_PER_UNIT_STEP`]; `field` and `value` name what asked
+/// for it.
+pub fn check_duration(field: &str, value: &str, steps: f64, units: f64) -> Result<()> {
+    let s = steps * units.max(1.0) * FASTEST_S_PER_UNIT_STEP;
+    if steps.is_finite() && steps < 1e15 && s <= LONGEST_RUN_S {
+        return Ok(());
+    }
+    let years = s / (365.25 * 86_400.0);
+    Err(Error::invalid(
+        field,
+        value,
+        format!(
+            "a run that can finish: this one is {steps:.3e} steps of {units} particles, at least {years:.3e} years at {FASTEST_S_PER_UNIT_STEP:e} s a particle step (the limit is one year)"
+        ),
+    ))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn runs_that_could_never_finish_are_refused_with_the_estimate() {
+        assert!(check_duration("t-end-ms", "7 ms", 28_000.0, 200.0).is_ok());
+        let e = check_duration("t-end-ms", "1e30 ms", 4e33, 200.0).unwrap_err().to_string();
+        assert!(
+            e.starts_with("t-end-ms = 1e30 ms: expected a run that can finish: this one is 4.000e33 steps"),
+            "{e}"
+        );
+        // 3.2e17 particle steps at 1e-8 s is 3.2e9 s, about 101 years.
+        assert!(check_duration("x", "y", 1.6e12, 2e5).unwrap_err().to_string().contains("1.014e2 years"));
+        assert!(check_duration("x", "y", f64::INFINITY, 1.0).is_err());
+    }
 
     #[test]
     fn huge_sets_are_refused_with_the_estimate_and_small_ones_pass() {

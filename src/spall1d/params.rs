@@ -127,6 +127,13 @@ impl Spall1dParams {
         positive("dt-ms", self.dt_ms, "ms")?;
         positive("t-end-ms", self.t_end_ms, "ms")?;
         non_negative("ramp-ms", self.ramp_ms, "ms")?;
+        let steps = self.t_end_ms / self.dt_ms;
+        crate::resources::check_duration(
+            "t-end-ms",
+            &format!("{:?} ms", self.t_end_ms),
+            steps,
+            self.n as f64,
+        )?;
         if !self.v_mm_per_ms.is_finite() {
             return Err(Error::invalid(
                 "v-mm-per-ms",

@@ -22,7 +22,7 @@ const ALLOWED: [(&str, &[&str]); 25] = [
     ("spall1d", &["error", "resources"]),
     ("aggregate", &["error", "rng", "grading", "geometry", "resources"]),
     ("pack", &["error", "rng", "dem", "geometry", "checkpoint", "resources", "specimen"]),
-    ("cure", &["error", "dem", "geometry", "checkpoint", "specimen", "pack"]),
+    ("cure", &["error", "dem", "geometry", "checkpoint", "specimen", "pack", "resources"]),
     ("load", &["error", "files", "dem", "geometry", "checkpoint", "specimen", "cure", "spall1d"]),
     ("calibrate", &["error", "material"]),
     ("cavalieri", &["error", "geometry"]),
