@@ -193,7 +193,10 @@ fn forty_odd_malformed_inputs_fail_in_one_line_and_leave_the_store_unchanged() {
         (vec![s("spall1d"), s("--config"), s("c_nan.toml")], "length-mm"),
         (vec![s("spall1d"), s("--config"), s("c_text.toml")], "length-mm"),
         (vec![s("spall1d"), s("--config"), s("c_huge.toml")], "particles"),
-        (vec![s("spall1d"), s("--t-end-ms"), s("1e30")], "t-end-ms = 1e30 ms: expected a run that can finish"),
+        (
+            vec![s("spall1d"), s("--t-end-ms"), s("1e30")],
+            "t-end-ms = 1e30 ms: expected a run that can finish",
+        ),
         (vec![s("spall1d"), s("--n"), s("1"), s("--json")], "n"),
         (
             vec![s("plot"), s("nosuch.csv"), s("--x"), s("a"), s("--y"), s("b"), s("--png"), s("p.png")],

@@ -1,6 +1,5 @@
 //! `vspec bench pour`: the standard pour workload, for side-by-side comparison with LIGGGHTS.
 
-use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -162,19 +161,11 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
         None => pour::generate(p.n, p.box_mm, p.seed),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build().context("thread pool")?;
-    let tty = std::io::stderr().is_terminal() && !a.json;
     let steps = p.steps;
-    let mut progress = |k: u64| {
-        if tty {
-            let done = (40 * k / steps.max(1)) as usize;
-            eprint!("\r[{}{}] {k}/{steps} steps", "#".repeat(done), " ".repeat(40 - done));
-            let _ = std::io::stderr().flush();
-        }
-    };
+    let bar = crate::progress::Progress::new("bench pour", steps, a.json);
+    let mut progress = |k: u64| bar.set(k, "steps");
     let report = pool.install(|| pour::run(initial, &p, &mut progress))?;
-    if tty {
-        eprintln!();
-    }
+    drop(bar);
     let peak = pour::memory_kib("VmHWM:").unwrap_or(0);
     let peak_rss_mib = peak as f64 / 1024.0;
     let kib_per_particle = peak.saturating_sub(baseline) as f64 / report.n as f64;

@@ -1,6 +1,5 @@
 //! `vspec cure`: turn a packed specimen into a cured one (paper §5.2).
 
-use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -101,31 +100,15 @@ impl CureArgs {
     }
 }
 
-/// Cures with a progress line on stderr when it is a terminal.
+/// Cures, with its progress on stderr ([`crate::progress`]).
 pub fn cure_one(store: &mut Runner, id: &str, p: &CureParams) -> Result<runner::Stored> {
-    use std::io::IsTerminal;
-    let quiet = !std::io::stderr().is_terminal();
     let id = store.resolve(id)?;
-    let mut bar = |p: &Progress| {
-        let done = (30.0 * p.t_ms / p.total_ms.max(1e-12)).min(30.0) as usize;
-        eprint!(
-            "\rcure [{}{}] {:<7} t = {:.2}/{:.2} ms, {} bonds   ",
-            "#".repeat(done),
-            " ".repeat(30 - done),
-            p.phase,
-            p.t_ms,
-            p.total_ms,
-            p.bonds
-        );
-        let _ = std::io::stderr().flush();
+    let bar = crate::progress::Progress::fraction("cure");
+    let mut progress = |p: &Progress| {
+        let message = format!("{} t = {:.2}/{:.2} ms, {} bonds", p.phase, p.t_ms, p.total_ms, p.bonds);
+        bar.set_fraction(p.t_ms / p.total_ms.max(1e-12), &message);
     };
-    let mut silent = |_: &Progress| {};
-    let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
-    let stored = runner::store_cured(store, &id, p, progress);
-    if !quiet {
-        eprintln!();
-    }
-    Ok(stored?)
+    Ok(runner::store_cured(store, &id, p, &mut progress)?)
 }
 
 /// The cure report as JSON.

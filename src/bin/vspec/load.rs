@@ -1,6 +1,5 @@
 //! `vspec load` and `vspec results`: run load cases on cured specimens, list the results.
 
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
@@ -48,32 +47,21 @@ pub struct ResultsArgs {
     pub json: bool,
 }
 
-/// Runs a case with a progress line on stderr when it is a terminal.
+/// Runs a case, with its progress on stderr ([`crate::progress`]).
 pub fn load_one(store: &mut Runner, specimen: &str, case: &Case, name: &str) -> Result<Stored> {
-    use std::io::IsTerminal;
-    let quiet = !std::io::stderr().is_terminal();
     let id = store.resolve(specimen)?;
-    let kind = case.kind();
-    let mut bar = |p: &Progress| {
-        let done = (30.0 * p.fraction).min(30.0) as usize;
-        eprint!(
-            "\r{kind} [{}{}] strain {:.3} ‰, stress {:.4} MPa (peak {:.4}), {} bonds broken   ",
-            "#".repeat(done),
-            " ".repeat(30 - done),
+    let bar = crate::progress::Progress::fraction(case.kind());
+    let mut progress = |p: &Progress| {
+        let message = format!(
+            "strain {:.3} ‰, stress {:.4} MPa (peak {:.4}), {} bonds broken",
             1000.0 * p.sample.strain,
             p.sample.stress_mpa,
             p.peak_mpa,
             p.sample.broken
         );
-        let _ = std::io::stderr().flush();
+        bar.set_fraction(p.fraction, &message);
     };
-    let mut silent = |_: &Progress| {};
-    let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
-    let stored = runner::store_loaded(store, &id, case, name, progress);
-    if !quiet {
-        eprintln!();
-    }
-    Ok(stored?)
+    Ok(runner::store_loaded(store, &id, case, name, &mut progress)?)
 }
 
 /// A result as JSON: id, specimen, case and the report's keys.
@@ -255,22 +243,18 @@ pub struct CampaignArgs {
 
 /// Runs `vspec campaign`.
 pub fn campaign(root: &Path, args: CampaignArgs) -> Result<ExitCode> {
-    use std::io::IsTerminal;
     let c = vspec::campaign::Campaign::read(&args.file)?;
     let mut store = crate::open_existing_store(root)?;
     let out = args.out.clone().unwrap_or_else(|| args.file.with_extension("results"));
-    let quiet = !std::io::stderr().is_terminal();
+    let bar = std::sync::Mutex::new(None::<crate::progress::Progress>);
     let progress = |done: usize, total: usize| {
-        if !quiet {
-            let k = 30 * done / total.max(1);
-            eprint!("\rcampaign [{}{}] {done}/{total} pairs   ", "#".repeat(k), " ".repeat(30 - k));
-            let _ = std::io::stderr().flush();
+        if let Ok(mut b) = bar.lock() {
+            b.get_or_insert_with(|| crate::progress::Progress::new("campaign", total as u64, false))
+                .set(done as u64, "pairs");
         }
     };
     let o = vspec::campaign::run(&mut store, &c, &out, &progress)?;
-    if !quiet {
-        eprintln!();
-    }
+    drop(bar);
     if args.json {
         let rows: Vec<Value> = o.results.iter().map(|s| result_json(&store, s)).collect::<Result<_>>()?;
         let v = json!({

@@ -1,7 +1,6 @@
 //! `vspec pack`, `vspec clones` and `vspec compare`: pour a stored aggregate into formworks and
 //! check the clones by Cavalieri's principle.
 
-use std::io::Write;
 use std::path::Path;
 use std::process::ExitCode;
 
@@ -236,23 +235,12 @@ pub struct CompareArgs {
     pub json: bool,
 }
 
-/// A progress line on stderr: particles in, layers, simulated time and the settling measure.
-fn progress_bar(label: &str) -> impl FnMut(&Progress) + '_ {
-    move |p: &Progress| {
-        let done = 30 * p.inserted / p.total.max(1);
-        eprint!(
-            "\r{label} [{}{}] {}/{} in, {} layers, t = {:.0} ms, KE {:.2e} mJ/particle, v_max {:.3} mm/ms   ",
-            "#".repeat(done),
-            " ".repeat(30 - done),
-            p.inserted,
-            p.total,
-            p.layers,
-            p.t_ms,
-            p.ke_per_particle_mj,
-            p.v_max_mm_per_ms
-        );
-        let _ = std::io::stderr().flush();
-    }
+/// The progress of a pour: particles in, layers, simulated time and the settling measure.
+fn pour_message(p: &Progress) -> String {
+    format!(
+        "{}/{} in, {} layers, t = {:.0} ms, KE {:.2e} mJ/particle, v_max {:.3} mm/ms",
+        p.inserted, p.total, p.layers, p.t_ms, p.ke_per_particle_mj, p.v_max_mm_per_ms
+    )
 }
 
 /// The report of a stored pack as JSON: the contract keys first.
@@ -296,24 +284,16 @@ fn print_pack(s: &Stored) -> Result<()> {
     Ok(())
 }
 
-/// Runs `work` with a progress line for pours on stderr when it is a terminal.
+/// Runs `work` with the progress of its pours on stderr ([`crate::progress`]).
 pub fn with_progress<T>(
     label: &str,
     work: impl FnOnce(&mut dyn FnMut(&Progress)) -> vspec::Result<T>,
 ) -> vspec::Result<T> {
-    use std::io::IsTerminal;
-    let quiet = !std::io::stderr().is_terminal();
-    let mut bar = progress_bar(label);
-    let mut silent = |_: &Progress| {};
-    let progress: &mut dyn FnMut(&Progress) = if quiet { &mut silent } else { &mut bar };
-    let out = work(progress);
-    if !quiet {
-        eprintln!();
-    }
-    out
+    let bar = crate::progress::Progress::fraction(&format!("pack {label}"));
+    work(&mut |p: &Progress| bar.set_fraction(p.inserted as f64 / p.total.max(1) as f64, &pour_message(p)))
 }
 
-/// Packs, with a progress line on stderr when it is a terminal.
+/// Packs, with its progress on stderr.
 pub fn pack_one(store: &mut Runner, aggregate: &str, formwork: &Formwork, p: &PackParams) -> Result<Stored> {
     let agg = store.resolve(aggregate)?;
     Ok(with_progress(&formwork.spec, |progress| runner::store_packed(store, &agg, formwork, p, progress))?)

@@ -12,6 +12,9 @@ use indicatif::{ProgressBar, ProgressStyle};
 /// How often the plain line is printed.
 const EVERY: Duration = Duration::from_secs(30);
 
+/// The units of a fraction's bar.
+const FRACTION: u64 = 1000;
+
 /// What the plain line shows: done, total, message.
 type State = Arc<Mutex<(u64, u64, String)>>;
 
@@ -24,8 +27,22 @@ pub struct Progress {
 }
 
 impl Progress {
-    /// Shows progress of `label` over `total` units; nothing at all if `quiet` (`--json`).
+    /// Shows progress of `label` over `total` units; nothing at all if `quiet`.
     pub fn new(label: &str, total: u64, quiet: bool) -> Self {
+        Self::start(label, total, quiet, "{pos}/{len}")
+    }
+
+    /// Shows progress of `label` as a fraction ([`Progress::set_fraction`]).
+    pub fn fraction(label: &str) -> Self {
+        Self::start(label, FRACTION, false, "{percent:>3} %")
+    }
+
+    /// Sets the fraction done (0 to 1) and what is running now.
+    pub fn set_fraction(&self, done: f64, message: &str) {
+        self.set((done.clamp(0.0, 1.0) * FRACTION as f64) as u64, message);
+    }
+
+    fn start(label: &str, total: u64, quiet: bool, count: &str) -> Self {
         let state: State = Arc::new(Mutex::new((0, total, String::new())));
         let stop = Arc::new(AtomicBool::new(false));
         if quiet {
@@ -33,9 +50,9 @@ impl Progress {
         }
         if std::io::stderr().is_terminal() {
             let bar = ProgressBar::new(total);
-            let style = ProgressStyle::with_template(
-                "{prefix} [{bar:30}] {pos}/{len} {msg} · {elapsed_precise} elapsed, about {eta} left",
-            )
+            let style = ProgressStyle::with_template(&format!(
+                "{{prefix}} [{{bar:30}}] {count} {{msg}} · {{elapsed_precise}} elapsed, about {{eta}} left"
+            ))
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("#>-");
             bar.set_style(style);

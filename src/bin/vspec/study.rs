@@ -194,7 +194,7 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
             duration(plan.estimate_s)
         );
     }
-    let bar = Progress::new(&format!("study {}", study.name), total, a.json);
+    let bar = Progress::new(&format!("study {}", study.name), total, false);
     let progress = |e: &vspec::study::Event| {
         let before = match e.stage {
             "pack" => 0,
