@@ -9,12 +9,14 @@
 //! - [`checkpoints`]: the files that let a killed run resume.
 //! - [`calibration`]: calibrating to a named concrete, trial by stored trial.
 //! - [`nominal`]: specimens poured to their nominal height.
+//! - [`series`]: ParaView series of load cases.
 
 pub mod calibration;
 pub mod checkpoints;
 pub mod loads;
 pub mod nominal;
 pub mod pictures;
+pub mod series;
 pub mod stages;
 
 use std::ops::{Deref, DerefMut};
@@ -29,10 +31,12 @@ use crate::store::{GcReport, NewObject, ObjectRecord, Store};
 pub use calibration::{Calibrated, Calibration, calibrate, material_params, shipped_params};
 pub use checkpoints::{Checkpointer, Policy};
 pub use loads::{
-    LoadJob, LoadPair, Matched, case_recipe, load_recipe, match_1d, prepare_load, store_case, store_loaded,
+    LoadJob, LoadPair, Matched, case_recipe, load_recipe, match_1d, prepare_job, prepare_load, store_case,
+    store_loaded,
 };
 pub use nominal::{Nominal, pour_to_height, stored_pour};
 pub use pictures::picture_path;
+pub use series::{Recorded, load_with_series, series_dir};
 pub use stages::*;
 
 /// A store and the checkpoint policy of the runs made on it.

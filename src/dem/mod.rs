@@ -11,7 +11,9 @@ pub mod world;
 
 pub use law::{ContactGeom, HookeLaw, NormalLaw, Tangential, VolumeLaw};
 pub use walls::{Cylinder, Face, Plane, Wall};
-pub use world::{Body, ContactState, DT_SAFETY, Diagnostics, Internal, World, WorldParams, stable_dt};
+pub use world::{
+    Body, ContactState, DT_SAFETY, Diagnostics, Internal, Snapshot, World, WorldParams, stable_dt,
+};
 
 #[cfg(test)]
 mod tests;

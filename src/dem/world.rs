@@ -23,7 +23,10 @@ use crate::{Error, Result};
 
 mod contacts;
 mod rebuild;
+mod snapshots;
 mod step;
+
+pub use snapshots::Snapshot;
 
 use contacts::touching_contacts;
 
@@ -184,6 +187,9 @@ pub struct World<L: NormalLaw> {
     /// so that its allocation is reused (see `neighbours::build_into`).
     #[serde(skip)]
     carry: (Vec<Carried>, Vec<f64>),
+    /// Snapshots for ParaView, if recording ([`World::record_every`]).
+    #[serde(skip)]
+    recorder: Option<snapshots::Recorder>,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -241,6 +247,7 @@ impl<L: NormalLaw> World<L> {
             track_history,
             axial: Vec::new(),
             carry: Default::default(),
+            recorder: None,
         };
         drop(bodies);
         let dt_max = world.dt_max();

@@ -178,7 +178,15 @@ impl LoadCase for Axial {
         let (mut rig, mut series, mut branch) = match ckpt.resume::<Axing>() {
             Some(saved) => saved,
             None => {
-                let mut rig = Rig::new(state, on.cure, on.area_mm2, a.loading, a.compression, a.mu_plate)?;
+                let mut rig = Rig::new(
+                    state,
+                    on.cure,
+                    on.area_mm2,
+                    a.loading,
+                    a.compression,
+                    a.mu_plate,
+                    on.record_every_ms,
+                )?;
                 let speed = match (a.strain_rate_per_ms, a.platen_speed_mm_per_ms) {
                     (Some(rate), _) => rate * rig.h0,
                     (None, Some(speed)) => speed,
@@ -259,6 +267,7 @@ pub(super) struct Ended {
     broken_pairs: Vec<(u32, u32)>,
     x_mm: Vec<crate::dem::vec3::Vec3>,
     marks: Vec<crate::specimen::Mark>,
+    snapshots: Vec<crate::dem::Snapshot>,
 }
 
 impl Ended {
@@ -272,6 +281,7 @@ impl Ended {
             marks: self.marks,
             spall: None,
             resumed_at_step: None,
+            snapshots: self.snapshots,
         }
     }
 
@@ -284,7 +294,7 @@ impl Ended {
 /// The report and outputs of an axial run on `state` that ended in `rig` with `series`.
 pub(super) fn finish_axial(
     state: &State,
-    rig: Rig,
+    mut rig: Rig,
     series: Vec<Sample>,
     kind: &str,
     ended_by: &str,
@@ -315,6 +325,8 @@ pub(super) fn finish_axial(
         transits_to_peak: finite(at_peak.t_ms * c / rig.h0),
     };
     let x_mm = rig.world.bodies().iter().map(|b| b.x).collect();
-    let ended = Ended { series, marks: marks(n, &broken_pairs, &rig.loaded()), broken_pairs, x_mm };
+    let snapshots = rig.world.take_snapshots();
+    let ended =
+        Ended { series, marks: marks(n, &broken_pairs, &rig.loaded()), broken_pairs, x_mm, snapshots };
     (report, ended)
 }

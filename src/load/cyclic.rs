@@ -190,7 +190,15 @@ impl LoadCase for Cyclic {
         let mut cy = match ckpt.resume::<Cycling>() {
             Some(saved) => saved,
             None => {
-                let rig = Rig::new(state, on.cure, on.area_mm2, self.loading, compression, 0.0)?;
+                let rig = Rig::new(
+                    state,
+                    on.cure,
+                    on.area_mm2,
+                    self.loading,
+                    compression,
+                    0.0,
+                    on.record_every_ms,
+                )?;
                 let series = vec![rig.sample()];
                 Cycling {
                     rig,

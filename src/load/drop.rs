@@ -116,7 +116,7 @@ impl LoadCase for Drop {
         let (mut world, mut series, first) = match ckpt.resume::<Dropping>() {
             Some(saved) => saved,
             None => {
-                let mut world = world_of(&dropped, cure)?;
+                let mut world = world_of(&dropped, cure, on.record_every_ms)?;
                 world.set_walls(&[Wall::plane([0.0; 3], [0.0, 0.0, 1.0])])?;
                 (world, vec![Sample::default()], 1)
             }
@@ -179,6 +179,7 @@ impl LoadCase for Drop {
             x_mm: end.x_mm,
             spall: None,
             resumed_at_step: None,
+            snapshots: world.take_snapshots(),
         })
     }
 }

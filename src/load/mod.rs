@@ -111,6 +111,8 @@ pub struct Specimen<'a> {
     pub cure: &'a CureParams,
     /// The formwork's cross-section area, mm².
     pub area_mm2: f64,
+    /// Take a snapshot of the run every this many ms, for ParaView (none: no snapshots).
+    pub record_every_ms: Option<f64>,
 }
 
 /// A value as JSON: every serialisable record is one.
@@ -263,11 +265,28 @@ impl Case {
         progress: &mut dyn FnMut(&Progress),
         ckpt: &mut dyn Checkpoints,
     ) -> Result<Loaded> {
+        self.run_recorded(state, cure, area_mm2, None, progress, ckpt)
+    }
+
+    /// [`Case::run_with`], taking a snapshot every `record_every_ms` ms of the run
+    /// ([`Loaded::snapshots`]; the rest of the outputs are the same bits).
+    pub fn run_recorded(
+        &self,
+        state: &State,
+        cure: &CureParams,
+        area_mm2: f64,
+        record_every_ms: Option<f64>,
+        progress: &mut dyn FnMut(&Progress),
+        ckpt: &mut dyn Checkpoints,
+    ) -> Result<Loaded> {
         check("area", area_mm2, "mm²", true)?;
+        if let Some(e) = record_every_ms {
+            check("vtk-every-ms", e, "ms", true)?;
+        }
         if state.bonds().is_empty() {
             return Err(Error::invalid("specimen", "no bonds", "a cured specimen (one with bonds)"));
         }
-        self.0.run(&Specimen { state, cure, area_mm2 }, progress, ckpt)
+        self.0.run(&Specimen { state, cure, area_mm2, record_every_ms }, progress, ckpt)
     }
 }
 
@@ -413,6 +432,9 @@ pub struct Loaded {
     pub spall: Option<SpallRun>,
     /// The step of the checkpoint the run resumed from, if it did (set by the runner).
     pub resumed_at_step: Option<u64>,
+    /// The snapshots of the run, if it recorded ([`Case::run_recorded`]), in the specimen's
+    /// axes.
+    pub snapshots: Vec<crate::dem::Snapshot>,
 }
 
 /// Progress of a load case.
@@ -457,7 +479,7 @@ fn scale_free_speed(on: &Specimen<'_>, transits: f64) -> f64 {
 }
 
 /// The world of a cured specimen: its law, its contacts as stored, no walls yet.
-fn world_of(state: &State, cure: &CureParams) -> Result<World<VolumeLaw>> {
+fn world_of(state: &State, cure: &CureParams, record_every_ms: Option<f64>) -> Result<World<VolumeLaw>> {
     let d_min = state.d_mm.iter().copied().fold(f64::INFINITY, f64::min);
     let params = WorldParams {
         dt_ms: cure.dt_ms(&state.d_mm, &state.m_g),
@@ -470,6 +492,7 @@ fn world_of(state: &State, cure: &CureParams) -> Result<World<VolumeLaw>> {
     if !cure.rotations {
         world.freeze_rotations();
     }
+    world.record_every(record_every_ms);
     Ok(world)
 }
 

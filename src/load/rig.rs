@@ -43,6 +43,7 @@ impl Rig {
         loading: Loading,
         compression: bool,
         mu_plate: f64,
+        record_every_ms: Option<f64>,
     ) -> Result<Self> {
         let d_max = state.d_mm.iter().copied().fold(0.0, f64::max);
         let (bottom, top) = z_extent(state);
@@ -51,7 +52,7 @@ impl Rig {
             state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] - d / 2.0 < bottom + d_max).collect();
         let high: Vec<bool> =
             state.x_mm.iter().zip(&state.d_mm).map(|(x, d)| x[2] + d / 2.0 > top - d_max).collect();
-        Self::with_zones(state, cure, area, loading, compression, mu_plate, low, high)
+        Self::with_zones(state, cure, area, loading, compression, mu_plate, low, high, record_every_ms)
     }
 
     /// [`Rig::new`] with the load zones given: `low` held, `high` moved along z.
@@ -65,10 +66,11 @@ impl Rig {
         mu_plate: f64,
         low: Vec<bool>,
         high: Vec<bool>,
+        record_every_ms: Option<f64>,
     ) -> Result<Self> {
         let (bottom, top) = z_extent(state);
         let h0 = top - bottom;
-        let mut world = world_of(state, cure)?;
+        let mut world = world_of(state, cure, record_every_ms)?;
         let plates = compression && loading == Loading::Plates;
         if plates {
             world.set_walls(&[

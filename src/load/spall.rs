@@ -136,11 +136,12 @@ impl LoadCase for Spall {
     ) -> Result<Loaded> {
         let start = Instant::now();
         let (state, area) = (on.state, on.area_mm2);
-        let run = spall_run(
+        let mut run = spall_run(
             state,
             on.cure,
             area,
             self,
+            on.record_every_ms,
             &mut |f, broken| {
                 progress(&Progress {
                     fraction: f,
@@ -186,6 +187,7 @@ impl LoadCase for Spall {
             broken_pairs: run.broken_pairs.clone(),
             x_mm: run.x_mm.clone(),
             marks: run.marks.clone(),
+            snapshots: std::mem::take(&mut run.snapshots),
             spall: Some(run),
             resumed_at_step: None,
         })
@@ -295,6 +297,9 @@ pub struct SpallRun {
     pub marks: Vec<Mark>,
     /// Frames for a ParaView time series (every `t_end/20`): time, centres, lost-a-bond flags.
     pub frames: Vec<Frame>,
+    /// The run's snapshots, if it recorded.
+    #[serde(skip)]
+    pub snapshots: Vec<crate::dem::Snapshot>,
     /// Steps, time step.
     pub steps: u64,
     /// Time step, ms.
@@ -322,6 +327,7 @@ fn spall_run(
     cure: &CureParams,
     area: f64,
     c: &Spall,
+    record_every_ms: Option<f64>,
     progress: &mut dyn FnMut(f64, u64),
     ckpt: &mut dyn Checkpoints,
 ) -> Result<SpallRun> {
@@ -344,7 +350,7 @@ fn spall_run(
             format!("positions inside the specimen, below {length:.1} mm"),
         ));
     }
-    let mut world = world_of(state, cure)?;
+    let mut world = world_of(state, cure, record_every_ms)?;
     world.set_walls(&[])?;
     world.params.gravity = [0.0; 3];
     let plate: Vec<bool> = (0..n).map(|k| state.x_mm[k][2] - state.d_mm[k] / 2.0 < bottom + d_max).collect();
@@ -385,6 +391,7 @@ fn spall_run(
         fragment_of: Vec::new(),
         marks: Vec::new(),
         frames: Vec::new(),
+        snapshots: Vec::new(),
         steps,
         dt_ms: dt,
     };
@@ -534,5 +541,6 @@ fn spall_run(
     out.x_mm = end.x_mm;
     out.fragment_of = fragment_of;
     out.marks = marks;
+    out.snapshots = world.take_snapshots();
     Ok(out)
 }

@@ -187,7 +187,17 @@ impl LoadCase for Splitting {
         let (mut rig, mut series, mut branch) = match ckpt.resume::<Running>() {
             Some(saved) => saved,
             None => {
-                let mut rig = Rig::with_zones(&state, on.cure, area, Loading::Glued, true, 0.0, low, high)?;
+                let mut rig = Rig::with_zones(
+                    &state,
+                    on.cure,
+                    area,
+                    Loading::Glued,
+                    true,
+                    0.0,
+                    low,
+                    high,
+                    on.record_every_ms,
+                )?;
                 let speed = self
                     .platen_speed_mm_per_ms
                     .unwrap_or_else(|| scale_free_speed(on, self.transits_per_bond_strain));
@@ -239,6 +249,16 @@ impl LoadCase for Splitting {
             x_mm,
             spall: None,
             resumed_at_step: None,
+            snapshots: rig
+                .world
+                .take_snapshots()
+                .into_iter()
+                .map(|mut s| {
+                    let back = |p: &mut crate::dem::vec3::Vec3| *p = [p[2], p[0], p[1]];
+                    s.x.iter_mut().chain(s.v.iter_mut()).for_each(back);
+                    s
+                })
+                .collect(),
         })
     }
 }

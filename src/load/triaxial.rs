@@ -221,12 +221,14 @@ impl LoadCase for Triaxial {
             steps: 0,
         });
         let rig = loop {
+            // Snapshots of the last confining stage only.
+            let record = if tx.k + 1 == confining.len() { on.record_every_ms } else { None };
             if ckpt.due(tx.steps) {
                 ckpt.save(tx.steps, &tx)?;
             }
             let (k, sigma3) = (tx.k, confining[tx.k]);
             let Some(rig) = tx.rig.as_mut() else {
-                let mut rig = Rig::new(state, cure, on.area_mm2, Loading::Lubricated, true, 0.0)?;
+                let mut rig = Rig::new(state, cure, on.area_mm2, Loading::Lubricated, true, 0.0, record)?;
                 rig.stage = k as u32;
                 if sigma3 > 0.0 {
                     rig.world.set_walls(&[

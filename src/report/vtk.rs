@@ -43,9 +43,7 @@ pub type Frame = (f64, Vec<[f64; 3]>, Vec<u8>);
 /// then Glyph: sphere, scale by `diameter_mm`, factor 1; colour by `broken`). Returns the index.
 pub fn write_series(dir: &Path, stem: &str, frames: &[Frame], d: &[f64]) -> Result<std::path::PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let mut index = String::from(
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"0.1\">\n <Collection>\n",
-    );
+    let mut files = Vec::with_capacity(frames.len());
     for (k, (t, x, broken)) in frames.iter().enumerate() {
         let name = format!("{stem}_{k:04}.vtp");
         let mut text = String::with_capacity(80 * x.len() + 512);
@@ -67,12 +65,9 @@ pub fn write_series(dir: &Path, stem: &str, frames: &[Frame], d: &[f64]) -> Resu
         text.push_str("    </DataArray>\n   </PointData>\n  </Piece>\n </PolyData>\n</VTKFile>\n");
         let path = dir.join(&name);
         write_atomically(&path, |f| f.write_all(text.as_bytes()).map_err(|e| Error::io(&path, e)))?;
-        index.push_str(&format!("  <DataSet timestep=\"{t:?}\" group=\"\" part=\"0\" file=\"{name}\"/>\n"));
+        files.push((*t, name));
     }
-    index.push_str(" </Collection>\n</VTKFile>\n");
-    let path = dir.join(format!("{stem}.pvd"));
-    write_atomically(&path, |f| f.write_all(index.as_bytes()).map_err(|e| Error::io(&path, e)))?;
-    Ok(path)
+    super::paraview::write_index(dir, stem, &files)
 }
 
 #[cfg(test)]

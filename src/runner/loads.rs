@@ -61,7 +61,7 @@ pub struct LoadJob {
     recipe: Recipe,
     checkpoint: std::path::PathBuf,
     policy: Policy,
-    state: State,
+    pub(super) state: State,
     cure: CureParams,
     area_mm2: f64,
 }
@@ -79,16 +79,24 @@ pub enum LoadPair {
 /// not cured and an invalid case. `case_name` labels the result (it is not part of the recipe:
 /// the same case under another name is the same result).
 pub fn prepare_load(store: &Runner, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadPair> {
-    let (id, specimen) = specimen_meta(store, specimen_id, "specimen", SpecimenState::Cured)?;
-    let case_key = case_recipe(case).key();
+    let (id, _) = specimen_meta(store, specimen_id, "specimen", SpecimenState::Cured)?;
     let recipe = load_recipe(&id, case);
     if let Some(stored) = store.lookup(&recipe)? {
         return Ok(LoadPair::Stored(Box::new(stored)));
     }
+    Ok(LoadPair::Todo(Box::new(prepare_job(store, &id, case, case_name)?)))
+}
+
+/// The job of a (specimen, case) pair, whether or not its result is stored (for a repeat run
+/// that records snapshots, see [`super::series`]).
+pub fn prepare_job(store: &Runner, specimen_id: &str, case: &Case, case_name: &str) -> Result<LoadJob> {
+    let (id, specimen) = specimen_meta(store, specimen_id, "specimen", SpecimenState::Cured)?;
+    let case_key = case_recipe(case).key();
+    let recipe = load_recipe(&id, case);
     let cure = *specimen.cure(&id)?;
     let area_mm2 = specimen.formwork.area_mm2;
     let state = read_state(store, &id)?;
-    Ok(LoadPair::Todo(Box::new(LoadJob {
+    Ok(LoadJob {
         specimen_id: id,
         specimen,
         case: case.clone(),
@@ -100,15 +108,25 @@ pub fn prepare_load(store: &Runner, specimen_id: &str, case: &Case, case_name: &
         state,
         cure,
         area_mm2,
-    })))
+    })
 }
 
 impl LoadJob {
     /// Runs the simulation.
     pub fn run(&self, progress: &mut dyn FnMut(&load::Progress)) -> Result<load::Loaded> {
+        self.run_recorded(None, progress)
+    }
+
+    /// Runs the simulation, taking a snapshot every `every_ms` ms ([`load::Case::run_recorded`]).
+    pub fn run_recorded(
+        &self,
+        every_ms: Option<f64>,
+        progress: &mut dyn FnMut(&load::Progress),
+    ) -> Result<load::Loaded> {
         let mut ckpt =
             Checkpointer::new(self.checkpoint.clone(), &self.recipe.key(), "load", self.policy.clone());
-        let mut out = self.case.run_with(&self.state, &self.cure, self.area_mm2, progress, &mut ckpt)?;
+        let (state, cure, area) = (&self.state, &self.cure, self.area_mm2);
+        let mut out = self.case.run_recorded(state, cure, area, every_ms, progress, &mut ckpt)?;
         out.resumed_at_step = ckpt.resumed_at();
         Ok(out)
     }

@@ -30,7 +30,7 @@ use crate::load::Case;
 use crate::pack::PackParams;
 
 pub use plan::{CellPlan, Plan, plan};
-pub use run::{Event, Outcome, run};
+pub use run::{Event, Outcome, run, write_series};
 
 /// A study, read and resolved against a store: its axes and every cell of its grid.
 #[derive(Debug, Clone)]

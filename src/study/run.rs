@@ -46,6 +46,38 @@ pub struct Outcome {
     pub cavalieri: Vec<crate::cavalieri::Comparison>,
 }
 
+/// Writes a ParaView series of every distinct result of `cells` (the outcome of [`run`]) into
+/// `<out>/vtk/`, a snapshot every `every_ms` ms: `<result id prefix>-<case>.pvd`. Each case is
+/// run again with snapshots (snapshots are not stored; the runs are deterministic).
+pub fn write_series(
+    store: &mut Runner,
+    study: &Study,
+    cells: &[CellOutcome],
+    every_ms: f64,
+    out: &Path,
+) -> Result<Vec<PathBuf>> {
+    let mut done: Vec<&str> = Vec::new();
+    let mut files = Vec::new();
+    for (cell, o) in study.cells.iter().zip(cells) {
+        if done.contains(&o.result.id.as_str()) {
+            continue;
+        }
+        done.push(&o.result.id);
+        let dir = out.join("vtk").join(format!("{}-{}", &o.result.id[..12], cell.case.0));
+        let r = runner::load_with_series(
+            store,
+            &o.cured.id,
+            &cell.case.1,
+            &cell.case.0,
+            every_ms,
+            Some(&dir),
+            &mut |_| {},
+        )?;
+        files.push(r.pvd);
+    }
+    Ok(files)
+}
+
 /// Runs every cell of `study` on `store` and writes the study's tables and plots into `out`.
 /// `progress` sees each stage's computations as they finish.
 pub fn run(

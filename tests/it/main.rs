@@ -10,6 +10,7 @@ mod help;
 mod imports;
 mod material;
 mod pack;
+mod paraview;
 mod pins;
 mod recipes;
 mod safety;

@@ -21,7 +21,15 @@ pub struct LoadArgs {
     /// docs/LOAD_CASES.md has their parameters)
     #[arg(long, value_name = "FILE.toml")]
     case: PathBuf,
-    /// Print JSON
+    /// Write a ParaView series (.pvd of binary .vtp files: particles, bonds, velocity,
+    /// displacement, broken bonds, fragments) with a snapshot every this many ms of the run; a
+    /// stored result's run is repeated to take them
+    #[arg(long, value_name = "MS")]
+    vtk_every_ms: Option<f64>,
+    /// Where the series goes [default: STORE/vtk/RESULT_ID]
+    #[arg(long, value_name = "DIR", requires = "vtk_every_ms")]
+    vtk_dir: Option<PathBuf>,
+    /// Print JSON (with --vtk-every-ms: the key `vtk`, the series' .pvd)
     #[arg(long)]
     json: bool,
 }
@@ -161,11 +169,36 @@ pub fn load(root: &Path, args: LoadArgs) -> Result<ExitCode> {
     let mut store = crate::open_existing_store(root)?;
     let name =
         args.case.file_stem().map_or_else(|| case.kind().to_string(), |s| s.to_string_lossy().to_string());
-    let s = load_one(&mut store, &args.specimen, &case, &name)?;
+    let Some(every) = args.vtk_every_ms else {
+        let s = load_one(&mut store, &args.specimen, &case, &name)?;
+        if args.json {
+            println!("{}", serde_json::to_string_pretty(&result_json(&store, &s)?)?);
+        } else {
+            print_result(&store, &s)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    };
+    let id = store.resolve(&args.specimen)?;
+    let bar = crate::progress::Progress::fraction(case.kind());
+    let mut progress = |p: &Progress| bar.set_fraction(p.fraction, "with snapshots");
+    let r = runner::load_with_series(
+        &mut store,
+        &id,
+        &case,
+        &name,
+        every,
+        args.vtk_dir.as_deref(),
+        &mut progress,
+    )?;
+    drop(bar);
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&result_json(&store, &s)?)?);
+        let mut v = result_json(&store, &r.result)?;
+        v["vtk"] = json!(r.pvd);
+        v["vtk_frames"] = json!(r.frames);
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
-        print_result(&store, &s)?;
+        print_result(&store, &r.result)?;
+        println!("ParaView series: {} ({} snapshots)", r.pvd.display(), r.frames);
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -32,6 +32,10 @@ pub struct RunArgs {
     /// Where the tables and plots go [default: STORE/studies/NAME]
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// Also write a ParaView series of every result (OUT/vtk/ID-CASE/CASE.pvd), a snapshot every
+    /// this many ms (each case is run again with snapshots)
+    #[arg(long, value_name = "MS")]
+    vtk_every_ms: Option<f64>,
     /// Print JSON: {study, cells, computed: {aggregates, packs, cures, loads}, results,
     /// cavalieri: [{aggregate, reference, max_rel_height_diff, tolerance, pass}], files, wall_s}
     #[arg(long)]
@@ -177,6 +181,9 @@ fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
 
 fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
     let start = Instant::now();
+    if let Some(e) = a.vtk_every_ms.filter(|e| !(e.is_finite() && *e > 0.0)) {
+        return Err(vspec::Error::invalid("vtk-every-ms", format!("{e} ms"), "a time > 0 ms").into());
+    }
     let mut store = crate::open_store(root)?;
     let study = Study::load(&a.file, &store)?;
     let plan = vspec::study::plan(&store, &study)?;
@@ -203,8 +210,11 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
         };
         bar.set((before + e.done) as u64, &format!("{} {}/{}", e.stage, e.done, e.total));
     };
-    let o = vspec::study::run(&mut store, &study, &out, &progress)?;
+    let mut o = vspec::study::run(&mut store, &study, &out, &progress)?;
     drop(bar);
+    if let Some(every) = a.vtk_every_ms {
+        o.files.extend(vspec::study::write_series(&mut store, &study, &o.cells, every, &out)?);
+    }
     let wall_s = start.elapsed().as_secs_f64();
     let cavalieri: Vec<Value> = o
         .cavalieri

@@ -312,6 +312,9 @@ impl<L: NormalLaw> World<L> {
                 )));
             }
         }
+        if self.recorder.is_some() {
+            self.snapshot_if_due(steps);
+        }
         Ok(())
     }
 }
