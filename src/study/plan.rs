@@ -8,13 +8,19 @@ use serde::Serialize;
 use super::{Cell, Source, Study};
 use crate::Result;
 use crate::aggregate::{AggregateParams, Convention};
+use crate::objects::specimen::{SpecimenMeta, SpecimenState};
 use crate::runner::{self, Runner, Stored};
 
-/// Seconds per sphere of a pour, a cure and a load case: the rates of the recipes' small
-/// specimens on this project's 2-vCPU machine (docs/STUDIES.md, "The estimate"). A rough guide,
-/// not a promise: a pour's cost grows with its height, and a case's with its duration.
-pub const SECONDS_PER_SPHERE: Stages<f64> =
-    Stages { aggregates: 2e-5, packs: 8e-3, cures: 4e-3, loads: 6e-3 };
+/// Seconds of a draw, pour, cure and load case per unit of work, the work of a specimen being
+/// its spheres times its height in smallest diameters (H/d_min: the steps of a protocol timed in
+/// wave transits grow with it). Fitted to the shipped recipes on this project's 2-vCPU machine
+/// (docs/STUDIES.md, "The estimate"); a draw's is per sphere. A guide to the order of magnitude:
+/// a compression test costs more than a tension test, and a small κ more than a large one.
+pub const SECONDS_PER_UNIT: Stages<f64> =
+    Stages { aggregates: 2e-5, packs: 3e-4, cures: 4.5e-4, loads: 2.5e-3 };
+
+/// The solid fraction assumed for a fill height not yet measured.
+const PHI_ESTIMATE: f64 = 0.62;
 
 /// A count (or rate) per stage.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
@@ -42,6 +48,9 @@ pub struct CellPlan {
     pub result: Option<String>,
     /// Spheres in the specimen: the stored count, else the draw's expected count.
     pub spheres: f64,
+    /// The specimen's height in smallest diameters, H/d_min (measured where the pour is stored,
+    /// else estimated at φ 0.62): with `spheres`, the work the estimate counts.
+    pub layers: f64,
 }
 
 impl CellPlan {
@@ -66,7 +75,7 @@ pub struct Plan {
     pub stored: Stages<usize>,
     /// Distinct stages to run.
     pub todo: Stages<usize>,
-    /// The estimated time of the stages to run, s ([`SECONDS_PER_SPHERE`]).
+    /// The estimated time of the stages to run, s ([`SECONDS_PER_UNIT`]).
     pub estimate_s: f64,
 }
 
@@ -106,7 +115,7 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
     let mut seen: Stages<HashSet<String>> = Stages::default();
     let (mut stored, mut todo) = (Stages::default(), Stages::default());
     let mut estimate_s = 0.0;
-    let mut counts: HashMap<String, f64> = HashMap::new();
+    let mut counts: HashMap<String, (f64, f64, f64)> = HashMap::new();
     let mut cells = Vec::with_capacity(study.cells.len());
     for cell in &study.cells {
         let mut c = CellPlan::default();
@@ -145,18 +154,35 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
                 (key.clone(), key)
             }
         };
-        c.spheres = match (&c.aggregate, first_draw(cell)) {
+        // Spheres, their volume and the smallest diameter: stored, else the draw's.
+        let (n, volume, d_min) = match (&c.aggregate, first_draw(cell)) {
             (Some(id), _) => match counts.get(id) {
-                Some(n) => *n,
+                Some(v) => *v,
                 None => {
-                    let n = runner::aggregate_meta(&store.object(id)?, "aggregate")?.analysis.count as f64;
-                    counts.insert(id.clone(), n);
-                    n
+                    let a = runner::aggregate_meta(&store.object(id)?, "aggregate")?.analysis;
+                    let v = (a.count as f64, a.volume_mm3, a.d_min_mm);
+                    counts.insert(id.clone(), v);
+                    v
                 }
             },
-            (None, Some(draw)) => draw.expected_count(),
-            (None, None) => 0.0,
+            (None, Some(draw)) => (draw.expected_count(), draw.expected_volume_mm3(), draw.cut_mm),
+            (None, None) => (0.0, 0.0, 1.0),
         };
+        let height = match (&c.packed, &cell.source, cell.formwork.height_mm) {
+            (Some(id), ..) => {
+                SpecimenMeta::of(&store.object(id)?, "packed", SpecimenState::Packed)?
+                    .report
+                    .measures
+                    .fill_height_mm
+            }
+            (None, Source::Nominal { height_mm, .. }, _) => *height_mm,
+            (None, _, fixed) => {
+                let h = volume / (cell.formwork.area_mm2() * PHI_ESTIMATE);
+                fixed.map_or(h, |f| h.min(f))
+            }
+        };
+        c.spheres = n;
+        c.layers = height / d_min.max(1e-9);
         let cure_r =
             runner::cure_recipe(c.packed.as_deref().unwrap_or(&format!("pending {pack_key}")), &cell.cure);
         if c.packed.is_some() {
@@ -169,8 +195,8 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
         if c.cured.is_some() {
             c.result = look(load_r.key(), &|| load_r.clone())?.map(|s| s.id);
         }
-        let n = c.spheres;
-        let rate = SECONDS_PER_SPHERE;
+        let work = c.spheres * c.layers;
+        let rate = SECONDS_PER_UNIT;
         let mut count =
             |set: &mut HashSet<String>, key: String, done: bool, s: &mut usize, t: &mut usize, cost: f64| {
                 if set.insert(key) {
@@ -190,7 +216,7 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
                 done,
                 &mut stored.aggregates,
                 &mut todo.aggregates,
-                n * rate.aggregates,
+                c.spheres * rate.aggregates,
             );
         }
         count(
@@ -199,7 +225,7 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
             c.packed.is_some(),
             &mut stored.packs,
             &mut todo.packs,
-            n * rate.packs,
+            work * rate.packs,
         );
         count(
             &mut seen.cures,
@@ -207,7 +233,7 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
             c.cured.is_some(),
             &mut stored.cures,
             &mut todo.cures,
-            n * rate.cures,
+            work * rate.cures,
         );
         count(
             &mut seen.loads,
@@ -215,7 +241,7 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
             c.result.is_some(),
             &mut stored.loads,
             &mut todo.loads,
-            n * rate.loads,
+            work * rate.loads,
         );
         cells.push(c);
     }
