@@ -17,6 +17,7 @@ use crate::progress::Progress;
 #[derive(Subcommand)]
 pub enum StudyCommand {
     /// Run a study: every stage that is not stored, then its tables (results, groups) and plots.
+    #[command(allow_negative_numbers = true)]
     Run(RunArgs),
     /// What a study would run, what is stored already, and an estimate of the time.
     Plan(ReadArgs),
