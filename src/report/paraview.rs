@@ -5,7 +5,7 @@
 //! a filter) and the specimen's bonds as line cells. Point data: `diameter_mm`,
 //! `velocity_mm_per_ms`, `displacement_mm` (from the first snapshot), `broken_bonds` (the
 //! particle's bonds of the cured specimen that have broken) and `fragment` (the piece the
-//! particle belongs to, held together by intact bonds: 0 the largest). Cell data: `kappa` (a
+//! particle belongs to, held together by intact bonds: 0 the heaviest). Cell data: `kappa` (a
 //! bond's κ; 0 on the vertex cells) and `bond_state` (1 intact, 0 broken; −1 on the vertex
 //! cells: threshold it at ≥ 0 to see the bonds alone).
 
@@ -14,38 +14,19 @@ use std::path::{Path, PathBuf};
 
 use crate::dem::Snapshot;
 use crate::files::write_atomically;
+use crate::specimen::fragments;
 use crate::{Error, Result};
 
 /// A bond of the cured specimen: its particle ids (i < j) and κ.
 pub type Bond = (u32, u32, f64);
 
-/// Connected pieces of `n` particles held by `bonds`, numbered by size (0 the largest; ties by
-/// smallest member id).
-pub fn pieces(n: usize, bonds: &[(u32, u32)]) -> Vec<i32> {
-    let mut parent: Vec<usize> = (0..n).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
+/// Each particle's piece, held together by `bonds` ([`fragments`]: 0 the heaviest).
+fn pieces(m: &[f64], bonds: &[(u32, u32)]) -> Vec<i32> {
+    let mut label = vec![0i32; m.len()];
+    for (k, f) in fragments(m, bonds).iter().enumerate() {
+        f.particles.iter().for_each(|&p| label[p as usize] = k as i32);
     }
-    for &(i, j) in bonds {
-        let (a, b) = (root(&mut parent, i as usize), root(&mut parent, j as usize));
-        if a != b {
-            parent[a.max(b)] = a.min(b);
-        }
-    }
-    let roots: Vec<usize> = (0..n).map(|i| root(&mut parent, i)).collect();
-    let mut size = vec![0usize; n];
-    roots.iter().for_each(|&r| size[r] += 1);
-    let mut order: Vec<usize> = (0..n).filter(|&r| roots[r] == r).collect();
-    order.sort_by_key(|&r| (std::cmp::Reverse(size[r]), r));
-    let mut label = vec![0i32; n];
-    for (k, &r) in order.iter().enumerate() {
-        label[r] = k as i32;
-    }
-    roots.iter().map(|&r| label[r]).collect()
+    label
 }
 
 /// The raw appended data of one file and the XML that points into it.
@@ -76,7 +57,7 @@ fn i64s(v: impl Iterator<Item = i64>) -> Vec<u8> {
 }
 
 /// One snapshot as a `.vtp` file's bytes.
-fn frame(s: &Snapshot, first: &Snapshot, d: &[f64], bonds: &[Bond]) -> Vec<u8> {
+fn frame(s: &Snapshot, first: &Snapshot, (d, m): (&[f64], &[f64]), bonds: &[Bond]) -> Vec<u8> {
     let (n, nb) = (s.x.len(), bonds.len());
     let intact: std::collections::HashSet<(u32, u32)> = s.bonds.iter().copied().collect();
     let mut broken = vec![0i32; n];
@@ -91,7 +72,7 @@ fn frame(s: &Snapshot, first: &Snapshot, d: &[f64], bonds: &[Bond]) -> Vec<u8> {
             i8::from(holds)
         })
         .collect();
-    let fragment = pieces(n, &s.bonds);
+    let fragment = pieces(m, &s.bonds);
     let mut a = Appended::default();
     let mut xml = String::new();
     xml.push_str("<PointData Scalars=\"diameter_mm\" Vectors=\"velocity_mm_per_ms\">\n");
@@ -132,13 +113,13 @@ fn frame(s: &Snapshot, first: &Snapshot, d: &[f64], bonds: &[Bond]) -> Vec<u8> {
     out
 }
 
-/// Writes `snapshots` of a specimen of diameters `d` (mm) whose cured bonds are `bonds` as
+/// Writes `snapshots` of a specimen of diameters `d` (mm) and masses `m` (g) whose cured bonds are `bonds` as
 /// `<dir>/<stem>_NNNN.vtp` and the index `<dir>/<stem>.pvd`; returns the index.
 pub fn write_series(
     dir: &Path,
     stem: &str,
     snapshots: &[Snapshot],
-    d: &[f64],
+    (d, m): (&[f64], &[f64]),
     bonds: &[Bond],
 ) -> Result<PathBuf> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -149,7 +130,7 @@ pub fn write_series(
     for (k, s) in snapshots.iter().enumerate() {
         let name = format!("{stem}_{k:04}.vtp");
         let path = dir.join(&name);
-        let bytes = frame(s, first, d, bonds);
+        let bytes = frame(s, first, (d, m), bonds);
         write_atomically(&path, |f| f.write_all(&bytes).map_err(|e| Error::io(&path, e)))?;
         files.push((s.t_ms, name));
     }
@@ -174,13 +155,6 @@ pub fn write_index(dir: &Path, stem: &str, files: &[(f64, String)]) -> Result<Pa
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn pieces_are_the_connected_parts_numbered_by_size() {
-        // 0-1-2 and 4-5 bonded, 3 alone.
-        assert_eq!(pieces(6, &[(0, 1), (1, 2), (4, 5)]), [0, 0, 0, 2, 1, 1]);
-        assert_eq!(pieces(3, &[]), [0, 1, 2]);
-    }
 
     #[test]
     fn appended_arrays_carry_their_byte_count_and_offsets_point_at_it() {

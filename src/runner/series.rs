@@ -41,7 +41,7 @@ pub fn load_with_series(
     let out = job.run_recorded(Some(every_ms), progress)?;
     let bonds: Vec<Bond> =
         job.state.contacts.iter().filter(|c| c.kappa > 0.0).map(|c| (c.i, c.j, c.kappa)).collect();
-    let d = job.state.d_mm.clone();
+    let (d, m) = (job.state.d_mm.clone(), job.state.m_g.clone());
     let result = match store.lookup(&super::load_recipe(&job.specimen_id, case))? {
         Some(stored) => stored,
         None => job.finish(store, &out)?,
@@ -49,6 +49,6 @@ pub fn load_with_series(
     let dir = dir.map_or_else(|| series_dir(store, &result.id), Path::to_path_buf);
     let stem: String =
         case_name.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' { c } else { '_' }).collect();
-    let pvd = paraview::write_series(&dir, &stem, &out.snapshots, &d, &bonds)?;
+    let pvd = paraview::write_series(&dir, &stem, &out.snapshots, (&d, &m), &bonds)?;
     Ok(Recorded { result, pvd, frames: out.snapshots.len() })
 }

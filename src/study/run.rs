@@ -78,15 +78,17 @@ pub fn write_series(
     Ok(files)
 }
 
-/// Runs every cell of `study` on `store` and writes the study's tables and plots into `out`.
+/// Runs every cell of `study` on `store` and writes the study's tables and plots into `out`;
+/// `plan` is the study's [`plan::plan`] on `store`, whose counts the progress reports against.
 /// `progress` sees each stage's computations as they finish.
 pub fn run(
     store: &mut Runner,
     study: &Study,
+    plan: &plan::Plan,
     out: &Path,
     progress: &(dyn Fn(&Event) + Sync),
 ) -> Result<Outcome> {
-    let todo = plan::plan(store, study)?.todo;
+    let todo = plan.todo;
     let mut computed = plan::Stages::default();
     // Aggregates and pours, each distinct one once.
     let mut pours: HashMap<String, (Stored, Stored)> = HashMap::new();

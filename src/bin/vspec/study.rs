@@ -211,7 +211,7 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
         };
         bar.set((before + e.done) as u64, &format!("{} {}/{}", e.stage, e.done, e.total));
     };
-    let mut o = vspec::study::run(&mut store, &study, &out, &progress)?;
+    let mut o = vspec::study::run(&mut store, &study, &plan, &out, &progress)?;
     drop(bar);
     if let Some(every) = a.vtk_every_ms {
         o.files.extend(vspec::study::write_series(&mut store, &study, &o.cells, every, &out)?);
