@@ -90,21 +90,35 @@ impl Error {
         Self::invalid(format!("{name}[{index}]"), value, expected)
     }
 
-    /// This error, met while storing object `id`, as one line that says nothing was stored
-    /// (and that the disk is full, when it is).
-    pub(crate) fn on_write(self, id: &str) -> Self {
-        let full = match &self {
+    /// Whether this error is a full disk.
+    pub(crate) fn is_disk_full(&self) -> bool {
+        match self {
             Self::Io { cause, .. } => {
                 cause.kind() == std::io::ErrorKind::StorageFull || cause.raw_os_error() == Some(28)
             }
             Self::Sqlite(e) => e.sqlite_error_code() == Some(rusqlite::ErrorCode::DiskFull),
             Self::Parquet { message, .. } => message.contains("No space left"),
             _ => false,
-        };
-        let why = if full { " because the disk is full" } else { "" };
+        }
+    }
+
+    /// This error, met while storing object `id`, as one line that says nothing was stored
+    /// (and that the disk is full, when it is).
+    pub(crate) fn on_write(self, id: &str) -> Self {
+        let why = if self.is_disk_full() { " because the disk is full" } else { "" };
         Self::Store(format!(
             "storing object {} failed{why}: {self}; nothing was stored",
             &id[..id.len().min(12)]
+        ))
+    }
+
+    /// This error, met while merging `source` into a store, as one line that says nothing of
+    /// it was merged (and that the disk is full, when it is).
+    pub(crate) fn on_merge(self, source: &std::path::Path) -> Self {
+        let why = if self.is_disk_full() { " because the disk is full" } else { "" };
+        Self::Store(format!(
+            "merging {} failed{why}: {self}; nothing of it was merged, the store is as it was",
+            source.display()
         ))
     }
 

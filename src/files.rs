@@ -63,7 +63,8 @@ pub fn toml_error(path: &Path, text: &str, e: &toml::de::Error) -> Error {
 /// Environment variable for crash tests: set to a point's name, the process aborts there (as if
 /// killed). The points: `temp-written` (a file's temporary is written, not yet renamed), and the
 /// store's `before-files`, `after-first-file`, `after-rename` and `before-commit`
-/// ([`crate::store::Store::put`]); the runner's `after-checkpoint:K`.
+/// ([`crate::store::Store::put`]), `merge-after-object` and `merge-before-commit`
+/// ([`crate::store::Store::merge_from`]); the runner's `after-checkpoint:K`.
 pub const TEST_ABORT_ENV: &str = "VSPEC_TEST_ABORT";
 
 /// Aborts the process if [`TEST_ABORT_ENV`] names `point`. For crash tests only: the kill

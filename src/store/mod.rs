@@ -12,10 +12,12 @@
 
 pub mod canonical;
 mod housekeeping;
+mod merge;
 pub mod parquet;
 
 use housekeeping::file_sha256;
 pub use housekeeping::{GcReport, Mismatch, Missing, VerifyReport};
+pub use merge::{Conflict, MergeReport, Refused};
 
 use std::path::{Path, PathBuf};
 

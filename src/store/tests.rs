@@ -200,3 +200,111 @@ fn a_failed_write_leaves_the_store_as_it_was() {
     assert_eq!(r.ok.len(), 1);
     assert!(store.recipe_object(&recipe(2).key()).unwrap().is_none());
 }
+
+/// A store at `dir` with objects of `values` (recipe = its index + `seed0`), each made from
+/// the one before.
+fn chain(dir: &Path, seed0: u64, values: &[f64]) -> (Store, Vec<String>) {
+    let mut store = Store::open(dir).unwrap();
+    let mut ids: Vec<String> = Vec::new();
+    for (k, v) in values.iter().enumerate() {
+        let parents: Vec<(&str, &str)> = ids.last().map(|p| ("source", p.as_str())).into_iter().collect();
+        ids.push(store.put(&object(&[*v, 2.0 * v]), &recipe(seed0 + k as u64), &parents).unwrap());
+    }
+    (store, ids)
+}
+
+/// Every (table, rows) of a store's catalog, for comparing two stores row by row.
+fn rows(store: &Store) -> Vec<String> {
+    let mut out = Vec::new();
+    for sql in [
+        "SELECT id || kind || layout || summary || meta_json FROM objects ORDER BY id",
+        "SELECT object_id || name || file || rows || sha256 FROM object_tables ORDER BY file",
+        "SELECT key || object_id || stage || recipe_json FROM recipes ORDER BY key",
+        "SELECT child_id || parent_id || role FROM lineage ORDER BY child_id, parent_id",
+    ] {
+        let mut stmt = store.conn.prepare(sql).unwrap();
+        out.extend(stmt.query_map([], |r| r.get::<_, String>(0)).unwrap().map(|r| r.unwrap()));
+    }
+    out
+}
+
+#[test]
+fn a_merge_is_the_union_of_objects_recipes_and_lineage_and_a_rerun_adds_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, a_ids) = chain(&dir.path().join("a"), 0, &[1.0, 2.0, 3.0]);
+    let (b, b_ids) = chain(&dir.path().join("b"), 0, &[1.0, 2.0, 5.0]);
+    let mut dst = Store::open(&dir.path().join("dst")).unwrap();
+    let r = dst.merge_from(&a, None).unwrap();
+    assert_eq!((r.merged.clone(), r.already_present.len(), r.recipes), (a_ids.clone(), 0, 3));
+    assert!(r.bytes > 0 && r.conflicts.is_empty() && r.refused.is_empty());
+    assert_eq!(rows(&dst), rows(&a), "a merge into an empty store copies every row");
+    // b shares its first two objects (same recipes, same content) and adds its third; its
+    // third recipe (seed 2) gives a different object than a's: a conflict, not merged.
+    let r = dst.merge_from(&b, None).unwrap();
+    assert_eq!(r.merged, vec![b_ids[2].clone()]);
+    assert_eq!(r.already_present, b_ids[..2].to_vec());
+    assert_eq!(
+        r.conflicts,
+        vec![Conflict { recipe_key: recipe(2).key(), src_id: b_ids[2].clone(), dst_id: a_ids[2].clone() }]
+    );
+    assert_eq!(dst.recipe_object(&recipe(2).key()).unwrap(), Some(a_ids[2].clone()));
+    assert_eq!(dst.object(&b_ids[2]).unwrap().parents[0].id, b_ids[1], "lineage comes along");
+    let before = rows(&dst);
+    for s in [&a, &b] {
+        let again = dst.merge_from(s, None).unwrap();
+        assert!(again.merged.is_empty() && again.recipes == 0 && again.bytes == 0, "{again:?}");
+    }
+    assert_eq!(rows(&dst), before, "merging again changes nothing");
+    let v = dst.verify().unwrap();
+    assert!(v.is_clean() && v.ok.len() == 4, "{v:?}");
+}
+
+#[test]
+fn a_flipped_byte_refuses_that_object_and_its_children_and_merges_the_rest() {
+    let dir = tempfile::tempdir().unwrap();
+    let (src, ids) = chain(&dir.path().join("src"), 0, &[1.0, 2.0, 3.0]);
+    let (_, other) = chain(&dir.path().join("src"), 10, &[7.0]);
+    let file = dir.path().join("src").join(&src.object(&ids[1]).unwrap().tables[0].file);
+    let mut bytes = std::fs::read(&file).unwrap();
+    let k = bytes.len() / 2;
+    bytes[k] ^= 1;
+    std::fs::write(&file, &bytes).unwrap();
+    let mut dst = Store::open(&dir.path().join("dst")).unwrap();
+    let r = dst.merge_from(&src, None).unwrap();
+    assert_eq!(r.merged, vec![ids[0].clone(), other[0].clone()]);
+    assert_eq!(r.refused.len(), 2, "{r:?}");
+    assert_eq!(r.refused[0].id, ids[1]);
+    assert!(r.refused[0].reason.contains("bytes changed"), "{}", r.refused[0].reason);
+    assert_eq!(r.refused[1].id, ids[2]);
+    assert!(r.refused[1].reason.contains("was not merged"), "{}", r.refused[1].reason);
+    assert_eq!(dst.recipe_object(&recipe(1).key()).unwrap(), None, "no recipe names a refused object");
+    assert!(dst.verify().unwrap().is_clean(), "nothing of the refused objects is left");
+    // Content that does not give its id (a file rewritten, its recorded hash updated to match).
+    let (bad, bad_ids) = chain(&dir.path().join("bad"), 20, &[4.0]);
+    let rel = bad.object(&bad_ids[0]).unwrap().tables[0].file.clone();
+    let (vals, idx) = ([4.0, 8.5], [0u32, 1]);
+    let data = [
+        parquet::Column { name: "id", data: ColumnData::U32(&idx) },
+        parquet::Column { name: "d_mm", data: ColumnData::F64(&vals) },
+    ];
+    write_table(&dir.path().join("bad").join(&rel), &data, &[]).unwrap();
+    let sha = file_sha256(&dir.path().join("bad").join(&rel)).unwrap();
+    bad.conn.execute("UPDATE object_tables SET sha256 = ?1", [&sha]).unwrap();
+    let r = dst.merge_from(&bad, None).unwrap();
+    assert!(r.merged.is_empty() && r.refused.len() == 1, "{r:?}");
+    assert!(r.refused[0].reason.contains("give the id"), "{}", r.refused[0].reason);
+    assert!(dst.verify().unwrap().is_clean());
+}
+
+#[test]
+fn a_selection_brings_its_objects_with_their_ancestors() {
+    let dir = tempfile::tempdir().unwrap();
+    let (src, ids) = chain(&dir.path().join("src"), 0, &[1.0, 2.0, 3.0, 4.0]);
+    let only = src.with_ancestors(&[ids[2].clone()]).unwrap();
+    assert_eq!(only, ids[..3].iter().cloned().collect());
+    let mut dst = Store::open(&dir.path().join("dst")).unwrap();
+    let r = dst.merge_from(&src, Some(&only)).unwrap();
+    assert_eq!(r.merged, ids[..3].to_vec());
+    assert_eq!(dst.recipe_object(&recipe(2).key()).unwrap(), Some(ids[2].clone()));
+    assert_eq!(dst.recipe_object(&recipe(3).key()).unwrap(), None);
+}

@@ -9,6 +9,7 @@ mod gauges;
 mod help;
 mod imports;
 mod material;
+mod merge;
 mod pack;
 mod paraview;
 mod pins;
@@ -20,7 +21,7 @@ mod store;
 mod study;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::{Command, Output, Stdio};
 
 /// Runs `vspec` with `args` in `dir` and returns its output.
 pub fn vspec(dir: &Path, args: &[&str]) -> Output {
@@ -63,4 +64,42 @@ pub fn cube30_packed(dir: &Path) -> (String, String) {
 /// A fresh temporary directory.
 pub fn tempdir() -> tempfile::TempDir {
     tempfile::tempdir().expect("temp dir")
+}
+
+/// `vspec args` in `dir` (no `VSPEC_STORE`), stdout discarded, stderr piped: for runs that are
+/// killed or watched.
+pub fn spawn(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_vspec"))
+        .args(args)
+        .envs(env.iter().copied())
+        .current_dir(dir)
+        .env_remove("VSPEC_STORE")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// The `unshare` flags that let this process mount a tmpfs in a private mount namespace: `-m`
+/// as root, `-rm` in an unprivileged user namespace; `None` (after saying so) where neither
+/// can, unless CI requires it (VSPEC_REQUIRE_TMPFS=1, set by .ci/run): then the test fails.
+pub fn tmpfs_namespace(dir: &Path) -> Option<&'static str> {
+    let probe = "mkdir -p probe && mount -t tmpfs -o size=16k tmpfs probe";
+    let can = |flags: &str| {
+        Command::new("unshare")
+            .args([flags, "sh", "-c", probe])
+            .current_dir(dir)
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    let found = ["-m", "-rm"].into_iter().find(|f| can(f));
+    if found.is_none() {
+        let required = std::env::var("VSPEC_REQUIRE_TMPFS").is_ok_and(|v| v == "1");
+        assert!(
+            !required,
+            "VSPEC_REQUIRE_TMPFS=1 but neither `unshare -m` nor `unshare -rm` can mount a tmpfs here"
+        );
+        eprintln!("skipped: cannot mount a tmpfs here (.ci/run requires it)");
+    }
+    found
 }

@@ -4,25 +4,11 @@
 //! (`VSPEC_TEST_ABORT`), not after a guessed delay.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use serde_json::Value;
 
-use crate::{cube30_packed, tempdir, vspec, vspec_json};
-
-/// `vspec args` in `dir` (no `VSPEC_STORE`), stdout discarded, stderr piped: for runs that are
-/// killed or watched.
-fn spawn(dir: &Path, args: &[&str], env: &[(&str, &str)]) -> std::process::Child {
-    Command::new(env!("CARGO_BIN_EXE_vspec"))
-        .args(args)
-        .envs(env.iter().copied())
-        .current_dir(dir)
-        .env_remove("VSPEC_STORE")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap()
-}
+use crate::{cube30_packed, spawn, tempdir, tmpfs_namespace, vspec, vspec_json};
 
 /// The newest checkpoint step in `store/tmp`, if any.
 fn checkpoint_step(store: &Path) -> Option<u64> {
@@ -178,21 +164,7 @@ fn a_full_disk_gives_one_clear_line_and_leaves_the_store_as_it_was() {
     // user namespace (`unshare -rm`). Where CI requires it (VSPEC_REQUIRE_TMPFS=1, set by
     // .ci/run) a machine that can do neither fails the test instead of skipping it.
     let dir = tempdir();
-    let probe = "mkdir -p probe && mount -t tmpfs -o size=16k tmpfs probe";
-    let can = |flags: &str| {
-        Command::new("unshare")
-            .args([flags, "sh", "-c", probe])
-            .current_dir(dir.path())
-            .status()
-            .is_ok_and(|s| s.success())
-    };
-    let Some(flags) = ["-m", "-rm"].into_iter().find(|f| can(f)) else {
-        let required = std::env::var("VSPEC_REQUIRE_TMPFS").is_ok_and(|v| v == "1");
-        assert!(
-            !required,
-            "VSPEC_REQUIRE_TMPFS=1 but neither `unshare -m` nor `unshare -rm` can mount a tmpfs here"
-        );
-        eprintln!("skipped: cannot mount a tmpfs here (.ci/run requires it)");
+    let Some(flags) = tmpfs_namespace(dir.path()) else {
         return;
     };
     let bin = env!("CARGO_BIN_EXE_vspec");

@@ -118,6 +118,9 @@ enum Command {
     Gc(store::GcArgs),
     /// Export an object's table as CSV, or a specimen as VTK points for ParaView.
     Export(store::ExportArgs),
+    /// Whole stores: merge shards into one.
+    #[command(subcommand)]
+    Store(store::StoreCommand),
     /// Benchmarks of whole workloads.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -221,6 +224,7 @@ fn main() -> ExitCode {
         Command::Verify(args) => store::verify(&root, args),
         Command::Gc(args) => store::gc(&root, args),
         Command::Export(args) => store::export(&root, args),
+        Command::Store(cmd) => store::store_command(&root, cmd),
         Command::Bench(cmd) => bench::run(cmd),
         Command::Completions { shell } => {
             use clap::CommandFactory;

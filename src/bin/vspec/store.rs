@@ -247,3 +247,111 @@ pub fn export(root: &Path, args: ExportArgs) -> Result<ExitCode> {
     println!("wrote {rows} rows of {} {} ({name}) to {}", rec.kind, short(&id), csv.display());
     Ok(ExitCode::SUCCESS)
 }
+
+/// `vspec store …`
+#[derive(clap::Subcommand)]
+pub enum StoreCommand {
+    /// Merge stores into one: the union of their objects by content id, every file verified
+    /// against its hash first (docs/STORE.md, "Merging stores"). Exits 1 if an object was
+    /// refused or a recipe key gives different ids in two stores.
+    Merge(MergeArgs),
+}
+
+/// Arguments of `vspec store merge`.
+#[derive(Args)]
+pub struct MergeArgs {
+    /// The stores to merge from (shards)
+    #[arg(required = true, value_name = "SRC")]
+    sources: Vec<PathBuf>,
+    /// The store to merge into [default: --store]
+    #[arg(long, value_name = "DST")]
+    into: Option<PathBuf>,
+    /// Print JSON: {merged, already_present, conflicts: [{recipe_key, src_id, dst_id}], bytes,
+    /// recipes, refused: [{source, id, reason}], into}
+    #[arg(long)]
+    json: bool,
+}
+
+/// Runs `vspec store …`.
+pub fn store_command(root: &Path, cmd: StoreCommand) -> Result<ExitCode> {
+    match cmd {
+        StoreCommand::Merge(a) => merge(a.into.as_deref().unwrap_or(root), &a.sources, a.json),
+    }
+}
+
+fn merge(into: &Path, sources: &[PathBuf], as_json: bool) -> Result<ExitCode> {
+    let mut dst = vspec::store::Store::open(into)?;
+    let (mut merged, mut present, mut recipes, mut bytes) = (0, 0, 0, 0u64);
+    let (mut conflicts, mut refused) = (Vec::new(), Vec::new());
+    for src in sources {
+        let opened = if src.canonicalize().ok() == into.canonicalize().ok() {
+            Err(vspec::Error::invalid("SRC", src.display(), "a store other than the one merged into"))
+        } else {
+            vspec::store::Store::open_existing(src)
+        };
+        let r = match opened {
+            Ok(s) => dst.merge_from(&s, None)?,
+            Err(e) => {
+                let reason = format!("{e}");
+                if !as_json {
+                    eprintln!("REFUSED {}: {reason}", src.display());
+                }
+                refused.push(json!({"source": src, "id": null, "reason": reason}));
+                continue;
+            }
+        };
+        merged += r.merged.len();
+        present += r.already_present.len();
+        recipes += r.recipes;
+        bytes += r.bytes;
+        for c in &r.refused {
+            if !as_json {
+                eprintln!("REFUSED {} from {}: {}", c.id, src.display(), c.reason);
+            }
+            refused.push(json!({"source": src, "id": c.id, "reason": c.reason}));
+        }
+        for c in &r.conflicts {
+            if !as_json {
+                eprintln!(
+                    "CONFLICT recipe {} gives {} in {} but {} in {}: the same inputs gave different \
+                     objects, so a run was not deterministic (different vspec versions?); not merged",
+                    c.recipe_key,
+                    c.src_id,
+                    src.display(),
+                    c.dst_id,
+                    into.display()
+                );
+            }
+            conflicts.push(
+                json!({"source": src, "recipe_key": c.recipe_key, "src_id": c.src_id, "dst_id": c.dst_id}),
+            );
+        }
+        if !as_json {
+            println!(
+                "{}: {} objects merged ({:.1} kB), {} already present, {} recipes added",
+                src.display(),
+                r.merged.len(),
+                r.bytes as f64 / 1e3,
+                r.already_present.len(),
+                r.recipes
+            );
+        }
+    }
+    let failed = !conflicts.is_empty() || !refused.is_empty();
+    if as_json {
+        let v = json!({
+            "merged": merged, "already_present": present, "conflicts": conflicts, "bytes": bytes,
+            "recipes": recipes, "refused": refused, "into": into,
+        });
+        println!("{}", serde_json::to_string_pretty(&v)?);
+    } else {
+        println!(
+            "into {}: {merged} objects merged ({:.1} kB), {present} already present, {} refused, {} conflicts",
+            into.display(),
+            bytes as f64 / 1e3,
+            refused.len(),
+            conflicts.len()
+        );
+    }
+    Ok(if failed { ExitCode::FAILURE } else { ExitCode::SUCCESS })
+}
