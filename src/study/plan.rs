@@ -51,6 +51,9 @@ pub struct CellPlan {
     /// The specimen's height in smallest diameters, H/d_min (measured where the pour is stored,
     /// else estimated at φ 0.62): with `spheres`, the work the estimate counts.
     pub layers: f64,
+    /// The key of each stage's computation: cells with equal keys share it (a recipe key, or
+    /// where a parent is not stored yet a key built on the parent's).
+    pub keys: Stages<String>,
 }
 
 impl CellPlan {
@@ -212,13 +215,15 @@ pub fn plan(store: &Runner, study: &Study) -> Result<Plan> {
             let done = c.aggregate.is_some();
             count(
                 &mut seen.aggregates,
-                agg_key,
+                agg_key.clone(),
                 done,
                 &mut stored.aggregates,
                 &mut todo.aggregates,
                 c.spheres * rate.aggregates,
             );
         }
+        c.keys =
+            Stages { aggregates: agg_key, packs: pack_key.clone(), cures: cure_r.key(), loads: load_r.key() };
         count(
             &mut seen.packs,
             pack_key,

@@ -5,7 +5,7 @@
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
-use super::{Source, Study, plan};
+use super::{Cell, Source, Study, plan};
 use crate::Result;
 use crate::runner::{self, LoadPair, Runner, Stored};
 
@@ -89,75 +89,133 @@ pub fn run(
     progress: &(dyn Fn(&Event) + Sync),
 ) -> Result<Outcome> {
     let todo = plan.todo;
-    let mut computed = plan::Stages::default();
-    // Aggregates and pours, each distinct one once.
+    let cells: Vec<&Cell> = study.cells.iter().collect();
+    let Poured { cells: poured, aggregates, packs } = pours(store, &cells, todo.packs, progress)?;
+    let packed: Vec<&str> = poured.iter().map(|(_, p)| p.id.as_str()).collect();
+    let (cured, cures) = cure_all(store, &cells, &packed, todo.cures, progress)?;
+    let cured_ids: Vec<&str> = cured.iter().map(|c| c.id.as_str()).collect();
+    let (results, loads) = load_all(store, &cells, &cured_ids, todo.loads, progress)?;
+    let computed = plan::Stages { aggregates, packs, cures, loads };
+    let cells: Vec<CellOutcome> = poured
+        .into_iter()
+        .zip(cured)
+        .zip(results)
+        .map(|(((aggregate, packed), cured), result)| CellOutcome { aggregate, packed, cured, result })
+        .collect();
+    let mut files = super::table::write(study, &cells, out)?;
+    let cavalieri = super::checks::cavalieri(store, &cells)?;
+    if !cavalieri.is_empty() {
+        files.extend(super::checks::write(&cavalieri, &out.join("cavalieri"))?);
+    }
+    Ok(Outcome { cells, computed, files, cavalieri })
+}
+
+/// What [`pours`] gave.
+#[derive(Debug, Clone)]
+pub struct Poured {
+    /// Each cell's (aggregate, packed specimen).
+    pub cells: Vec<(Stored, Stored)>,
+    /// Aggregates drawn now (the rest were stored).
+    pub aggregates: usize,
+    /// Pours computed now.
+    pub packs: usize,
+}
+
+/// The aggregate and packed specimen of each of `cells`, each distinct pour once.
+/// `total`: the pours this run makes, for `progress`.
+pub fn pours(
+    store: &mut Runner,
+    cells: &[&Cell],
+    total: usize,
+    progress: &(dyn Fn(&Event) + Sync),
+) -> Result<Poured> {
+    let (mut aggregates, mut packs) = (0, 0);
     let mut pours: HashMap<String, (Stored, Stored)> = HashMap::new();
-    let mut specimens = Vec::with_capacity(study.cells.len());
-    for cell in &study.cells {
+    let mut out = Vec::with_capacity(cells.len());
+    for cell in cells {
         let key = format!("{:?} {} {:?}", cell.source, cell.formwork.spec, cell.pack);
-        if !pours.contains_key(&key) {
-            let (aggregate, packed) = match &cell.source {
-                Source::Stored(id) => {
-                    let aggregate = store.lookup_id(id)?;
-                    let packed = runner::store_packed(store, id, &cell.formwork, &cell.pack, &mut |_| {})?;
-                    (aggregate, packed)
-                }
-                Source::Draw { params, fill } => {
-                    let aggregate = runner::store_aggregate(store, params, fill)?;
-                    computed.aggregates += usize::from(!aggregate.already_stored);
-                    let packed =
-                        runner::store_packed(store, &aggregate.id, &cell.formwork, &cell.pack, &mut |_| {})?;
-                    (aggregate, packed)
-                }
-                Source::Nominal { draw, height_mm } => {
-                    let n = runner::pour_to_height(
-                        store,
-                        draw,
-                        &cell.formwork,
-                        *height_mm,
-                        &cell.pack,
-                        &mut |_| {},
-                    )?;
-                    computed.aggregates += usize::from(!n.aggregate.already_stored);
-                    (n.aggregate, n.packed)
-                }
-            };
-            if !packed.already_stored {
-                computed.packs += 1;
-                progress(&Event { stage: "pack", done: computed.packs, total: todo.packs });
-            }
-            pours.insert(key.clone(), (aggregate, packed));
+        if let Some(p) = pours.get(&key) {
+            out.push(p.clone());
+            continue;
         }
-        specimens.push(key);
+        let (aggregate, packed) = match &cell.source {
+            Source::Stored(id) => {
+                let aggregate = store.lookup_id(id)?;
+                let packed = runner::store_packed(store, id, &cell.formwork, &cell.pack, &mut |_| {})?;
+                (aggregate, packed)
+            }
+            Source::Draw { params, fill } => {
+                let aggregate = runner::store_aggregate(store, params, fill)?;
+                aggregates += usize::from(!aggregate.already_stored);
+                let packed =
+                    runner::store_packed(store, &aggregate.id, &cell.formwork, &cell.pack, &mut |_| {})?;
+                (aggregate, packed)
+            }
+            Source::Nominal { draw, height_mm } => {
+                let n =
+                    runner::pour_to_height(store, draw, &cell.formwork, *height_mm, &cell.pack, &mut |_| {})?;
+                aggregates += usize::from(!n.aggregate.already_stored);
+                (n.aggregate, n.packed)
+            }
+        };
+        if !packed.already_stored {
+            packs += 1;
+            progress(&Event { stage: "pack", done: packs, total });
+        }
+        pours.insert(key, (aggregate.clone(), packed.clone()));
+        out.push((aggregate, packed));
     }
-    // Cures.
+    Ok(Poured { cells: out, aggregates, packs })
+}
+
+/// Each of `cells` cured from its packed specimen (`packed`, one per cell), each distinct cure
+/// once; with the number computed. `total`: the cures this run makes, for `progress`.
+pub fn cure_all(
+    store: &mut Runner,
+    cells: &[&Cell],
+    packed: &[&str],
+    total: usize,
+    progress: &(dyn Fn(&Event) + Sync),
+) -> Result<(Vec<Stored>, usize)> {
+    let mut computed = 0;
     let mut cures: HashMap<String, Stored> = HashMap::new();
-    let mut cured_of = Vec::with_capacity(study.cells.len());
-    for (cell, key) in study.cells.iter().zip(&specimens) {
-        let packed = &pours[key].1;
-        let cure_key = runner::cure_recipe(&packed.id, &cell.cure).key();
-        if !cures.contains_key(&cure_key) {
-            let cured = runner::store_cured(store, &packed.id, &cell.cure, &mut |_| {})?;
-            if !cured.already_stored {
-                computed.cures += 1;
-                progress(&Event { stage: "cure", done: computed.cures, total: todo.cures });
-            }
-            cures.insert(cure_key.clone(), cured);
+    let mut out = Vec::with_capacity(cells.len());
+    for (cell, packed) in cells.iter().zip(packed) {
+        let key = runner::cure_recipe(packed, &cell.cure).key();
+        if let Some(c) = cures.get(&key) {
+            out.push(c.clone());
+            continue;
         }
-        cured_of.push(cure_key);
+        let cured = runner::store_cured(store, packed, &cell.cure, &mut |_| {})?;
+        if !cured.already_stored {
+            computed += 1;
+            progress(&Event { stage: "cure", done: computed, total });
+        }
+        cures.insert(key, cured.clone());
+        out.push(cured);
     }
-    // Load cases, distinct pairs once, in parallel.
+    Ok((out, computed))
+}
+
+/// Each of `cells`' case run on its cured specimen (`cured`, one per cell), distinct pairs once
+/// and in parallel; with the number computed. `total`: the cases this run makes.
+pub fn load_all(
+    store: &mut Runner,
+    cells: &[&Cell],
+    cured: &[&str],
+    total: usize,
+    progress: &(dyn Fn(&Event) + Sync),
+) -> Result<(Vec<Stored>, usize)> {
     let mut pair_of: HashMap<String, usize> = HashMap::new();
     let mut pairs = Vec::new();
-    let mut result_of = Vec::with_capacity(study.cells.len());
-    for (cell, key) in study.cells.iter().zip(&cured_of) {
-        let cured = &cures[key];
-        let load_key = runner::load_recipe(&cured.id, &cell.case.1).key();
-        let k = match pair_of.get(&load_key) {
+    let mut result_of = Vec::with_capacity(cells.len());
+    for (cell, cured) in cells.iter().zip(cured) {
+        let key = runner::load_recipe(cured, &cell.case.1).key();
+        let k = match pair_of.get(&key) {
             Some(k) => *k,
             None => {
-                pairs.push(runner::prepare_load(store, &cured.id, &cell.case.1, &cell.case.0)?);
-                pair_of.insert(load_key, pairs.len() - 1);
+                pairs.push(runner::prepare_load(store, cured, &cell.case.1, &cell.case.0)?);
+                pair_of.insert(key, pairs.len() - 1);
                 pairs.len() - 1
             }
         };
@@ -166,25 +224,9 @@ pub fn run(
     let first_todo = pairs.iter().filter(|p| matches!(p, LoadPair::Stored(_))).count();
     let results = crate::campaign::run_pairs(store, pairs, &|done, _| {
         if done > first_todo {
-            progress(&Event { stage: "load", done: done - first_todo, total: todo.loads });
+            progress(&Event { stage: "load", done: done - first_todo, total });
         }
     })?;
-    computed.loads = results.iter().filter(|s| !s.already_stored).count();
-    let cells: Vec<CellOutcome> = (0..study.cells.len())
-        .map(|k| {
-            let (aggregate, packed) = pours[&specimens[k]].clone();
-            CellOutcome {
-                aggregate,
-                packed,
-                cured: cures[&cured_of[k]].clone(),
-                result: results[result_of[k]].clone(),
-            }
-        })
-        .collect();
-    let mut files = super::table::write(study, &cells, out)?;
-    let cavalieri = super::checks::cavalieri(store, &cells)?;
-    if !cavalieri.is_empty() {
-        files.extend(super::checks::write(&cavalieri, &out.join("cavalieri"))?);
-    }
-    Ok(Outcome { cells, computed, files, cavalieri })
+    let computed = results.iter().filter(|s| !s.already_stored).count();
+    Ok((result_of.into_iter().map(|k| results[k].clone()).collect(), computed))
 }
