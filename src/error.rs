@@ -73,6 +73,9 @@ pub enum Error {
     /// The store is not in the state an operation needs.
     #[error("store: {0}")]
     Store(String),
+    /// The cluster's scheduler is missing or refused a job.
+    #[error("slurm: {0}")]
+    Cluster(String),
 }
 
 /// The crate's result type.

@@ -13,13 +13,17 @@
 //! - [`table`]: the study's results table and its group table (mean ± sd over seeds).
 //! - [`plots`]: the study's plots.
 //! - [`checks`]: the Cavalieri check of clones.
+//! - [`task`]: one stage of a share of the cells, into a shard store (a cluster's array task).
+//! - [`slurm`]: the sbatch scripts of a study, their submission and their jobs' states.
 
 pub mod checks;
 pub mod file;
 pub mod plan;
 pub mod plots;
 pub mod run;
+pub mod slurm;
 pub mod table;
+pub mod task;
 
 use std::path::PathBuf;
 

@@ -16,6 +16,7 @@ mod pins;
 mod recipes;
 mod safety;
 mod scale;
+mod slurm;
 mod spall1d;
 mod store;
 mod study;
@@ -102,4 +103,16 @@ pub fn tmpfs_namespace(dir: &Path) -> Option<&'static str> {
         eprintln!("skipped: cannot mount a tmpfs here (.ci/run requires it)");
     }
     found
+}
+
+/// The ids in the catalog of the store `store` (relative to `dir`), sorted.
+pub fn catalog_ids(dir: &Path, store: &str) -> Vec<String> {
+    let mut v: Vec<String> = vspec_json(dir, &["--store", store, "catalog"])
+        .as_array()
+        .expect("a list")
+        .iter()
+        .map(|o| o["id"].as_str().expect("an id").to_string())
+        .collect();
+    v.sort();
+    v
 }

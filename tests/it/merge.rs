@@ -7,7 +7,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use crate::{spawn, tempdir, tmpfs_namespace, vspec, vspec_json};
+use crate::{catalog_ids as ids, spawn, tempdir, tmpfs_namespace, vspec, vspec_json};
 
 /// Draws the small B8 aggregate of `seed` (about 200 spheres) into the store `store`: its JSON.
 fn draw_json(dir: &Path, store: &str, seed: u32) -> Value {
@@ -19,18 +19,6 @@ fn draw_json(dir: &Path, store: &str, seed: u32) -> Value {
 /// [`draw_json`]'s id.
 fn draw(dir: &Path, store: &str, seed: u32) -> String {
     draw_json(dir, store, seed)["id"].as_str().unwrap().to_string()
-}
-
-/// The ids in a store's catalog, sorted.
-fn ids(dir: &Path, store: &str) -> Vec<String> {
-    let mut v: Vec<String> = vspec_json(dir, &["--store", store, "catalog"])
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|o| o["id"].as_str().unwrap().to_string())
-        .collect();
-    v.sort();
-    v
 }
 
 fn consistent(dir: &Path, store: &str) -> Value {

@@ -9,7 +9,7 @@ use crate::{tempdir, vspec, vspec_fails, vspec_json};
 
 /// A study of `seeds` × compression and tension on 30 mm cubes of B8 cut 4 mm (about 200
 /// spheres), cured as C30/37.
-fn small(seeds: &str) -> String {
+pub fn small(seeds: &str) -> String {
     format!(
         "[aggregate]\ngrading = \"B8\"\ncut_mm = 4\nfill = \"box:30x30x100\"\nseed = {seeds}\n\n\
          [pack]\nformwork = \"cube:30\"\n\n[cure]\nmaterial = \"C30/37\"\n\n\

@@ -14,6 +14,7 @@ mod quickstart;
 mod spall1d;
 mod store;
 mod study;
+mod study_cluster;
 
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -21,26 +21,39 @@ pub enum StudyCommand {
     Run(RunArgs),
     /// What a study would run, what is stored already, and an estimate of the time.
     Plan(ReadArgs),
-    /// Each cell's state (done, or the stage it waits at) and where the tables are.
+    /// Each cell's state (done, running, failed or pending, and the stage it waits at), from the
+    /// store and, after `run --slurm`, from Slurm's squeue/sacct; and where the tables are.
     Status(ReadArgs),
+    /// One stage of some cells into this store (a shard), its inputs copied from the study's
+    /// store: what each task of `run --slurm` runs (docs/cluster.md).
+    Task(crate::study_cluster::TaskArgs),
 }
 
 /// Arguments of `vspec study run`.
 #[derive(Args)]
 pub struct RunArgs {
     /// The study file
-    file: PathBuf,
-    /// Where the tables and plots go [default: STORE/studies/NAME]
+    pub file: PathBuf,
+    /// Where the tables, plots and Slurm scripts go [default: STORE/studies/NAME]
     #[arg(long, value_name = "DIR")]
-    out: Option<PathBuf>,
+    pub out: Option<PathBuf>,
     /// Also write a ParaView series of every result (OUT/vtk/ID-CASE/CASE.pvd), a snapshot every
     /// this many ms (each case is run again with snapshots)
-    #[arg(long, value_name = "MS")]
+    #[arg(long, value_name = "MS", conflicts_with = "slurm")]
     vtk_every_ms: Option<f64>,
+    /// Only write the tables and plots: refuse (exit 2) if a cell is not stored, instead of
+    /// computing it (the last job of `--slurm` runs this)
+    #[arg(long, conflicts_with = "slurm")]
+    tables_only: bool,
     /// Print JSON: {study, cells, computed: {aggregates, packs, cures, loads}, results,
-    /// cavalieri: [{aggregate, reference, max_rel_height_diff, tolerance, pass}], files, wall_s}
+    /// cavalieri: [{aggregate, reference, max_rel_height_diff, tolerance, pass}], files, wall_s};
+    /// with --slurm: {study, cells, pending, stages: [{stage, tasks, job_id}], merge_job, dry_run,
+    /// scripts}
     #[arg(long)]
-    json: bool,
+    pub json: bool,
+    /// Submit the missing cells to Slurm instead of running them here (docs/cluster.md).
+    #[command(flatten)]
+    pub slurm: crate::study_cluster::SlurmArgs,
 }
 
 /// Arguments of `vspec study plan` and `vspec study status`.
@@ -48,7 +61,9 @@ pub struct RunArgs {
 pub struct ReadArgs {
     /// The study file
     file: PathBuf,
-    /// Print JSON: {study, cells, done, stored, todo, estimate_s, axes, states}
+    /// Print JSON: {study, cells, done, pending, stored, todo, estimate_s, axes, tables}; status
+    /// adds {running, failed, states: [{at, state, next_stage, spheres, aggregate, packed, cured,
+    /// result}], jobs}
     #[arg(long)]
     json: bool,
 }
@@ -59,11 +74,12 @@ pub fn run(root: &Path, cmd: StudyCommand) -> Result<ExitCode> {
         StudyCommand::Run(a) => run_study(root, a),
         StudyCommand::Plan(a) => plan(root, a, false),
         StudyCommand::Status(a) => plan(root, a, true),
+        StudyCommand::Task(a) => crate::study_cluster::task(root, a),
     }
 }
 
 /// The folder of a study's tables and plots.
-fn out_dir(root: &Path, study: &Study, out: Option<PathBuf>) -> PathBuf {
+pub fn out_dir(root: &Path, study: &Study, out: Option<PathBuf>) -> PathBuf {
     out.unwrap_or_else(|| root.join("studies").join(&study.name))
 }
 
@@ -71,7 +87,7 @@ fn stages_json(s: &vspec::study::plan::Stages<usize>) -> Value {
     json!({"aggregates": s.aggregates, "packs": s.packs, "cures": s.cures, "loads": s.loads})
 }
 
-fn duration(s: f64) -> String {
+pub fn duration(s: f64) -> String {
     match s {
         s if s < 90.0 => format!("{s:.0} s"),
         s if s < 5400.0 => format!("{:.0} min", s / 60.0),
@@ -102,11 +118,13 @@ fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
 fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
     let (study, plan) = read(root, &a.file)?;
     let out = out_dir(root, &study, None);
+    let cluster = if status { crate::study_cluster::Cluster::read(&out)? } else { Default::default() };
     let states: Vec<Value> = study
         .cells
         .iter()
         .zip(&plan.cells)
-        .map(|(cell, c)| {
+        .enumerate()
+        .map(|(k, (cell, c))| {
             let at: serde_json::Map<String, Value> = study
                 .axes
                 .iter()
@@ -115,7 +133,7 @@ fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
                 .collect();
             json!({
                 "at": at,
-                "state": if c.result.is_some() { "done" } else { "pending" },
+                "state": cluster.state(c.next_stage(), k),
                 "next_stage": c.next_stage(),
                 "spheres": c.spheres.round(),
                 "aggregate": c.aggregate, "packed": c.packed, "cured": c.cured, "result": c.result,
@@ -137,6 +155,11 @@ fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
             "tables": out.join("results.parquet"),
         });
         if status {
+            let count = |s: &str| states.iter().filter(|v| v["state"] == s).count();
+            o["pending"] = json!(count("pending"));
+            o["running"] = json!(count("running"));
+            o["failed"] = json!(count("failed"));
+            o["jobs"] = cluster.jobs_json();
             o["states"] = Value::from(states);
         }
         println!("{}", serde_json::to_string_pretty(&o)?);
@@ -160,6 +183,15 @@ fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
         duration(plan.estimate_s)
     );
     if status {
+        let count = |s: &str| states.iter().filter(|v| v["state"] == s).count();
+        print!("{}", cluster.describe());
+        println!(
+            "cells: {} done, {} running, {} failed, {} pending",
+            count("done"),
+            count("running"),
+            count("failed"),
+            count("pending")
+        );
         println!("\n{:<6} {:<8} {:<10} where on the grid", "cell", "state", "waits at");
         for (k, s) in states.iter().enumerate() {
             let at: Vec<String> = s["at"]
@@ -181,6 +213,9 @@ fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
 }
 
 fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
+    if a.slurm.slurm {
+        return crate::study_cluster::submit(root, a);
+    }
     let start = Instant::now();
     if let Some(e) = a.vtk_every_ms.filter(|e| !(e.is_finite() && *e > 0.0)) {
         return Err(vspec::Error::invalid("vtk-every-ms", format!("{e} ms"), "a time > 0 ms").into());
@@ -189,6 +224,18 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
     let study = Study::load(&a.file, &store)?;
     let plan = vspec::study::plan(&store, &study)?;
     let out = out_dir(root, &study, a.out);
+    if a.tables_only && plan.done() < study.cells.len() {
+        return Err(vspec::Error::Store(format!(
+            "--tables-only: {} of {} cells of study {} are not stored; `vspec study status {}` shows \
+             which, and `vspec study run {} --slurm` submits them",
+            study.cells.len() - plan.done(),
+            study.cells.len(),
+            study.name,
+            a.file.display(),
+            a.file.display()
+        ))
+        .into());
+    }
     let t = plan.todo;
     let total = (t.packs + t.cures + t.loads) as u64;
     if !a.json {
