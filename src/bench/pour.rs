@@ -56,6 +56,8 @@ pub struct PourParams {
     pub density: f64,
     /// Seed of the generated initial state. Default 20240601 (the workload's).
     pub seed: u64,
+    /// Whether [`run`] returns the final state ([`PourRun::state`]). Default false.
+    pub keep_state: bool,
     /// The normal law. Default Hooke.
     pub law: PourLaw,
 }
@@ -75,6 +77,7 @@ impl Default for PourParams {
             g: 9.81e-3,
             density: 2.65e-3,
             seed: 20_240_601,
+            keep_state: false,
             law: PourLaw::Hooke,
         }
     }
@@ -196,30 +199,44 @@ pub struct PourReport {
     pub ke_per_particle_mj: f64,
     /// Largest overlap over the smaller radius.
     pub max_rel_overlap: f64,
+    /// The 99.9th percentile of overlap over the smaller radius (linear interpolation between
+    /// the sorted values, as numpy's default): unlike the largest, stable from one realization
+    /// of the same bed to the next (BENCHMARKS.md, "The same physics").
+    pub p999_rel_overlap: f64,
     /// SHA-256 of the final positions, velocities and angular velocities (f64 bits, LE, id order).
     pub state_sha256: String,
 }
 
-/// The metrics of a final state.
-fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, String) {
+/// The `q` quantile (0–1) of `v` by linear interpolation between order statistics (numpy's
+/// default); 0 for no values. Sorts `v`.
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    let pos = q * (v.len() - 1) as f64;
+    let (lo, frac) = (pos.floor() as usize, pos - pos.floor());
+    if lo + 1 < v.len() { v[lo] + frac * (v[lo + 1] - v[lo]) } else { v[lo] }
+}
+
+/// The metrics of a final state: z95, φ_core, contacts per particle, KE per particle, the
+/// largest and the 99.9th-percentile relative overlap, and the state's hash.
+fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, [f64; 2], String) {
     // Views of the world's own arrays: measuring must not copy the particles.
     let view = w.internal();
     let n = view.xr.len();
-    let mut z: Vec<f64> = view.xr.iter().map(|p| p[2]).collect();
-    z.sort_by(f64::total_cmp);
-    let pos = 0.95 * (n - 1) as f64;
-    let (lo, frac) = (pos.floor() as usize, pos - pos.floor());
-    let z95 = if lo + 1 < n { z[lo] + frac * (z[lo + 1] - z[lo]) } else { z[lo] };
-    drop(z);
+    let z95 = quantile(&mut view.xr.iter().map(|p| p[2]).collect::<Vec<f64>>(), 0.95);
     let (a, c) = (0.25 * z95, 0.75 * z95);
     let solid: f64 = view.xr.iter().map(|p| sphere_slab_volume(p[3], p[2], a, c)).sum();
     let phi_core = solid / (area * (c - a));
-    let (mut contacts, mut max_rel) = (0usize, 0.0f64);
+    let mut rel: Vec<f64> = Vec::new();
     w.for_each_contact(|p, q| {
-        contacts += 1;
         let dist = norm2([p[0] - q[0], p[1] - q[1], p[2] - q[2]]).sqrt();
-        max_rel = max_rel.max((p[3] + q[3] - dist) / p[3].min(q[3]));
+        rel.push((p[3] + q[3] - dist) / p[3].min(q[3]));
     });
+    let contacts = rel.len();
+    let max_rel = rel.iter().copied().fold(0.0, f64::max);
+    let p999 = quantile(&mut rel, 0.999);
     let ke: f64 = view.vw.iter().zip(view.mass).map(|([v, _], m)| 0.5 * m[0] * norm2(*v)).sum();
     // The state hash is over id order.
     let mut at = vec![0u32; n];
@@ -234,16 +251,63 @@ fn measure<L: NormalLaw>(w: &World<L>, area: f64) -> (f64, f64, f64, f64, f64, S
             h.update(x.to_bits().to_le_bytes());
         }
     }
-    (z95, phi_core, 2.0 * contacts as f64 / n as f64, ke / n as f64, max_rel, hex(&h.finalize()))
+    (z95, phi_core, 2.0 * contacts as f64 / n as f64, ke / n as f64, [max_rel, p999], hex(&h.finalize()))
+}
+
+/// A particle of the final state: its index in the initial state, diameter, centre and velocity,
+/// in mm and mm/ms.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Particle {
+    /// Index in the initial state (0-based).
+    pub id: u32,
+    /// Diameter, mm.
+    pub d_mm: f64,
+    /// Centre, mm.
+    pub x_mm: [f64; 3],
+    /// Velocity, mm/ms (= m/s).
+    pub v: [f64; 3],
+}
+
+/// What [`run`] gives: the report, and the final state when [`PourParams::keep_state`] asks.
+#[derive(Debug, Clone)]
+pub struct PourRun {
+    /// The measures.
+    pub report: PourReport,
+    /// The final state in id order (empty unless asked for).
+    pub state: Vec<Particle>,
+}
+
+/// Writes `state` as the workload's text format (`# id diameter x y z vx vy vz`, SI units, ids
+/// from 1, 17 significant digits), which the workload's `postproc.py` reads as code `yade`.
+pub fn write_state(path: &Path, state: &[Particle]) -> Result<()> {
+    use std::io::Write;
+    crate::files::write_atomically(path, |file| {
+        let mut w = std::io::BufWriter::new(file);
+        let io = |e| Error::io(path, e);
+        writeln!(w, "# id diameter x y z vx vy vz  [m, m/s]; written by vspec bench pour").map_err(io)?;
+        for p in state {
+            let x = p.x_mm.map(|c| c * 1e-3);
+            writeln!(
+                w,
+                "{} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e} {:.16e}",
+                p.id + 1,
+                p.d_mm * 1e-3,
+                x[0],
+                x[1],
+                x[2],
+                p.v[0],
+                p.v[1],
+                p.v[2]
+            )
+            .map_err(io)?;
+        }
+        w.flush().map_err(io)
+    })
 }
 
 /// Runs the pour on `initial` (centre mm, radius mm; consumed, so that it is freed before the
 /// run), calling `progress(step)` every 1000 steps.
-pub fn run(
-    initial: Vec<([f64; 3], f64)>,
-    p: &PourParams,
-    progress: &mut dyn FnMut(u64),
-) -> Result<PourReport> {
+pub fn run(initial: Vec<([f64; 3], f64)>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourRun> {
     let bodies: Vec<Body> = initial
         .into_iter()
         .map(|(x, r)| Body { x, r, m: p.density * sphere_volume(r), ..Default::default() })
@@ -268,7 +332,7 @@ pub fn run(
     }
 }
 
-fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourReport> {
+fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourRun> {
     let start = Instant::now();
     // In runs of 1000 steps, with the progress between them.
     let mut done = 0;
@@ -280,9 +344,16 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
     }
     let loop_s = start.elapsed().as_secs_f64();
     let n = w.len();
-    let (z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj, max_rel_overlap, state_sha256) =
-        measure(&w, p.box_mm * p.box_mm);
-    Ok(PourReport {
+    let (
+        z95_mm,
+        phi_core,
+        contacts_per_particle,
+        ke_per_particle_mj,
+        [max_rel_overlap, p999_rel_overlap],
+        state_sha256,
+    ) = measure(&w, p.box_mm * p.box_mm);
+    let state = if p.keep_state { final_state(&w) } else { Vec::new() };
+    let report = PourReport {
         n,
         steps: p.steps,
         loop_s,
@@ -293,8 +364,24 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         contacts_per_particle,
         ke_per_particle_mj,
         max_rel_overlap,
+        p999_rel_overlap,
         state_sha256,
-    })
+    };
+    Ok(PourRun { report, state })
+}
+
+/// The world's particles in id order.
+fn final_state<L: NormalLaw>(w: &World<L>) -> Vec<Particle> {
+    let view = w.internal();
+    let mut out: Vec<Particle> = view
+        .id
+        .iter()
+        .zip(view.xr)
+        .zip(view.vw)
+        .map(|((&id, p), [v, _])| Particle { id, d_mm: 2.0 * p[3], x_mm: [p[0], p[1], p[2]], v: *v })
+        .collect();
+    out.sort_by_key(|p| p.id);
+    out
 }
 
 /// A memory figure of this process from `/proc/self/status` (`VmRSS`, `VmHWM`), KiB; `None`

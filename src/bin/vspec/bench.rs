@@ -87,8 +87,16 @@ pub struct PourArgs {
     /// Seed of the generated state
     #[arg(long, default_value_t = 20_240_601)]
     seed: u64,
+    /// Side of the square box, mm
+    #[arg(long, default_value_t = 100.0)]
+    box_mm: f64,
+    /// Write the final state to this file in the workload's text format (id diameter x y z vx
+    /// vy vz, SI units, 17 digits), for its postproc.py
+    #[arg(long, value_name = "FILE")]
+    dump: Option<PathBuf>,
     /// Print JSON: {n, steps, loop_s, particle_steps_per_s, rebuilds, peak_rss_mib,
-    /// kib_per_particle, z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj, state_sha256}
+    /// kib_per_particle, z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj,
+    /// max_rel_overlap, p999_rel_overlap, state_sha256}
     #[arg(long)]
     json: bool,
 }
@@ -147,6 +155,8 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
         dt_ms: a.dt_ms,
         skin_mm: a.skin_mm,
         seed: a.seed,
+        box_mm: a.box_mm,
+        keep_state: a.dump.is_some(),
         law: match a.law {
             LawArg::Hooke => PourLaw::Hooke,
             LawArg::Volume => PourLaw::Volume { k_mpa: a.k_mpa, gamma_n_per_ms: a.gamma_n },
@@ -156,6 +166,9 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
     if p.n == 0 && a.init.is_none() {
         anyhow::bail!("n = 0: expected at least one particle");
     }
+    if !(p.box_mm.is_finite() && p.box_mm > 0.0) {
+        anyhow::bail!("box-mm = {}: expected a box side > 0 mm", p.box_mm);
+    }
     let initial = match &a.init {
         Some(path) => pour::read_init(path)?,
         None => pour::generate(p.n, p.box_mm, p.seed),
@@ -164,8 +177,12 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
     let steps = p.steps;
     let bar = crate::progress::Progress::new("bench pour", steps, a.json);
     let mut progress = |k: u64| bar.set(k, "steps");
-    let report = pool.install(|| pour::run(initial, &p, &mut progress))?;
+    let run = pool.install(|| pour::run(initial, &p, &mut progress))?;
     drop(bar);
+    if let Some(path) = &a.dump {
+        pour::write_state(path, &run.state)?;
+    }
+    let report = run.report;
     let peak = pour::memory_kib("VmHWM:").unwrap_or(0);
     let peak_rss_mib = peak as f64 / 1024.0;
     let kib_per_particle = peak.saturating_sub(baseline) as f64 / report.n as f64;
