@@ -12,6 +12,7 @@ mod material;
 mod merge;
 mod pack;
 mod paraview;
+mod peers;
 mod pins;
 mod recipes;
 mod safety;
