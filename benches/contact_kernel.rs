@@ -38,7 +38,7 @@ fn main() {
     println!("hooke law force:  {:.2} ns/call", per_force(&hooke, calls));
     // Whole steps: 5,000 generated pour particles, 3,000 steps (free fall into first contacts).
     let p = PourParams { n: 5_000, steps: 3_000, ..PourParams::default() };
-    let init = pour::generate(p.n, p.box_mm, p.seed);
+    let init = pour::generate(p.n, p.box_mm, 8.0, p.seed);
     let r = pour::run(init, &p, &mut |_| {}).expect("pour runs").report;
     println!(
         "pour {} particles x {} steps: {:.1} ns per particle-step ({:.3e} particle-steps/s)",

@@ -83,11 +83,12 @@ impl Default for PourParams {
     }
 }
 
-/// Diameters 2–8 mm from the workload's mass grading P(d) = (√d − √2)/(√8 − √2), drawn from its
-/// number density ∝ d^−3.5, then positions by random sequential addition (largest first, surface
-/// gaps ≥ 0.1 mm) in the box, up to the height that gives a solid fraction of 0.30.
-pub fn generate(n: usize, box_mm: f64, seed: u64) -> Vec<([f64; 3], f64)> {
-    let (d_min, d_max, q, gap, phi0) = (2.0f64, 8.0f64, 0.5f64, 0.1, 0.30);
+/// Diameters 2 mm to `d_max` (the workload's 8 mm; 16 mm for its size ratio 8) from the
+/// workload's mass grading P(d) = (√d − √2)/(√d_max − √2), drawn from its number density
+/// ∝ d^−3.5, then positions by random sequential addition (largest first, surface gaps ≥ 0.1 mm)
+/// in the box, up to the height that gives a solid fraction of 0.30.
+pub fn generate(n: usize, box_mm: f64, d_max: f64, seed: u64) -> Vec<([f64; 3], f64)> {
+    let (d_min, q, gap, phi0) = (2.0f64, 0.5f64, 0.1, 0.30);
     let mut rng = Stream::new(seed, "pour-diameters");
     let (a, b) = (libm::pow(d_min, q - 3.0), libm::pow(d_max, q - 3.0));
     let mut d: Vec<f64> =
@@ -205,6 +206,9 @@ pub struct PourReport {
     pub p999_rel_overlap: f64,
     /// SHA-256 of the final positions, velocities and angular velocities (f64 bits, LE, id order).
     pub state_sha256: String,
+    /// The process's peak resident set (`VmHWM`) at the end of the stepping loop, before the
+    /// measures and the final state are gathered, KiB; 0 where the system does not say.
+    pub peak_rss_kib: u64,
 }
 
 /// The `q` quantile (0–1) of `v` by linear interpolation between order statistics (numpy's
@@ -343,6 +347,7 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         progress(done);
     }
     let loop_s = start.elapsed().as_secs_f64();
+    let peak_rss_kib = memory_kib("VmHWM:").unwrap_or(0);
     let n = w.len();
     let (
         z95_mm,
@@ -366,6 +371,7 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         max_rel_overlap,
         p999_rel_overlap,
         state_sha256,
+        peak_rss_kib,
     };
     Ok(PourRun { report, state })
 }
@@ -398,7 +404,7 @@ mod tests {
 
     #[test]
     fn the_generated_state_follows_the_workload_distribution_without_overlaps() {
-        let init = generate(3000, 100.0, 1);
+        let init = generate(3000, 100.0, 8.0, 1);
         let d: Vec<f64> = init.iter().map(|(_, r)| 2.0 * r).collect();
         assert!(d.iter().all(|&x| (2.0..=8.0).contains(&x)));
         // Number density ∝ d^−3.5 on [2, 8]: mean d = 2.5 (a^−1.5 − b^−1.5)/(1.5 (a^−2.5 − b^−2.5)).

@@ -90,6 +90,10 @@ pub struct PourArgs {
     /// Side of the square box, mm
     #[arg(long, default_value_t = 100.0)]
     box_mm: f64,
+    /// Largest diameter of a generated state, mm (the smallest is 2 mm: 16 gives the size
+    /// ratio 8 workload)
+    #[arg(long, default_value_t = 8.0)]
+    d_max_mm: f64,
     /// Write the final state to this file in the workload's text format (id diameter x y z vx
     /// vy vz, SI units, 17 digits), for its postproc.py
     #[arg(long, value_name = "FILE")]
@@ -166,12 +170,15 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
     if p.n == 0 && a.init.is_none() {
         anyhow::bail!("n = 0: expected at least one particle");
     }
+    if !(a.d_max_mm.is_finite() && a.d_max_mm >= 2.0) {
+        anyhow::bail!("d-max-mm = {}: expected a largest diameter ≥ 2 mm", a.d_max_mm);
+    }
     if !(p.box_mm.is_finite() && p.box_mm > 0.0) {
         anyhow::bail!("box-mm = {}: expected a box side > 0 mm", p.box_mm);
     }
     let initial = match &a.init {
         Some(path) => pour::read_init(path)?,
-        None => pour::generate(p.n, p.box_mm, p.seed),
+        None => pour::generate(p.n, p.box_mm, a.d_max_mm, p.seed),
     };
     let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build().context("thread pool")?;
     let steps = p.steps;
@@ -183,7 +190,8 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
         pour::write_state(path, &run.state)?;
     }
     let report = run.report;
-    let peak = pour::memory_kib("VmHWM:").unwrap_or(0);
+    // The peak of the stepping loop: the dump and the measures afterwards are not the engine's.
+    let peak = report.peak_rss_kib;
     let peak_rss_mib = peak as f64 / 1024.0;
     let kib_per_particle = peak.saturating_sub(baseline) as f64 / report.n as f64;
     if a.json {
