@@ -206,15 +206,17 @@ fn bad_study_files_are_refused_in_one_line_before_anything_runs() {
         assert!(err.contains(field), "{field}: {err}");
         let out = vspec(d, &["study", "plan", &file]);
         assert_eq!(out.status.code(), Some(2), "{field}");
-        let catalog = vspec_json(d, &["catalog"]);
-        assert_eq!(catalog, Value::Array(vec![]), "{field}: something was stored");
+        assert!(!d.join("specimens").exists(), "{field}: a store was created");
+        let out = vspec(d, &["study", "run", &file, "--slurm", "--dry-run"]);
+        assert_eq!(out.status.code(), Some(2), "{field}");
+        assert!(!d.join("specimens").exists(), "{field}: --slurm created a store");
     }
     // A snapshot interval that is not a time, a file that is not there, and a grid over the limit.
     let file = write(d, "good.toml", &good);
     assert!(
         vspec_fails(d, &["study", "run", &file, "--vtk-every-ms", "-1"]).contains("vtk-every-ms = -1 ms")
     );
-    assert_eq!(vspec_json(d, &["catalog"]), Value::Array(vec![]));
+    assert!(!d.join("specimens").exists());
     assert!(vspec_fails(d, &["study", "run", "nothere.toml"]).contains("nothere.toml"));
     let huge = good.replace("seed = [3, 4]", &format!("seed = {:?}", (0..800).collect::<Vec<u32>>()))
         .replace("[cure]", "[cure]\nkappa = [1e-7, 2e-7, 3e-7, 4e-7, 5e-7, 6e-7, 7e-7, 8e-7, 9e-7, 1e-6, 2e-6, 3e-6, 4e-6, 5e-6, 6e-6, 7e-6, 8e-6, 9e-6, 1e-5, 2e-5, 3e-5, 4e-5, 5e-5, 6e-5, 7e-5, 8e-5, 9e-5, 1e-4, 2e-4, 3e-4, 4e-4, 5e-4, 6e-4, 7e-4, 8e-4, 9e-4, 1e-3, 2e-3, 3e-3, 4e-3, 5e-3, 6e-3, 7e-3, 8e-3, 9e-3, 1e-2, 2e-2, 3e-2, 4e-2, 5e-2, 6e-2, 7e-2, 8e-2, 9e-2, 1e-1, 2e-1, 3e-1, 4e-1, 5e-1, 6e-1, 7e-1, 8e-1, 9e-1, 1.0]");

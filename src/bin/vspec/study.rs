@@ -97,8 +97,8 @@ pub fn duration(s: f64) -> String {
 
 /// The study and its plan, on the store at `root` (an absent store is an empty one: everything
 /// runs, and nothing is created).
-fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
-    if root.join("catalog.sqlite").exists() {
+pub fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
+    if root.join(vspec::store::CATALOG).exists() {
         let store = crate::open_existing_store(root)?;
         let study = Study::load(file, &store)?;
         let plan = vspec::study::plan(&store, &study)?;
@@ -219,6 +219,10 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
     let start = Instant::now();
     if let Some(e) = a.vtk_every_ms.filter(|e| !(e.is_finite() && *e > 0.0)) {
         return Err(vspec::Error::invalid("vtk-every-ms", format!("{e} ms"), "a time > 0 ms").into());
+    }
+    if !root.join(vspec::store::CATALOG).exists() {
+        // A bad file is refused before the store is created.
+        read(root, &a.file)?;
     }
     let mut store = crate::open_store(root)?;
     let study = Study::load(&a.file, &store)?;

@@ -124,6 +124,10 @@ pub fn submit(root: &Path, a: RunArgs) -> Result<ExitCode> {
         // Before anything is written.
         slurm::require_sbatch()?;
     }
+    if !root.join(vspec::store::CATALOG).exists() {
+        // A bad file is refused before the store is created.
+        crate::study::read(root, &a.file)?;
+    }
     let store = crate::open_store(root)?;
     let study = Study::load(&a.file, &store)?;
     let plan = vspec::study::plan(&store, &study)?;
