@@ -26,7 +26,7 @@ const ALLOWED: [(&str, &[&str]); 25] = [
     ("load", &["error", "files", "dem", "geometry", "checkpoint", "specimen", "cure", "spall1d"]),
     ("calibrate", &["error", "material"]),
     ("cavalieri", &["error", "geometry"]),
-    ("bench", &["error", "rng", "dem", "geometry", "digest"]),
+    ("bench", &["error", "files", "rng", "dem", "geometry", "digest"]),
     ("store", &["error", "files", "digest"]),
     (
         "objects",
