@@ -9,7 +9,7 @@
 //! leaves the destination as it was, apart from orphan files that `verify` reports as harmless
 //! and a rerun overwrites; an error (a full disk) takes the written files back.
 
-use std::collections::{BTreeMap, BTreeSet, HashSet};
+use std::collections::{BTreeSet, HashSet};
 use std::path::{Path, PathBuf};
 
 use rusqlite::{OptionalExtension, TransactionBehavior, params};
@@ -101,20 +101,18 @@ impl Store {
             let mut report = MergeReport::default();
             let mut refused: HashSet<String> = HashSet::new();
             let mut dirs: BTreeSet<PathBuf> = BTreeSet::new();
+            let has = |id: &str| -> Result<bool> {
+                Ok(tx.query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [id], |r| r.get(0))?)
+            };
             for obj in &incoming {
-                let present: bool =
-                    tx.query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [&obj.id], |r| {
-                        r.get(0)
-                    })?;
-                if !present {
-                    let missing_parent = obj.parents.iter().find(|(p, _)| {
-                        refused.contains(p)
-                            || !tx
-                                .query_row("SELECT EXISTS (SELECT 1 FROM objects WHERE id = ?1)", [p], |r| {
-                                    r.get::<_, bool>(0)
-                                })
-                                .unwrap_or(false)
-                    });
+                if !has(&obj.id)? {
+                    let mut missing_parent = None;
+                    for (p, role) in &obj.parents {
+                        if refused.contains(p) || !has(p)? {
+                            missing_parent = Some((p, role));
+                            break;
+                        }
+                    }
                     if let Some((p, role)) = missing_parent {
                         refused.insert(obj.id.clone());
                         let reason = format!("its parent ({role}) {} was not merged", short(p));
@@ -150,7 +148,11 @@ impl Store {
                 } else {
                     report.already_present.push(obj.id.clone());
                 }
+                // (A present object keeps the lineage rows whose parent this store has.)
                 for (parent, role) in &obj.parents {
+                    if !has(parent)? {
+                        continue;
+                    }
                     tx.execute(
                         "INSERT OR IGNORE INTO lineage (child_id, parent_id, role) VALUES (?1, ?2, ?3)",
                         params![obj.id, parent, role],
@@ -196,16 +198,14 @@ impl Store {
             abort_point("merge-before-commit");
             Ok(report)
         })();
-        let committed = result.and_then(|r| tx.commit().map(|()| r).map_err(Error::from));
-        if let Err(e) = committed {
+        result.and_then(|r| tx.commit().map(|()| r).map_err(Error::from)).map_err(|e| {
             // No row names the new files: take them back.
             for f in &written {
                 let _ = std::fs::remove_file(temporary_for(f));
                 let _ = std::fs::remove_file(f);
             }
-            return Err(e.on_merge(src.root()));
-        }
-        Ok(committed.unwrap_or_default())
+            e.on_merge(src.root())
+        })
     }
 }
 
@@ -213,44 +213,46 @@ fn short(id: &str) -> &str {
     &id[..id.len().min(12)]
 }
 
-/// The objects of `src` (those in `only`, if given) with their tables and parents.
+/// The objects of `src` (those in `only`, if given) with their tables and parents, oldest
+/// first. A selection reads its own rows only (a task copying its inputs out of a big store).
 fn read_objects(src: &Store, only: Option<&BTreeSet<String>>) -> Result<Vec<Incoming>> {
-    let mut stmt = src.conn.prepare(
-        "SELECT id, kind, layout, created_utc, summary, meta_json FROM objects ORDER BY created_utc, id",
-    )?;
-    let rows = stmt
-        .query_map([], |r| {
-            Ok((r.get::<_, String>(0)?, (r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?, r.get(5)?)))
-        })?
-        .collect::<rusqlite::Result<Vec<(String, ObjectRow)>>>()?;
-    let mut tables: BTreeMap<String, Vec<TableRow>> = BTreeMap::new();
-    let mut stmt = src
+    let ids: Vec<String> = match only {
+        Some(o) => o.iter().cloned().collect(),
+        None => {
+            let mut stmt = src.conn.prepare("SELECT id FROM objects")?;
+            stmt.query_map([], |r| r.get(0))?.collect::<rusqlite::Result<_>>()?
+        }
+    };
+    let mut row = src
         .conn
-        .prepare("SELECT object_id, name, file, rows, sha256 FROM object_tables ORDER BY object_id, name")?;
-    for t in
-        stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, (r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))))?
-    {
-        let (id, t) = t?;
-        tables.entry(id).or_default().push(t);
-    }
-    let mut parents: BTreeMap<String, Vec<(String, String)>> = BTreeMap::new();
-    let mut stmt = src
+        .prepare("SELECT kind, layout, created_utc, summary, meta_json FROM objects WHERE id = ?1")?;
+    let mut tables = src
         .conn
-        .prepare("SELECT child_id, parent_id, role FROM lineage ORDER BY child_id, role, parent_id")?;
-    for l in stmt.query_map([], |r| Ok((r.get::<_, String>(0)?, (r.get(1)?, r.get(2)?))))? {
-        let (id, p) = l?;
-        parents.entry(id).or_default().push(p);
-    }
-    Ok(rows
-        .into_iter()
-        .filter(|(id, _)| only.is_none_or(|o| o.contains(id)))
-        .map(|(id, row)| Incoming {
-            tables: tables.remove(&id).unwrap_or_default(),
-            parents: parents.remove(&id).unwrap_or_default(),
+        .prepare("SELECT name, file, rows, sha256 FROM object_tables WHERE object_id = ?1 ORDER BY name")?;
+    let mut parents = src
+        .conn
+        .prepare("SELECT parent_id, role FROM lineage WHERE child_id = ?1 ORDER BY role, parent_id")?;
+    let mut out = Vec::with_capacity(ids.len());
+    for id in ids {
+        let Some(r) = row
+            .query_row([&id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)))
+            .optional()?
+        else {
+            continue;
+        };
+        out.push(Incoming {
+            tables: tables
+                .query_map([&id], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?)))?
+                .collect::<rusqlite::Result<_>>()?,
+            parents: parents
+                .query_map([&id], |r| Ok((r.get(0)?, r.get(1)?)))?
+                .collect::<rusqlite::Result<_>>()?,
             id,
-            row,
-        })
-        .collect())
+            row: r,
+        });
+    }
+    out.sort_by(|a, b| (&a.row.2, &a.id).cmp(&(&b.row.2, &b.id)));
+    Ok(out)
 }
 
 /// `objects` with every parent before its children (else in their order).
