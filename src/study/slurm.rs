@@ -430,30 +430,41 @@ pub fn cell_state(
         // Not in the last submission (the grid grew since): waiting for the next.
         return "pending";
     };
-    match states.get(&key).map(String::as_str) {
-        Some("PENDING" | "CONFIGURING" | "REQUEUED" | "REQUEUE_HOLD" | "RESIZING" | "SUSPENDED") => "pending",
-        Some("RUNNING" | "COMPLETING" | "STAGE_OUT") => "running",
+    match states.get(&key).map(|s| phase(s)) {
+        Some(Phase::Queued) => "pending",
+        Some(Phase::Running) => "running",
         // Ended without its result (COMPLETED but skipped, FAILED, CANCELLED, TIMEOUT, …), or
         // no longer known to Slurm.
         _ => "failed",
     }
 }
 
-/// Whether any task of `jobs` is still queued or running.
-pub fn active(jobs: &Jobs, states: &HashMap<(String, usize), String>) -> Vec<String> {
-    let mut ids: Vec<String> = states
-        .iter()
-        .filter(|(_, s)| {
-            matches!(
-                s.as_str(),
-                "PENDING" | "CONFIGURING" | "RUNNING" | "COMPLETING" | "REQUEUED" | "SUSPENDED"
-            )
-        })
-        .map(|((id, _), _)| id.clone())
-        .collect();
+/// Where a Slurm job state stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    /// Waiting to start (or to start again).
+    Queued,
+    /// Running, or finishing.
+    Running,
+    /// Ended, whichever way.
+    Ended,
+}
+
+/// The phase of Slurm's job state `state` (`PENDING`, `RUNNING`, `COMPLETED`, …).
+fn phase(state: &str) -> Phase {
+    match state {
+        "PENDING" | "CONFIGURING" | "REQUEUED" | "REQUEUE_HOLD" | "RESIZING" | "SUSPENDED" => Phase::Queued,
+        "RUNNING" | "COMPLETING" | "STAGE_OUT" => Phase::Running,
+        _ => Phase::Ended,
+    }
+}
+
+/// The jobs of `states` ([`task_states`]) with a task still queued or running, sorted.
+pub fn active(states: &HashMap<(String, usize), String>) -> Vec<String> {
+    let mut ids: Vec<String> =
+        states.iter().filter(|(_, s)| phase(s) != Phase::Ended).map(|((id, _), _)| id.clone()).collect();
     ids.sort();
     ids.dedup();
-    ids.retain(|id| jobs.stages.iter().any(|(j, _)| j == id));
     ids
 }
 

@@ -95,7 +95,6 @@ pub fn run_task(
     study: &Study,
     stage: Stage,
     cells: &[usize],
-    progress: &(dyn Fn(&Event) + Sync),
 ) -> Result<TaskOutcome> {
     let n = study.cells.len();
     if let Some((k, c)) = cells.iter().enumerate().find(|(_, c)| **c >= n) {
@@ -110,7 +109,7 @@ pub fn run_task(
     let found = plan::plan(inputs, &sub)?;
     let mut outcome = TaskOutcome::default();
     let mut wanted: Vec<String> = Vec::new();
-    let mut keep: Vec<(usize, &Cell, Option<String>)> = Vec::new();
+    let mut keep: Vec<(&Cell, Option<String>)> = Vec::new();
     for (k, (cell, c)) in sub.cells.iter().zip(&found.cells).enumerate() {
         let index = cells[k];
         if stage.done(c) {
@@ -128,7 +127,7 @@ pub fn run_task(
         match input {
             Ok(i) => {
                 wanted.extend(i.clone());
-                keep.push((k, cell, i));
+                keep.push((cell, i));
             }
             Err(what) => outcome.skipped.push((
                 index,
@@ -144,13 +143,14 @@ pub fn run_task(
         }
         outcome.copied = r.merged.len();
     }
-    let todo: Vec<&Cell> = keep.iter().map(|(_, c, _)| *c).collect();
-    let ids: Vec<&str> = keep.iter().map(|(_, _, i)| i.as_deref().unwrap_or("")).collect();
-    let total = keep.iter().map(|(k, ..)| stage.key(&found.cells[*k])).collect::<BTreeSet<_>>().len();
+    let todo: Vec<&Cell> = keep.iter().map(|(c, _)| *c).collect();
+    let ids: Vec<&str> = keep.iter().map(|(_, i)| i.as_deref().unwrap_or("")).collect();
+    // A task reports when it ends (its log line), not as it goes.
+    let quiet = &|_: &Event| {};
     outcome.computed = match stage {
-        Stage::Pack => pours(shard, &todo, total, progress)?.packs,
-        Stage::Cure => cure_all(shard, &todo, &ids, total, progress)?.1,
-        Stage::Load => load_all(shard, &todo, &ids, total, progress)?.1,
+        Stage::Pack => pours(shard, &todo, 0, quiet)?.packs,
+        Stage::Cure => cure_all(shard, &todo, &ids, 0, quiet)?.1,
+        Stage::Load => load_all(shard, &todo, &ids, 0, quiet)?.1,
     };
     Ok(outcome)
 }

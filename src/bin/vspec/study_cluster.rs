@@ -84,7 +84,7 @@ pub fn task(root: &Path, a: TaskArgs) -> Result<ExitCode> {
     let inputs = crate::open_existing_store(&a.inputs)?;
     let study = Study::load(&a.file, &inputs)?;
     let mut shard = crate::open_store(root)?;
-    let o = run_task(&mut shard, &inputs, &study, stage, &cells, &|_| {})?;
+    let o = run_task(&mut shard, &inputs, &study, stage, &cells)?;
     let wall_s = start.elapsed().as_secs_f64();
     if a.json {
         let skipped: Vec<Value> = o.skipped.iter().map(|(c, r)| json!({"cell": c, "reason": r})).collect();
@@ -124,10 +124,7 @@ pub fn submit(root: &Path, a: RunArgs) -> Result<ExitCode> {
         // Before anything is written.
         slurm::require_sbatch()?;
     }
-    if !root.join(vspec::store::CATALOG).exists() {
-        // A bad file is refused before the store is created.
-        crate::study::read(root, &a.file)?;
-    }
+    crate::study::refuse_bad_file_first(root, &a.file)?;
     let store = crate::open_store(root)?;
     let study = Study::load(&a.file, &store)?;
     let plan = vspec::study::plan(&store, &study)?;
@@ -135,8 +132,8 @@ pub fn submit(root: &Path, a: RunArgs) -> Result<ExitCode> {
     let dir = slurm::folder(&out);
     if !s.dry_run {
         let cluster = Cluster::read(&out)?;
-        if let Some(jobs) = &cluster.jobs {
-            let busy = slurm::active(jobs, &cluster.states);
+        if cluster.jobs.is_some() {
+            let busy = slurm::active(&cluster.states);
             if !busy.is_empty() {
                 anyhow::bail!(
                     "the study's jobs {} are still queued or running (`vspec study status {}`): wait for \

@@ -89,7 +89,7 @@ fn slurm_task_notation_and_states_map_to_cells() {
     assert_eq!(state(Some("load"), 4), "pending", "not in the submission");
     assert_eq!(state(Some("cure"), 1), "pending", "its stage is not submitted");
     assert_eq!(cell_state(None, &states, Some("load"), 1), "pending", "never submitted");
-    assert_eq!(active(&jobs, &states), vec!["11".to_string()]);
+    assert_eq!(active(&states), vec!["11".to_string()]);
     states.remove(&("11".to_string(), 2));
     assert_eq!(
         cell_state(Some(&jobs), &states, Some("load"), 2),
