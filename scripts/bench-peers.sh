@@ -86,6 +86,9 @@ print(json.dumps(row))
 EOF
 }
 
+# Unknown workloads stop the script here (a failure inside $(…) below would not).
+for w in $WORKLOADS; do settings "$w" >/dev/null; done
+
 for w in $WORKLOADS; do
     read -r n steps dmax <<<"$(settings "$w")"
     prepare "$w" "$n" "$dmax"

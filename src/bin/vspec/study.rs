@@ -97,7 +97,7 @@ pub fn duration(s: f64) -> String {
 
 /// The study and its plan, on the store at `root` (an absent store is an empty one: everything
 /// runs, and nothing is created).
-pub fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
+fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
     if root.join(vspec::store::CATALOG).exists() {
         let store = crate::open_existing_store(root)?;
         let study = Study::load(file, &store)?;
@@ -113,6 +113,15 @@ pub fn read(root: &Path, file: &Path) -> Result<(Study, Plan)> {
     })();
     let _ = std::fs::remove_dir_all(&empty);
     result
+}
+
+/// Reads the study file against an empty store where the store at `root` does not exist yet, so
+/// that a bad file is refused before a command that writes creates the store.
+pub fn refuse_bad_file_first(root: &Path, file: &Path) -> Result<()> {
+    if !root.join(vspec::store::CATALOG).exists() {
+        read(root, file)?;
+    }
+    Ok(())
 }
 
 fn plan(root: &Path, a: ReadArgs, status: bool) -> Result<ExitCode> {
@@ -220,10 +229,7 @@ fn run_study(root: &Path, a: RunArgs) -> Result<ExitCode> {
     if let Some(e) = a.vtk_every_ms.filter(|e| !(e.is_finite() && *e > 0.0)) {
         return Err(vspec::Error::invalid("vtk-every-ms", format!("{e} ms"), "a time > 0 ms").into());
     }
-    if !root.join(vspec::store::CATALOG).exists() {
-        // A bad file is refused before the store is created.
-        read(root, &a.file)?;
-    }
+    refuse_bad_file_first(root, &a.file)?;
     let mut store = crate::open_store(root)?;
     let study = Study::load(&a.file, &store)?;
     let plan = vspec::study::plan(&store, &study)?;
