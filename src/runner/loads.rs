@@ -117,6 +117,12 @@ impl LoadJob {
         self.run_recorded(None, progress)
     }
 
+    /// Runs the simulation without checkpoints: nothing resumes and nothing is written (a
+    /// benchmark's run, which must time the whole case).
+    pub fn run_once(&self, progress: &mut dyn FnMut(&load::Progress)) -> Result<load::Loaded> {
+        self.case.run(&self.state, &self.cure, self.area_mm2, progress)
+    }
+
     /// Runs the simulation, taking a snapshot every `every_ms` ms ([`load::Case::run_recorded`]).
     pub fn run_recorded(
         &self,

@@ -1,4 +1,5 @@
-//! `vspec bench`: the pour workload and the neighbour-search scaling benchmark, small.
+//! `vspec bench`: the pour workload, the neighbour-search scaling benchmark and the cured
+//! material, small.
 
 use crate::{tempdir, vspec_fails, vspec_json};
 
@@ -44,4 +45,45 @@ fn the_grid_benchmark_lists_each_n() {
     assert_eq!(rows[1]["n"], 4000);
     assert!(rows[1]["pairs_per_particle"].as_f64().unwrap() > 0.5);
     assert!(rows[0]["d_max_mm"].as_f64().unwrap() <= 16.0);
+}
+
+#[test]
+fn bench_cured_times_the_stages_reuses_the_stored_specimen_and_stores_no_result() {
+    let dir = tempdir();
+    let small = ["--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"];
+    let args = [&["bench", "cured", "--formwork", "cube:30", "--case", "tension"], &small[..]].concat();
+    let first = vspec_json(dir.path(), &args);
+    assert_eq!(first["pack"]["stored"], false, "{first}");
+    assert_eq!(first["cure"]["stored"], false, "{first}");
+    // The specimen is the ordinary pipeline's: the same draw gives the same aggregate id.
+    let agg = vspec_json(dir.path(), &[&["aggregate"], &small[..]].concat());
+    assert_eq!(first["aggregate"], agg["id"], "{first}");
+    let n = first["spheres"].as_f64().unwrap();
+    let bonds = first["bonds"].as_f64().unwrap();
+    let (steps, load_s) = (first["load_steps"].as_f64().unwrap(), first["load_s"].as_f64().unwrap());
+    assert!(n > 100.0 && bonds > n && steps > 1000.0 && load_s > 0.0, "{first}");
+    let rel = |a: f64, b: f64| (a - b).abs() / b;
+    assert!(rel(first["particle_steps_per_s"].as_f64().unwrap(), n * steps / load_s) < 1e-12);
+    assert!(rel(first["bond_steps_per_s"].as_f64().unwrap(), bonds * steps / load_s) < 1e-12);
+    let peak = first["peak_stress_mpa"].as_f64().unwrap();
+    assert!(peak > 0.0 && first["strain_at_peak"].as_f64().unwrap() > 0.0, "{first}");
+    assert_eq!(first["case"], "tension");
+    assert_eq!(first["threads"], 1);
+    // Again on two threads: the stored specimen, and the same load run to the bit.
+    let again = vspec_json(dir.path(), &[&args[..], &["--threads", "2"]].concat());
+    assert_eq!(again["pack"]["stored"], true, "{again}");
+    assert_eq!(again["cure"]["stored"], true, "{again}");
+    for key in ["aggregate", "bonds", "load_steps", "peak_stress_mpa", "strain_at_peak", "broken"] {
+        assert_eq!(first[key], again[key], "{key}");
+    }
+    assert_eq!(first["cure"]["id"], again["cure"]["id"]);
+    assert_eq!(again["threads"], 2);
+    let results = vspec_json(dir.path(), &["catalog", "--kind", "result"]);
+    assert_eq!(results.as_array().map(Vec::len), Some(0), "a benchmark stores no result: {results}");
+    let err = vspec_fails(dir.path(), &["bench", "cured", "--cut-mm", "0"]);
+    assert!(err.contains("cut-mm"), "{err}");
+    let err = vspec_fails(dir.path(), &["bench", "cured", "--case", "nothere.toml"]);
+    assert!(err.contains("nothere.toml"), "{err}");
+    let err = vspec_fails(dir.path(), &["bench", "cured", "--material", "C99/99"]);
+    assert!(err.contains("C99/99"), "{err}");
 }

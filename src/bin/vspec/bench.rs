@@ -1,11 +1,15 @@
-//! `vspec bench pour`: the standard pour workload, for side-by-side comparison with LIGGGHTS.
+//! `vspec bench pour` (the standard pour workload, for side-by-side comparison with LIGGGHTS),
+//! `grid` and `cured` (the cured material, against Yade's CPM).
 
-use std::path::PathBuf;
+use std::cell::RefCell;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use clap::{Args, Subcommand, ValueEnum};
 use vspec::bench::pour::{self, PourLaw, PourParams};
+use vspec::load::Case;
+use vspec::runner::{self, bench as cured, bench::CuredBench};
 
 /// `vspec bench …`
 #[derive(Subcommand)]
@@ -16,6 +20,50 @@ pub enum BenchCommand {
     /// Neighbour-search scaling: hierarchical linked cells on N spheres of size ratio 8
     /// (2–16 mm), cost per particle at each N.
     Grid(GridArgs),
+    /// The cured material: a specimen drawn, poured and cured as a named concrete (stored, so a
+    /// second run reuses it), then a load case, each stage timed; the load case always runs and
+    /// is not stored. Default: the 150 mm B16 cube (cut 2 mm, 40,119 spheres) as C30/37 in
+    /// compression.
+    Cured(CuredArgs),
+}
+
+/// Arguments of `vspec bench cured`.
+#[derive(Args)]
+pub struct CuredArgs {
+    /// Grading curve (a DIN 1045-2 name such as B16, or any `vspec aggregate --grading` form)
+    #[arg(long, default_value = "B16")]
+    grading: String,
+    /// Cut-off, mm: aggregate below it goes to the mortar
+    #[arg(long, default_value_t = 2.0)]
+    cut_mm: f64,
+    /// Formwork poured into (any `vspec pack --formwork` form)
+    #[arg(long, default_value = "cube:150")]
+    formwork: String,
+    /// Volume the aggregate is drawn for at φ 0.70 of all aggregate: cube:A, box:WxDxH or
+    /// cylinder:DxH, mm [default: the formwork's]
+    #[arg(long, value_name = "SHAPE")]
+    fill: Option<String>,
+    /// Seed of the draw
+    #[arg(long, default_value_t = 42)]
+    seed: u64,
+    /// Seed of the pour
+    #[arg(long, default_value_t = 1)]
+    pack_seed: u64,
+    /// Material: a stored material's id, or a name calibrated in the store or shipped
+    #[arg(long, default_value = "C30/37")]
+    material: String,
+    /// Load case: compression or tension (the calibration's: lubricated platens at 10 transits
+    /// per bond strain to 90 % of the peak; glued grips at 150), or a case file
+    #[arg(long, default_value = "compression")]
+    case: String,
+    /// Worker threads of the whole run (the results are the same for any number)
+    #[arg(long, default_value_t = 1)]
+    threads: usize,
+    /// Print JSON: {spheres, bonds, formwork, aggregate, material, pack: {id, stored, steps, wall_s}, cure:
+    /// {…}, case, load_steps, load_s, particle_steps_per_s, bond_steps_per_s, dt_ms,
+    /// peak_stress_mpa, strain_at_peak, e_mpa, broken, ended_by, total_s, threads}
+    #[arg(long)]
+    json: bool,
 }
 
 /// Arguments of `vspec bench grid`.
@@ -113,12 +161,102 @@ enum LawArg {
     Volume,
 }
 
-/// Runs `vspec bench …`.
-pub fn run(cmd: BenchCommand) -> Result<ExitCode> {
+/// Runs `vspec bench …` (`root`: the store of `bench cured`).
+pub fn run(root: &Path, cmd: BenchCommand) -> Result<ExitCode> {
     match cmd {
         BenchCommand::Pour(a) => pour_cmd(a),
         BenchCommand::Grid(a) => grid_cmd(a),
+        BenchCommand::Cured(a) => cured_cmd(root, a),
     }
+}
+
+/// One progress bar at a time: a stage's first report replaces the last stage's bar, and a stage
+/// the store had shows none.
+struct StageBar(RefCell<Option<(&'static str, crate::progress::Progress)>>);
+
+impl StageBar {
+    fn set(&self, stage: &'static str, done: f64, message: &str) {
+        let mut current = self.0.borrow_mut();
+        if current.as_ref().map(|c| c.0) != Some(stage) {
+            *current = None;
+            *current = Some((stage, crate::progress::Progress::fraction(&format!("bench cured: {stage}"))));
+        }
+        if let Some((_, bar)) = current.as_ref() {
+            bar.set_fraction(done, message);
+        }
+    }
+}
+
+fn cured_cmd(root: &Path, a: CuredArgs) -> Result<ExitCode> {
+    let case = match a.case.as_str() {
+        "compression" | "tension" => {
+            let (tension, compression) = runner::calibration::cases()?;
+            if a.case == "tension" { tension } else { compression }
+        }
+        file => Case::read(Path::new(file))?,
+    };
+    if !(a.cut_mm.is_finite() && a.cut_mm > 0.0) {
+        anyhow::bail!("cut-mm = {}: expected a cut-off > 0 mm", a.cut_mm);
+    }
+    let b = CuredBench {
+        grading: a.grading,
+        cut_mm: a.cut_mm,
+        formwork: a.formwork,
+        fill: a.fill,
+        seed: a.seed,
+        pack_seed: a.pack_seed,
+        material: a.material,
+        case,
+    };
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(a.threads).build().context("thread pool")?;
+    let mut store = crate::open_store(root)?;
+    let r = pool.install(|| {
+        let bar = StageBar(RefCell::new(None));
+        let mut pack = |p: &vspec::pack::Progress| {
+            bar.set("pack", p.inserted as f64 / p.total.max(1) as f64, &crate::pack::pour_message(p))
+        };
+        let mut cure = |p: &vspec::cure::Progress| {
+            let message = format!("{} t = {:.2}/{:.2} ms, {} bonds", p.phase, p.t_ms, p.total_ms, p.bonds);
+            bar.set("cure", p.t_ms / p.total_ms.max(1e-12), &message)
+        };
+        let mut load = |p: &vspec::load::Progress| {
+            let message =
+                format!("strain {:.3} ‰, stress {:.4} MPa", 1000.0 * p.sample.strain, p.sample.stress_mpa);
+            bar.set("load", p.fraction, &message)
+        };
+        cured::run(&mut store, &b, cured::Progress { pack: &mut pack, cure: &mut cure, load: &mut load })
+    })?;
+    if a.json {
+        let mut v = serde_json::to_value(&r)?;
+        v["threads"] = serde_json::json!(pool.current_num_threads());
+        println!("{}", serde_json::to_string_pretty(&v)?);
+        return Ok(ExitCode::SUCCESS);
+    }
+    let made = |s: &cured::StageTime| if s.stored { " (stored: the time it took when made)" } else { "" };
+    println!("bench cured: {} of {} spheres, {} bonds, {}", r.formwork, r.spheres, r.bonds, r.material);
+    println!("pack {:>9.1} s, {:>8} steps{}", r.pack.wall_s, r.pack.steps, made(&r.pack));
+    println!("cure {:>9.1} s, {:>8} steps{}", r.cure.wall_s, r.cure.steps, made(&r.cure));
+    println!(
+        "{} {:.1} s, {} steps of {:.3e} ms on {} thread(s): {:.3e} particle-steps/s, {:.3e} bond-steps/s",
+        r.case,
+        r.load_s,
+        r.load_steps,
+        r.dt_ms,
+        pool.current_num_threads(),
+        r.particle_steps_per_s,
+        r.bond_steps_per_s
+    );
+    let or_nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+    println!(
+        "peak {:.3} MPa at strain {:.3} ‰, E {:.0} MPa; {} bonds broken; ended by {}",
+        or_nan(r.peak_stress_mpa),
+        1000.0 * or_nan(r.strain_at_peak),
+        or_nan(r.e_mpa),
+        r.broken,
+        r.ended_by
+    );
+    println!("total {:.1} s", r.total_s);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn grid_cmd(a: GridArgs) -> Result<ExitCode> {

@@ -226,7 +226,7 @@ fn main() -> ExitCode {
         Command::Gc(args) => store::gc(&root, args),
         Command::Export(args) => store::export(&root, args),
         Command::Store(cmd) => store::store_command(&root, cmd),
-        Command::Bench(cmd) => bench::run(cmd),
+        Command::Bench(cmd) => bench::run(&root, cmd),
         Command::Completions { shell } => {
             use clap::CommandFactory;
             clap_complete::generate(shell, &mut Cli::command(), "vspec", &mut std::io::stdout());

@@ -236,7 +236,7 @@ pub struct CompareArgs {
 }
 
 /// The progress of a pour: particles in, layers, simulated time and the settling measure.
-fn pour_message(p: &Progress) -> String {
+pub fn pour_message(p: &Progress) -> String {
     format!(
         "{}/{} in, {} layers, t = {:.0} ms, KE {:.2e} mJ/particle, v_max {:.3} mm/ms",
         p.inserted, p.total, p.layers, p.t_ms, p.ke_per_particle_mj, p.v_max_mm_per_ms
