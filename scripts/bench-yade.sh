@@ -8,14 +8,15 @@
 # of the shared bench folder and vspec's store, default /tmp/vspec-bench-yade), SHARED (default
 # ../shared/bench beside the repository), VSPEC (default target/release/vspec, built if absent),
 # FORMWORK and FILL (vspec's specimen, default cylinder:100 filled for cylinder:100x220: a B16
-# cylinder, cut 2 mm, about 20,500 spheres), SEED (its draw, default 1), CASE (tension),
-# YADE_STEPS (Yade's steps, default 14000: past its peak at this size).
+# cylinder, cut 2 mm, about 20,500 spheres), SEED (its draw, default 1), CASE (default
+# WORK/tension.toml, which the script writes: the calibration's tension to 90 % past the peak),
+# YADE_STEPS (Yade's steps, default 8000: past its peak at this size).
 #
 # Both codes run uniaxial tension on one thread. vspec: `vspec bench cured` on its stored
 # specimen (made by the first run, whose pack and cure are not part of any figure), C30/37, the
-# calibration's tension case to 90 % past the peak. Yade: the shared yade_cpm_uniax.py (CPM,
-# randomDensePack in a 50 x 100 mm cylinder) with its sphere radius chosen for vspec's sphere
-# count (1,299 spheres at 2.5 mm), STEPS steps. Each pair runs both back to back, alternating
+# calibration's tension case (glued grips, 150 transits per bond strain) to 90 % past the peak. Yade: the shared yade_cpm_uniax.py (CPM,
+# randomDensePack in a 50 x 100 mm cylinder, kept in a memo database so that every run has the
+# same spheres) with its sphere radius chosen for vspec's sphere count, YADE_STEPS steps. Each pair runs both back to back, alternating
 # which goes first. Every run appends one JSON line to OUT: {session, date_utc, machine, commit,
 # pair, code, spheres, bonds, steps, loop_s, particle_steps_per_s, bond_steps_per_s,
 # peak_stress_mpa, strain_at_peak}; then one summary line: each code's medians and the ratios of
@@ -29,8 +30,8 @@ OUT=${OUT:-$repo/bench-yade.jsonl}
 VSPEC=${VSPEC:-$repo/target/release/vspec}
 FORMWORK=${FORMWORK:-cylinder:100}
 FILL=${FILL:-cylinder:100x220}
-CASE=${CASE:-tension}
-YADE_STEPS=${YADE_STEPS:-14000}
+CASE=${CASE:-$WORK/tension.toml}
+YADE_STEPS=${YADE_STEPS:-8000}
 SEED=${SEED:-1}
 
 command -v yade >/dev/null || { echo "bench-yade: Yade is not installed (apt-get install yade)" >&2; exit 2; }
@@ -42,22 +43,44 @@ machine=$(awk -F': ' '/model name/ { print $2; exit }' /proc/cpuinfo)
 machine="$machine, $(nproc) vCPUs, $(awk '/MemTotal/ { printf "%.0f GiB", $2 / 1048576 }' /proc/meminfo)"
 commit=$(cd "$repo" && git rev-parse --short HEAD 2>/dev/null || echo unknown)
 mkdir -p "$WORK"
+# The calibration's tension, ended at 90 % of the peak past it (its default, 50 %, only
+# lengthens the softening that Yade's fixed number of steps does not reach).
+[ -f "$WORK/tension.toml" ] || printf 'kind = "tension"\ntransits_per_bond_strain = 150\nstop_fraction = 0.9\n' >"$WORK/tension.toml"
 if [ ! -d "$WORK/bench" ]; then
     cp -r "$SHARED" "$WORK/bench"
     chmod -R u+w "$WORK/bench"
+    # Yade keeps its packing in a memo database, as vspec keeps its specimen: every run loads
+    # the same spheres, and randomDensePack's periodic compression (which now and then does not
+    # converge for many minutes) runs once.
+    sed -i "s|spheresInCell=1000, returnSpherePack=True)|spheresInCell=1000, memoizeDb=os.environ['MEMO_DB'], returnSpherePack=True)|" \
+        "$WORK/bench/yade_cpm_uniax.py"
+    grep -q "memoizeDb=os.environ" "$WORK/bench/yade_cpm_uniax.py"
 fi
 
 vspec_run() {
     "$VSPEC" --store "$WORK/store" bench cured --formwork "$FORMWORK" --fill "$FILL" --case "$CASE" \
-        --seed "$SEED" --threads 1 --json 2>>"$WORK/vspec.log"
+        --seed "$SEED" --threads 1 --json "$@" 2>>"$WORK/vspec.log"
 }
 
-# The specimen first (stored; its pack and cure are timed in its own line, not compared).
+# The specimen first (stored; its pack and cure are not compared).
 echo "bench-yade: making (or finding) vspec's specimen $FORMWORK for $FILL …" >&2
-first=$(vspec_run)
+first=$(vspec_run --specimen-only)
 spheres=$(python3 -c 'import json, sys; print(json.loads(sys.argv[1])["spheres"])' "$first")
-radius=$(python3 -c 'import sys; print("%.6e" % (2.5e-3 * (1299 / int(sys.argv[1])) ** (1 / 3)))' "$spheres")
+# Yade's sphere count goes as 1/R³: 20,441 spheres at R = 1.05 mm in its cylinder.
+radius=$(python3 -c 'import sys; print("%.6e" % (1.05e-3 * (20441 / int(sys.argv[1])) ** (1 / 3)))' "$spheres")
 echo "bench-yade: vspec's specimen has $spheres spheres; Yade's radius $radius m" >&2
+
+yade_run() {
+    (cd "$WORK/bench" && MEMO_DB="$WORK/yade-packings.sqlite" RADIUS=$radius STEPS=$1 OUT="$WORK/cpm_curve.txt" \
+        timeout "$2" yade -j1 -n -x yade_cpm_uniax.py 2>>"$WORK/yade.log" | grep '^RESULT ' | tail -1 | cut -c8-)
+}
+
+# Yade's packing first (memoized); a compression that hangs is tried again, at most 3 times.
+for try in 1 2 3; do
+    [ -n "$(yade_run 1000 900 || true)" ] && break
+    echo "bench-yade: Yade's packing did not finish in 15 minutes (try $try)" >&2
+    [ "$try" = 3 ] && exit 1
+done
 
 row() {
     python3 - "$@" <<'EOF'
@@ -86,8 +109,7 @@ for pair in $(seq 1 "$PAIRS"); do
     for code in $order; do
         echo "bench-yade: pair $pair/$PAIRS: $code …" >&2
         if [ "$code" = yade ]; then
-            line=$(cd "$WORK/bench" && RADIUS=$radius STEPS=$YADE_STEPS OUT="$WORK/cpm_curve.txt" \
-                yade -j1 -n -x yade_cpm_uniax.py 2>>"$WORK/yade.log" | grep '^RESULT ' | tail -1 | cut -c8-)
+            line=$(yade_run "$YADE_STEPS" 7200)
         else
             line=$(vspec_run)
         fi

@@ -70,12 +70,12 @@ pub struct StageTime {
     pub wall_s: f64,
 }
 
-/// What `vspec bench cured` measured.
+/// The specimen of the benchmark and the times it took.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CuredReport {
+pub struct SpecimenTimes {
     /// The specimen's particles.
     pub spheres: usize,
-    /// Intact bonds at the start of loading.
+    /// Intact bonds after the cure.
     pub bonds: usize,
     /// The formwork spec.
     pub formwork: String,
@@ -88,6 +88,11 @@ pub struct CuredReport {
     pub pack: StageTime,
     /// The cure.
     pub cure: StageTime,
+}
+
+/// What the load case measured.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoadTimes {
     /// The load case's kind.
     pub case: String,
     /// Steps of the load case.
@@ -96,7 +101,7 @@ pub struct CuredReport {
     pub load_s: f64,
     /// spheres × load_steps / load_s.
     pub particle_steps_per_s: f64,
-    /// bonds × load_steps / load_s (the bonds at the start; broken ones still count).
+    /// bonds × load_steps / load_s (the bonds at the start of loading; broken ones still count).
     pub bond_steps_per_s: f64,
     /// Time step of the load case, ms.
     pub dt_ms: f64,
@@ -110,7 +115,18 @@ pub struct CuredReport {
     pub broken: u64,
     /// Why the load case ended.
     pub ended_by: String,
-    /// pack + cure + load wall-clock times, s (stored stages count with the time they took).
+}
+
+/// What `vspec bench cured` measured; its JSON is flat (the load's keys absent without a load).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CuredReport {
+    /// The specimen.
+    #[serde(flatten)]
+    pub specimen: SpecimenTimes,
+    /// The load case, unless only the specimen was asked for.
+    #[serde(flatten)]
+    pub load: Option<LoadTimes>,
+    /// pack + cure (+ load) wall-clock times, s (stored stages count with the time they took).
     pub total_s: f64,
 }
 
@@ -124,8 +140,43 @@ pub struct Progress<'a> {
     pub load: &'a mut dyn FnMut(&load::Progress),
 }
 
-/// Makes (or finds) the specimen of `b` in `store` and runs its load case, timing each stage.
-pub fn run(store: &mut Runner, b: &CuredBench, progress: Progress<'_>) -> Result<CuredReport> {
+/// Makes (or finds) the specimen of `b` in `store` and, with `load`, runs its load case,
+/// timing each stage.
+pub fn run(store: &mut Runner, b: &CuredBench, load: bool, progress: Progress<'_>) -> Result<CuredReport> {
+    let (specimen, cured_id) = specimen(store, b, progress.pack, progress.cure)?;
+    let load = if load {
+        let job = runner::prepare_job(store, &cured_id, &b.case, b.case.kind())?;
+        let out = job.run_once(progress.load)?;
+        let c = out.report.common();
+        let peak = out.report.peak();
+        let per_s = |count: usize| count as f64 * c.steps as f64 / c.wall_s;
+        Some(LoadTimes {
+            case: c.kind.clone(),
+            load_steps: c.steps,
+            load_s: c.wall_s,
+            particle_steps_per_s: per_s(c.count),
+            bond_steps_per_s: per_s(c.bonds_before),
+            dt_ms: c.dt_ms,
+            peak_stress_mpa: peak.map(|p| p.stress_mpa),
+            strain_at_peak: peak.map(|p| p.strain),
+            e_mpa: peak.and_then(|p| p.e_mpa),
+            broken: c.broken,
+            ended_by: c.ended_by.clone(),
+        })
+    } else {
+        None
+    };
+    let total_s = specimen.pack.wall_s + specimen.cure.wall_s + load.as_ref().map_or(0.0, |l| l.load_s);
+    Ok(CuredReport { specimen, load, total_s })
+}
+
+/// The specimen of `b`, made or found, and its cured id.
+fn specimen(
+    store: &mut Runner,
+    b: &CuredBench,
+    pack_progress: &mut dyn FnMut(&pack::Progress),
+    cure_progress: &mut dyn FnMut(&cure::Progress),
+) -> Result<(SpecimenTimes, String)> {
     let formwork = Formwork::parse(&b.formwork)?;
     let fill = b.fill.as_deref().unwrap_or(&b.formwork);
     let (material, cure_p): (String, CureParams) = runner::material_params(store, &b.material)?;
@@ -142,41 +193,23 @@ pub fn run(store: &mut Runner, b: &CuredBench, progress: Progress<'_>) -> Result
     };
     let aggregate = runner::store_aggregate(store, &draw, fill)?;
     let pack_p = PackParams { seed: b.pack_seed, ..PackParams::default() };
-    let packed = runner::store_packed(store, &aggregate.id, &formwork, &pack_p, progress.pack)?;
+    let packed = runner::store_packed(store, &aggregate.id, &formwork, &pack_p, pack_progress)?;
     let pm = SpecimenMeta::of(&packed.record, "packed", SpecimenState::Packed)?;
-    let pack = stage(&packed, pm.report.steps, pm.report.wall_s);
-    let cured = runner::store_cured(store, &packed.id, &cure_p, progress.cure)?;
+    let cured = runner::store_cured(store, &packed.id, &cure_p, cure_progress)?;
     let cr =
         SpecimenMeta::of(&cured.record, "cured", SpecimenState::Cured)?.cure_report.ok_or_else(|| {
             crate::Error::Store(format!("{}: a cured specimen without its cure report", cured.id))
         })?;
-    let cure = stage(&cured, cr.steps, cr.wall_s);
-    let job = runner::prepare_job(store, &cured.id, &b.case, b.case.kind())?;
-    let out = job.run_once(progress.load)?;
-    let c = out.report.common();
-    let peak = out.report.peak();
-    let per_s = |count: usize| count as f64 * c.steps as f64 / c.wall_s;
-    Ok(CuredReport {
-        spheres: c.count,
-        bonds: c.bonds_before,
+    let times = SpecimenTimes {
+        spheres: cr.count,
+        bonds: cr.contacts_after,
         formwork: formwork.spec.clone(),
         aggregate: aggregate.id.clone(),
         material,
-        total_s: pack.wall_s + cure.wall_s + c.wall_s,
-        pack,
-        cure,
-        case: c.kind.clone(),
-        load_steps: c.steps,
-        load_s: c.wall_s,
-        particle_steps_per_s: per_s(c.count),
-        bond_steps_per_s: per_s(c.bonds_before),
-        dt_ms: c.dt_ms,
-        peak_stress_mpa: peak.map(|p| p.stress_mpa),
-        strain_at_peak: peak.map(|p| p.strain),
-        e_mpa: peak.and_then(|p| p.e_mpa),
-        broken: c.broken,
-        ended_by: c.ended_by.clone(),
-    })
+        pack: stage(&packed, pm.report.steps, pm.report.wall_s),
+        cure: stage(&cured, cr.steps, cr.wall_s),
+    };
+    Ok((times, cured.id))
 }
 
 /// The time of a stage from its stored report.

@@ -64,6 +64,7 @@ fn bench_cured_times_the_stages_reuses_the_stored_specimen_and_stores_no_result(
     assert!(n > 100.0 && bonds > n && steps > 1000.0 && load_s > 0.0, "{first}");
     let rel = |a: f64, b: f64| (a - b).abs() / b;
     assert!(rel(first["particle_steps_per_s"].as_f64().unwrap(), n * steps / load_s) < 1e-12);
+    // `bonds` are the cure's; the load's bond-steps count its own bonds at the start: the same.
     assert!(rel(first["bond_steps_per_s"].as_f64().unwrap(), bonds * steps / load_s) < 1e-12);
     let peak = first["peak_stress_mpa"].as_f64().unwrap();
     assert!(peak > 0.0 && first["strain_at_peak"].as_f64().unwrap() > 0.0, "{first}");
@@ -78,6 +79,12 @@ fn bench_cured_times_the_stages_reuses_the_stored_specimen_and_stores_no_result(
     }
     assert_eq!(first["cure"]["id"], again["cure"]["id"]);
     assert_eq!(again["threads"], 2);
+    // Only the specimen: found, and no load's keys.
+    let only = vspec_json(dir.path(), &[&args[..], &["--specimen-only"]].concat());
+    assert_eq!(only["cure"]["id"], first["cure"]["id"]);
+    assert!(only.get("load_steps").is_none() && only.get("case").is_none(), "{only}");
+    let rel_total = rel(only["total_s"].as_f64().unwrap(), first["total_s"].as_f64().unwrap() - load_s);
+    assert!(rel_total < 1e-9, "{only}");
     let results = vspec_json(dir.path(), &["catalog", "--kind", "result"]);
     assert_eq!(results.as_array().map(Vec::len), Some(0), "a benchmark stores no result: {results}");
     let err = vspec_fails(dir.path(), &["bench", "cured", "--cut-mm", "0"]);

@@ -59,9 +59,13 @@ pub struct CuredArgs {
     /// Worker threads of the whole run (the results are the same for any number)
     #[arg(long, default_value_t = 1)]
     threads: usize,
+    /// Make (or find) the specimen and stop: no load case
+    #[arg(long)]
+    specimen_only: bool,
     /// Print JSON: {spheres, bonds, formwork, aggregate, material, pack: {id, stored, steps, wall_s}, cure:
     /// {…}, case, load_steps, load_s, particle_steps_per_s, bond_steps_per_s, dt_ms,
-    /// peak_stress_mpa, strain_at_peak, e_mpa, broken, ended_by, total_s, threads}
+    /// peak_stress_mpa, strain_at_peak, e_mpa, broken, ended_by, total_s, threads} (without the
+    /// load's keys with --specimen-only)
     #[arg(long)]
     json: bool,
 }
@@ -224,7 +228,12 @@ fn cured_cmd(root: &Path, a: CuredArgs) -> Result<ExitCode> {
                 format!("strain {:.3} ‰, stress {:.4} MPa", 1000.0 * p.sample.strain, p.sample.stress_mpa);
             bar.set("load", p.fraction, &message)
         };
-        cured::run(&mut store, &b, cured::Progress { pack: &mut pack, cure: &mut cure, load: &mut load })
+        cured::run(
+            &mut store,
+            &b,
+            !a.specimen_only,
+            cured::Progress { pack: &mut pack, cure: &mut cure, load: &mut load },
+        )
     })?;
     if a.json {
         let mut v = serde_json::to_value(&r)?;
@@ -233,28 +242,31 @@ fn cured_cmd(root: &Path, a: CuredArgs) -> Result<ExitCode> {
         return Ok(ExitCode::SUCCESS);
     }
     let made = |s: &cured::StageTime| if s.stored { " (stored: the time it took when made)" } else { "" };
-    println!("bench cured: {} of {} spheres, {} bonds, {}", r.formwork, r.spheres, r.bonds, r.material);
-    println!("pack {:>9.1} s, {:>8} steps{}", r.pack.wall_s, r.pack.steps, made(&r.pack));
-    println!("cure {:>9.1} s, {:>8} steps{}", r.cure.wall_s, r.cure.steps, made(&r.cure));
-    println!(
-        "{} {:.1} s, {} steps of {:.3e} ms on {} thread(s): {:.3e} particle-steps/s, {:.3e} bond-steps/s",
-        r.case,
-        r.load_s,
-        r.load_steps,
-        r.dt_ms,
-        pool.current_num_threads(),
-        r.particle_steps_per_s,
-        r.bond_steps_per_s
-    );
-    let or_nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
-    println!(
-        "peak {:.3} MPa at strain {:.3} ‰, E {:.0} MPa; {} bonds broken; ended by {}",
-        or_nan(r.peak_stress_mpa),
-        1000.0 * or_nan(r.strain_at_peak),
-        or_nan(r.e_mpa),
-        r.broken,
-        r.ended_by
-    );
+    let sp = &r.specimen;
+    println!("bench cured: {} of {} spheres, {} bonds, {}", sp.formwork, sp.spheres, sp.bonds, sp.material);
+    println!("pack {:>9.1} s, {:>8} steps{}", sp.pack.wall_s, sp.pack.steps, made(&sp.pack));
+    println!("cure {:>9.1} s, {:>8} steps{}", sp.cure.wall_s, sp.cure.steps, made(&sp.cure));
+    if let Some(l) = &r.load {
+        println!(
+            "{} {:.1} s, {} steps of {:.3e} ms on {} thread(s): {:.3e} particle-steps/s, {:.3e} bond-steps/s",
+            l.case,
+            l.load_s,
+            l.load_steps,
+            l.dt_ms,
+            pool.current_num_threads(),
+            l.particle_steps_per_s,
+            l.bond_steps_per_s
+        );
+        let or_nan = |v: Option<f64>| v.unwrap_or(f64::NAN);
+        println!(
+            "peak {:.3} MPa at strain {:.3} ‰, E {:.0} MPa; {} bonds broken; ended by {}",
+            or_nan(l.peak_stress_mpa),
+            1000.0 * or_nan(l.strain_at_peak),
+            or_nan(l.e_mpa),
+            l.broken,
+            l.ended_by
+        );
+    }
     println!("total {:.1} s", r.total_s);
     Ok(ExitCode::SUCCESS)
 }
