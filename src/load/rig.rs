@@ -238,6 +238,9 @@ pub(super) struct Monotonic {
     pub(super) every: u64,
 }
 
+/// A monotonic branch reports its progress at least every this many steps.
+const PROGRESS_STEPS: u64 = 2000;
+
 impl Monotonic {
     /// Brings `rig` to rest (`settle_peaks` of kinetic damping, see [`Rig::settle`]) and starts the
     /// branch at `speed` as [`Monotonic::start`] does, sampling about 2,000 times up to
@@ -316,6 +319,12 @@ impl Monotonic {
         let (step, every) = (self.step, self.every);
         let last = rig.disp >= self.max_disp;
         if !step.is_multiple_of(every) && !last {
+            // Between samples too, so that a slow start (the platens accelerate, and a tensile
+            // peak comes at a few per cent of `max_strain`) shows its progress.
+            if step.is_multiple_of(PROGRESS_STEPS) {
+                let sample = rig.sample();
+                progress(&Progress { fraction: rig.disp / self.max_disp, sample, peak_mpa: self.peak });
+            }
             return Ok(None);
         }
         let s = rig.sample();

@@ -94,3 +94,36 @@ fn bench_cured_times_the_stages_reuses_the_stored_specimen_and_stores_no_result(
     let err = vspec_fails(dir.path(), &["bench", "cured", "--material", "C99/99"]);
     assert!(err.contains("C99/99"), "{err}");
 }
+
+#[test]
+fn a_monotonic_load_reports_progress_from_its_first_two_thousand_steps_on() {
+    use vspec::runner::bench::{self, CuredBench, Progress};
+    let dir = tempdir();
+    let store = vspec::store::Store::open(dir.path()).unwrap();
+    let mut runner = vspec::runner::Runner::new(store, vspec::runner::Policy::default());
+    let b = CuredBench {
+        grading: "B8".into(),
+        cut_mm: 4.0,
+        formwork: "cube:30".into(),
+        fill: Some("box:30x30x100".into()),
+        seed: 3,
+        case: vspec::runner::calibration::cases().unwrap().0,
+        ..CuredBench::standard().unwrap()
+    };
+    let mut times = Vec::new();
+    let (mut pack, mut cure) = (|_: &vspec::pack::Progress| {}, |_: &vspec::cure::Progress| {});
+    let mut load = |p: &vspec::load::Progress| times.push(p.sample.t_ms);
+    let r = bench::run(&mut runner, &b, true, Progress { pack: &mut pack, cure: &mut cure, load: &mut load })
+        .unwrap();
+    let l = r.load.unwrap();
+    // The branch's clock starts after the settling: its first report is at most 2,000 steps in,
+    // and there is one at least every 2,000 steps of the run.
+    assert!(times[0] <= 2000.0 * l.dt_ms * (1.0 + 1e-9), "first report at {} ms", times[0]);
+    assert!(
+        times.len() as u64 >= l.load_steps / 2000 - 10,
+        "{} reports in {} steps",
+        times.len(),
+        l.load_steps
+    );
+    assert!(times.windows(2).all(|w| w[1] > w[0]));
+}
