@@ -133,8 +133,22 @@ pub(crate) struct Side<'a> {
     pub(crate) inv_m: f64,
 }
 
+/// The effective mass 1/(1/m_i + 1/m_j) of a pair from the inverse masses, where anything reads
+/// it (`uses_mass`), else 0. Two driven particles (1/m = 0, moving together in one grip) get
+/// no damping between them.
+#[inline(always)]
+pub(crate) fn m_eff(uses_mass: bool, inv_mi: f64, inv_mj: f64) -> f64 {
+    if uses_mass {
+        let s = inv_mi + inv_mj;
+        if s > 0.0 { 1.0 / s } else { 0.0 }
+    } else {
+        0.0
+    }
+}
+
 /// The force on `bi` from `bj` and n × F, for a pair that touches, with its centre distance D
-/// and 1/D from [`RowSorter::sort`]; updates the pair's tangential spring `xi`.
+/// and 1/D from [`RowSorter::sort`]; updates the pair's tangential spring `xi`. `bond` is the
+/// pair's (k_b, c_crit) where they are kept (`World`'s bond terms), else they are computed.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
@@ -145,6 +159,7 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     [dist, inv_dist]: [f64; 2],
     xi: &mut Vec3,
     kappa: f64,
+    bond: Option<[f64; 2]>,
     dt: f64,
 ) -> (Vec3, Vec3) {
     let (pi, pj) = (bi.xr, bj.xr);
@@ -158,20 +173,17 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
         dist,
         ri: pi[3],
         rj: pj[3],
-        // 1/m_eff = 1/m_i + 1/m_j; its division is skipped when nothing reads it. Two driven
-        // particles (1/m = 0, moving together in one grip) get no damping between them.
-        m_eff: if M::mass(law, tang) {
-            let s = bi.inv_m + bj.inv_m;
-            if s > 0.0 { 1.0 / s } else { 0.0 }
-        } else {
-            0.0
-        },
+        // Its division is skipped when nothing reads it.
+        m_eff: m_eff(M::mass(law, tang), bi.inv_m, bj.inv_m),
         vn: dot(vrel, n),
         kappa,
         kb: 0.0,
         c_crit: 0.0,
-    }
-    .with_bond(law);
+    };
+    let g = match bond {
+        Some([kb, c_crit]) => ContactGeom { kb, c_crit, ..g },
+        None => g.with_bond(law),
+    };
     let spin = add(scale(wi, pi[3]), scale(wj, pj[3]));
     let mut f = contact_force::<L, M>(law, tang, &g, n, vrel, spin, xi, dt);
     if M::relative(tang) {

@@ -35,12 +35,16 @@ impl ContactGeom {
     /// (when it has a bond scale; else they stay 0).
     #[inline(always)]
     pub fn with_bond<L: NormalLaw>(mut self, law: &L) -> Self {
-        let kb = law.bond_stiffness(self.ri, self.rj);
-        if kb > 0.0 {
-            self.kb = kb;
-            self.c_crit = 2.0 * (kb * self.m_eff).sqrt();
-        }
+        [self.kb, self.c_crit] = Self::bond_terms(law, self.ri, self.rj, self.m_eff);
         self
+    }
+
+    /// The bond stiffness k_b of radii `ri`, `rj` under `law` and its critical damping
+    /// 2√(k_b m_eff); both 0 when the law has no bond scale.
+    #[inline(always)]
+    pub fn bond_terms<L: NormalLaw>(law: &L, ri: f64, rj: f64, m_eff: f64) -> [f64; 2] {
+        let kb = law.bond_stiffness(ri, rj);
+        if kb > 0.0 { [kb, 2.0 * (kb * m_eff).sqrt()] } else { [0.0, 0.0] }
     }
 }
 
@@ -66,6 +70,10 @@ pub trait NormalLaw: Sync + Send {
     #[inline(always)]
     fn bond_stiffness(&self, _ri: f64, _rj: f64) -> f64 {
         0.0
+    }
+    /// Whether [`NormalLaw::bond_stiffness`] can be non-zero. Default false.
+    fn has_bond_scale(&self) -> bool {
+        false
     }
     /// A short name (`volume`, `hooke`).
     fn name(&self) -> &'static str;
@@ -132,6 +140,10 @@ impl NormalLaw for VolumeLaw {
         let (r_min, inv_rstar) =
             if rj.is_infinite() { (ri, 1.0 / ri) } else { (ri.min(rj), 1.0 / ri + 1.0 / rj) };
         self.k_mpa * (PI * self.kappa_bond * sphere_volume(r_min) * inv_rstar).sqrt()
+    }
+
+    fn has_bond_scale(&self) -> bool {
+        self.kappa_bond > 0.0
     }
 
     fn name(&self) -> &'static str {

@@ -214,9 +214,20 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 /// The state after 1000 steps of a dense set (3000 particles: three chunks), taken in runs of
 /// `batch` steps, the k-th run on `threads[k % threads.len()]` threads: every bit of positions,
 /// velocities, forces and torques, the rebuild count and the wall forces. `volume`: the volume
-/// law with every damping term and the lowest layer driven axially (the kernel's and the kick's
-/// choices read at run time); otherwise the spring-only Hooke law (fixed at compile time).
+/// law with a bond scale, every damping term (absolute and bond-scaled) and the lowest layer
+/// driven axially (the kernel's and the kick's choices read at run time), its bond terms kept
+/// between steps unless `fresh_bonds` (the law set again before every run, so that they are
+/// always recomputed); otherwise the spring-only Hooke law (fixed at compile time).
 fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
+    dense_state_with(threads, batch, volume, false)
+}
+
+fn dense_state_with(
+    threads: &[usize],
+    batch: u64,
+    volume: bool,
+    fresh_bonds: bool,
+) -> (Vec<u64>, u64, Vec<Vec3>) {
     let pools: Vec<_> =
         threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
     let run = |w: &mut (dyn FnMut() -> crate::Result<()> + Send), k: usize| {
@@ -233,17 +244,22 @@ fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, V
         };
         if volume {
             let low: Vec<bool> = bodies.iter().map(|b| b.x[2] < 4.9).collect();
-            let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, ..Default::default() };
+            let law =
+                VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, zeta_n: 0.05, kappa_bond: 1e-3 };
             let tang = Tangential {
                 kt_n_per_mm: 1.0,
                 mu: 0.4,
                 gamma_t_per_ms: 0.1,
                 gamma_rel_per_ms: 0.05,
-                ..Default::default()
+                kt_ratio: 0.1,
+                zeta_t: 0.05,
             };
             let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
             w.drive_axial(&low, 0.01);
             for k in 0..(1000 / batch) as usize {
+                if fresh_bonds {
+                    w.set_law(law).unwrap();
+                }
                 run(&mut || w.run(batch), k);
             }
             (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
@@ -272,6 +288,10 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
         // thread must not leave forces in the slots of the parallel pass).
         assert_eq!(one, dense_state(&[2, 1], 5, volume), "1 and 2 threads by turns (volume law: {volume})");
     }
+    // The bond terms kept between steps are the numbers the kernel computes.
+    let kept = dense_state(&[1], 1, true);
+    assert_eq!(kept, dense_state_with(&[1], 1, true, true), "bond terms recomputed every step");
+    assert_eq!(kept, dense_state_with(&[2], 1, true, true), "recomputed every step on 2 threads");
 }
 
 #[test]

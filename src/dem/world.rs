@@ -21,6 +21,7 @@ use super::vec3::{Vec3, dot, norm2, sub};
 use super::walls::{Face, Wall};
 use crate::{Error, Result};
 
+mod bonds;
 mod contacts;
 mod rebuild;
 mod snapshots;
@@ -190,6 +191,9 @@ pub struct World<L: NormalLaw> {
     /// Snapshots for ParaView, if recording ([`World::record_every`]).
     #[serde(skip)]
     recorder: Option<snapshots::Recorder>,
+    /// The listed pairs' bond terms, kept between steps (`bonds`).
+    #[serde(skip)]
+    bonds: bonds::BondTerms,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -248,6 +252,7 @@ impl<L: NormalLaw> World<L> {
             axial: Vec::new(),
             carry: Default::default(),
             recorder: None,
+            bonds: Default::default(),
         };
         drop(bodies);
         let dt_max = world.dt_max();
@@ -374,6 +379,7 @@ impl<L: NormalLaw> World<L> {
     pub fn set_tangential(&mut self, t: Tangential) -> Result<()> {
         self.check_spring("kt", &t)?;
         self.tang = t;
+        self.bonds.invalidate();
         Ok(())
     }
 
@@ -411,6 +417,7 @@ impl<L: NormalLaw> World<L> {
             ));
         }
         self.law = law;
+        self.bonds.invalidate();
         Ok(())
     }
 
@@ -470,6 +477,10 @@ impl<L: NormalLaw> World<L> {
     pub fn drive(&mut self, group: &[bool], v: Vec3) {
         for k in 0..self.len() {
             if group.get(self.id[k] as usize).copied().unwrap_or(false) {
+                // A new grip particle changes its pairs' m_eff (a new velocity does not).
+                if self.mass[k][1] != 0.0 {
+                    self.bonds.invalidate();
+                }
                 self.mass[k][1] = 0.0;
                 self.mass[k][2] = 0.0;
                 self.vw[k] = [v, [0.0; 3]];
@@ -527,6 +538,7 @@ impl<L: NormalLaw> World<L> {
                 }
             }
         }
+        self.bonds.invalidate();
     }
 }
 

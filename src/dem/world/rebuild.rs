@@ -129,6 +129,7 @@ impl<L: NormalLaw> World<L> {
                 }
             }
         }
+        self.bonds.invalidate();
         self.diag.rebuilds += 1;
     }
 }

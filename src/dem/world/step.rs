@@ -53,9 +53,11 @@ impl<L: NormalLaw> World<L> {
         let mut rows = RowSorter::default();
         let mut wall_force = vec![[0.0; 3]; self.walls];
         let mut peaks = (0.0, 0.0);
+        let mut bonds = std::mem::take(&mut self.bonds);
+        let terms = bonds.for_step(&self.law, &self.tang, &self.list, &self.xr, &self.mass);
         for a in (0..n).step_by(CHUNK) {
             let b = (a + CHUNK).min(n);
-            self.pair_rows_serial::<M>(a..b, &mut rows);
+            self.pair_rows_serial::<M>(a..b, &mut rows, terms);
             let at = wall_pass!(self);
             let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
             let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
@@ -74,13 +76,20 @@ impl<L: NormalLaw> World<L> {
             });
             peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
         }
+        self.bonds = bonds;
         self.wall_force = wall_force;
         self.ft_is_gravity = k.drift;
         peaks
     }
 
-    /// The pair rows `rows_of` on one thread, summed into `ft` (see [`World::step_serial`]).
-    fn pair_rows_serial<M: Modes>(&mut self, rows_of: std::ops::Range<usize>, rows: &mut RowSorter) {
+    /// The pair rows `rows_of` on one thread, summed into `ft` (see [`World::step_serial`]);
+    /// `terms`: the kept bond terms of every slot, if any.
+    fn pair_rows_serial<M: Modes>(
+        &mut self,
+        rows_of: std::ops::Range<usize>,
+        rows: &mut RowSorter,
+        terms: Option<&[[f64; 2]]>,
+    ) {
         let dt = self.params.dt_ms;
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
         let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
@@ -101,7 +110,8 @@ impl<L: NormalLaw> World<L> {
                 let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
                 let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
+                let bond = terms.map(|t| t[s]);
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, bond, dt);
                 acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
                 fi = add(fi, f);
                 ti = add(ti, nxf);
@@ -115,6 +125,8 @@ impl<L: NormalLaw> World<L> {
     fn pair_forces_parallel<M: Modes>(&mut self) {
         let dt = self.params.dt_ms;
         self.list.index_partners();
+        let mut bonds = std::mem::take(&mut self.bonds);
+        let terms = bonds.for_step(&self.law, &self.tang, &self.list, &self.xr, &self.mass);
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
         let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
         if self.slots.len() != list.len() {
@@ -153,13 +165,15 @@ impl<L: NormalLaw> World<L> {
                         let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
                         let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, dt);
+                        let bond = terms.map(|t| t[k + base]);
+                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, bond, dt);
                         slots[k] = Slot { f, nxf };
                     }
                 }
                 broken
             })
             .sum();
+        self.bonds = bonds;
         self.diag.broken += broken;
     }
 

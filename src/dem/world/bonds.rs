@@ -1,0 +1,77 @@
+//! The bond terms of every listed pair, kept between steps: its bond stiffness k_b and critical
+//! damping 2√(k_b m_eff) (`ContactGeom::with_bond`). They depend only on the pair's radii and
+//! masses and on the law, but each costs a square root (and k_b two divisions) that the kernel
+//! would otherwise wait for at every contact of every step: in a cured specimen's load case they
+//! were about a sixth of the step. The kernel reads exactly the numbers it would compute, so
+//! the bits are the same with or without them.
+
+use super::*;
+use crate::dem::contact::{Modes, Runtime};
+
+/// Steps without a change of law, masses or list before the terms are computed again: a cure
+/// that changes the law every step (the stiffenings) never pays for a refill it cannot use.
+const QUIET_STEPS: u32 = 8;
+
+/// The kept terms, or none while they are out of date.
+#[derive(Debug, Default, Clone)]
+pub(super) struct BondTerms {
+    /// (k_b, c_crit) per slot of the neighbour list; valid when `valid`.
+    terms: Vec<[f64; 2]>,
+    valid: bool,
+    /// Steps since they went out of date.
+    quiet: u32,
+}
+
+impl BondTerms {
+    /// Marks the terms out of date: the list, the law, the tangential law (whether m_eff is
+    /// read) or a particle's mass changed.
+    pub(super) fn invalidate(&mut self) {
+        self.valid = false;
+        self.quiet = 0;
+    }
+
+    /// The terms for this step's pair pass (`None`: the kernel computes them), refilled once
+    /// the world has been quiet for [`QUIET_STEPS`] steps. Laws without a bond scale keep none.
+    pub(super) fn for_step<L: NormalLaw>(
+        &mut self,
+        law: &L,
+        tang: &Tangential,
+        list: &NeighbourList,
+        xr: &[[f64; 4]],
+        mass: &[[f64; 3]],
+    ) -> Option<&[[f64; 2]]> {
+        if !law.has_bond_scale() {
+            return None;
+        }
+        if !self.valid {
+            self.quiet += 1;
+            if self.quiet < QUIET_STEPS {
+                return None;
+            }
+            self.fill(law, tang, list, xr, mass);
+        }
+        Some(&self.terms)
+    }
+
+    /// Computes every slot's terms as the kernel does ([`ContactGeom::bond_terms`] with the
+    /// kernel's m_eff).
+    fn fill<L: NormalLaw>(
+        &mut self,
+        law: &L,
+        tang: &Tangential,
+        list: &NeighbourList,
+        xr: &[[f64; 4]],
+        mass: &[[f64; 3]],
+    ) {
+        let uses_mass = Runtime::mass(law, tang);
+        crate::dem::slices::refill(&mut self.terms, list.len(), [0.0; 2]);
+        for i in 0..xr.len() {
+            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                let j = list.partner[s] as usize;
+                let m_eff = crate::dem::contact::m_eff(uses_mass, mass[i][1], mass[j][1]);
+                self.terms[s] = ContactGeom::bond_terms(law, xr[i][3], xr[j][3], m_eff);
+            }
+        }
+        self.valid = true;
+    }
+}
