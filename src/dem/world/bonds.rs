@@ -48,30 +48,18 @@ impl BondTerms {
             if self.quiet < QUIET_STEPS {
                 return None;
             }
-            self.fill(law, tang, list, xr, mass);
+            // Every slot's terms as the kernel computes them, with the kernel's m_eff.
+            let uses_mass = Runtime::mass(law, tang);
+            crate::dem::slices::refill(&mut self.terms, list.len(), [0.0; 2]);
+            for i in 0..xr.len() {
+                for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
+                    let j = list.partner[s] as usize;
+                    let m_eff = crate::dem::contact::m_eff(uses_mass, mass[i][1], mass[j][1]);
+                    self.terms[s] = ContactGeom::bond_terms(law, xr[i][3], xr[j][3], m_eff);
+                }
+            }
+            self.valid = true;
         }
         Some(&self.terms)
-    }
-
-    /// Computes every slot's terms as the kernel does ([`ContactGeom::bond_terms`] with the
-    /// kernel's m_eff).
-    fn fill<L: NormalLaw>(
-        &mut self,
-        law: &L,
-        tang: &Tangential,
-        list: &NeighbourList,
-        xr: &[[f64; 4]],
-        mass: &[[f64; 3]],
-    ) {
-        let uses_mass = Runtime::mass(law, tang);
-        crate::dem::slices::refill(&mut self.terms, list.len(), [0.0; 2]);
-        for i in 0..xr.len() {
-            for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
-                let j = list.partner[s] as usize;
-                let m_eff = crate::dem::contact::m_eff(uses_mass, mass[i][1], mass[j][1]);
-                self.terms[s] = ContactGeom::bond_terms(law, xr[i][3], xr[j][3], m_eff);
-            }
-        }
-        self.valid = true;
     }
 }
