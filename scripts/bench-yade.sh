@@ -10,7 +10,7 @@
 # FORMWORK and FILL (vspec's specimen, default cylinder:100 filled for cylinder:100x220: a B16
 # cylinder, cut 2 mm, about 20,500 spheres), SEED (its draw, default 1), CASE (default
 # WORK/tension.toml, which the script writes: the calibration's tension to 90 % past the peak),
-# YADE_STEPS (Yade's steps, default 8000: past its peak at this size).
+# YADE_STEPS (Yade's steps, default 12000: its stress still rises at 8000 at this size).
 #
 # Both codes run uniaxial tension on one thread. vspec: `vspec bench cured` on its stored
 # specimen (made by the first run, whose pack and cure are not part of any figure), C30/37, the
@@ -31,7 +31,7 @@ VSPEC=${VSPEC:-$repo/target/release/vspec}
 FORMWORK=${FORMWORK:-cylinder:100}
 FILL=${FILL:-cylinder:100x220}
 CASE=${CASE:-$WORK/tension.toml}
-YADE_STEPS=${YADE_STEPS:-8000}
+YADE_STEPS=${YADE_STEPS:-12000}
 SEED=${SEED:-1}
 
 command -v yade >/dev/null || { echo "bench-yade: Yade is not installed (apt-get install yade)" >&2; exit 2; }
