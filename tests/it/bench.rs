@@ -25,6 +25,9 @@ fn a_small_pour_reports_every_key_and_the_same_state_on_one_and_two_threads() {
         assert!(!one[key].is_null(), "missing {key}: {one}");
     }
     assert_eq!(one["n"], 400);
+    // vspec runs with its allocator settings (src/bin/vspec/main.rs, TUNABLES).
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    assert_eq!(one["glibc_tunables"], "glibc.malloc.mmap_threshold=65536:glibc.malloc.trim_threshold=65536");
     assert_eq!(one["steps"], 400);
     let two = vspec_json(dir.path(), &[&args[..], &["--threads", "2"]].concat());
     assert_eq!(one["state_sha256"], two["state_sha256"]);

@@ -152,7 +152,7 @@ pub struct PourArgs {
     dump: Option<PathBuf>,
     /// Print JSON: {n, steps, loop_s, particle_steps_per_s, rebuilds, peak_rss_mib,
     /// kib_per_particle, z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj,
-    /// max_rel_overlap, p999_rel_overlap, state_sha256}
+    /// max_rel_overlap, p999_rel_overlap, state_sha256, threads, glibc_tunables, law}
     #[arg(long)]
     json: bool,
 }
@@ -349,6 +349,7 @@ fn pour_cmd(a: PourArgs) -> Result<ExitCode> {
         v["peak_rss_mib"] = serde_json::json!(peak_rss_mib);
         v["kib_per_particle"] = serde_json::json!(kib_per_particle);
         v["threads"] = serde_json::json!(pool.current_num_threads());
+        v["glibc_tunables"] = serde_json::json!(std::env::var("GLIBC_TUNABLES").ok());
         v["law"] = serde_json::json!(match a.law {
             LawArg::Hooke => "hooke",
             LawArg::Volume => "volume",

@@ -170,7 +170,36 @@ fn quiet_on_closed_pipes() {
     }));
 }
 
+/// The allocator's settings vspec runs with (glibc's tunables): blocks of 64 KiB and more are
+/// mapped on their own and the heap is trimmed above 64 KiB, so that large freed blocks go
+/// back to the system at once. glibc's default raises its mapping threshold after the first
+/// large free (up to 32 MiB) and keeps such blocks in the heap from then on, whose holes the
+/// resident set keeps: every neighbour-list rebuild frees and allocates arrays of that size.
+/// A settled 50,000-sphere pour peaked at 0.519 KiB a particle with the default, 0.465 with
+/// these (docs/ENGINE.md, "Memory layout").
+const TUNABLES: &str = "glibc.malloc.mmap_threshold=65536:glibc.malloc.trim_threshold=65536";
+
+/// Runs this same command again, in this process, with [`TUNABLES`] set, unless they are set
+/// already (or the environment has its own `GLIBC_TUNABLES`, or `exec` fails: then it goes on
+/// as it is). glibc reads its tunables only at the start of a process, and setting them from
+/// inside (`mallopt`) would take `unsafe`, which this crate forbids.
+fn with_allocator_tunables() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    if std::env::var_os("GLIBC_TUNABLES").is_none()
+        && let Ok(exe) = std::env::current_exe()
+    {
+        use std::os::unix::process::CommandExt;
+        let mut args = std::env::args_os();
+        let _ = std::process::Command::new(exe)
+            .arg0(args.next().unwrap_or_else(|| "vspec".into()))
+            .args(args)
+            .env("GLIBC_TUNABLES", TUNABLES)
+            .exec();
+    }
+}
+
 fn main() -> ExitCode {
+    with_allocator_tunables();
     quiet_on_closed_pipes();
     let json = std::env::args().any(|a| a == "--json");
     let cli = match Cli::try_parse() {
