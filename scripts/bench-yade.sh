@@ -76,11 +76,13 @@ yade_run() {
 }
 
 # Yade's packing first (memoized); a compression that hangs is tried again, at most 3 times.
-for try in 1 2 3; do
-    [ -n "$(yade_run 1000 900 || true)" ] && break
-    echo "bench-yade: Yade's packing did not finish in 15 minutes (try $try)" >&2
-    [ "$try" = 3 ] && exit 1
-done
+if [ ! -s "$WORK/yade-packings.sqlite" ]; then
+    for try in 1 2 3; do
+        [ -n "$(yade_run 1000 900 || true)" ] && break
+        echo "bench-yade: Yade's packing did not finish in 15 minutes (try $try)" >&2
+        [ "$try" = 3 ] && exit 1
+    done
+fi
 
 row() {
     python3 - "$@" <<'EOF'
