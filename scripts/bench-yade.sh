@@ -12,15 +12,16 @@
 # WORK/tension.toml, which the script writes: the calibration's tension to 90 % past the peak),
 # YADE_STEPS (Yade's steps, default 12000: its stress still rises at 8000 at this size).
 #
-# Both codes run uniaxial tension on one thread. vspec: `vspec bench cured` on its stored
-# specimen (made by the first run, whose pack and cure are not part of any figure), C30/37, the
-# calibration's tension case (glued grips, 150 transits per bond strain) to 90 % past the peak. Yade: the shared yade_cpm_uniax.py (CPM,
-# randomDensePack in a 50 x 100 mm cylinder, kept in a memo database so that every run has the
-# same spheres) with its sphere radius chosen for vspec's sphere count, YADE_STEPS steps. Each pair runs both back to back, alternating
-# which goes first. Every run appends one JSON line to OUT: {session, date_utc, machine, commit,
-# pair, code, spheres, bonds, steps, loop_s, particle_steps_per_s, bond_steps_per_s,
-# peak_stress_mpa, strain_at_peak}; then one summary line: each code's medians and the ratios of
-# the medians of particle-steps/s and of bond-steps/s (vspec / Yade: above 1, vspec is faster).
+# Both codes run uniaxial tension on one thread. vspec: `vspec bench cured` on its stored specimen
+# (made by the first run, whose pack and cure are not part of any figure), C30/37, the
+# calibration's tension case (lubricated grips, 150 transits per bond strain), ended at 90 % past
+# the peak. Yade: the shared yade_cpm_uniax.py (CPM, randomDensePack in a 50 x 100 mm cylinder,
+# kept in a memo database so that every run has the same spheres) with its sphere radius chosen
+# for vspec's sphere count, YADE_STEPS steps. Each pair runs both back to back, alternating which
+# goes first. Every run appends one JSON line to OUT: {session, date_utc, machine, commit, pair,
+# code, spheres, bonds, steps, loop_s, particle_steps_per_s, bond_steps_per_s, peak_stress_mpa,
+# strain_at_peak}; then one summary line: each code's medians and the ratios of the medians of
+# particle-steps/s and of bond-steps/s (vspec / Yade: above 1, vspec is faster).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 PAIRS=${1:-${PAIRS:-3}}
