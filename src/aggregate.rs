@@ -199,6 +199,22 @@ pub struct Aggregate {
 }
 
 impl AggregateParams {
+    /// A draw of `grading` cut at `cut_mm` for `volume_mm3`, with `seed`, and the documented
+    /// defaults for the rest: φ 0.70 of all aggregate, log-uniform within a class, 2.65e-3
+    /// g/mm³ (`vspec aggregate`'s defaults).
+    pub fn with_defaults(grading: GradingCurve, cut_mm: f64, volume_mm3: f64, seed: u64) -> Self {
+        Self {
+            grading,
+            cut_mm,
+            volume_mm3,
+            phi: 0.70,
+            convention: Convention::Total,
+            within: Within::LogUniform,
+            density_g_per_mm3: 2.65e-3,
+            seed,
+        }
+    }
+
     /// Checks the parameters; errors name the flag.
     pub fn validate(&self) -> Result<()> {
         let g = &self.grading;

@@ -6,10 +6,10 @@
 use serde::Serialize;
 
 use crate::Result;
-use crate::aggregate::{AggregateParams, Convention, Fill};
+use crate::aggregate::{AggregateParams, Fill};
 use crate::cure::{self, CureParams};
 use crate::geometry::formwork::Formwork;
-use crate::grading::{GradingCurve, Within};
+use crate::grading::GradingCurve;
 use crate::load::{self, Case};
 use crate::objects::specimen::{SpecimenMeta, SpecimenState};
 use crate::pack::{self, PackParams};
@@ -181,16 +181,8 @@ fn specimen(
     let fill = b.fill.as_deref().unwrap_or(&b.formwork);
     let (material, cure_p): (String, CureParams) = runner::material_params(store, &b.material)?;
     cure_p.validate()?;
-    let draw = AggregateParams {
-        grading: GradingCurve::resolve(&b.grading)?,
-        cut_mm: b.cut_mm,
-        volume_mm3: Fill::parse(fill)?.volume_mm3(),
-        phi: 0.70,
-        convention: Convention::Total,
-        within: Within::LogUniform,
-        density_g_per_mm3: 2.65e-3,
-        seed: b.seed,
-    };
+    let volume = Fill::parse(fill)?.volume_mm3();
+    let draw = AggregateParams::with_defaults(GradingCurve::resolve(&b.grading)?, b.cut_mm, volume, b.seed);
     let aggregate = runner::store_aggregate(store, &draw, fill)?;
     let pack_p = PackParams { seed: b.pack_seed, ..PackParams::default() };
     let packed = runner::store_packed(store, &aggregate.id, &formwork, &pack_p, pack_progress)?;

@@ -122,11 +122,9 @@ fn a_monotonic_load_reports_progress_from_its_first_two_thousand_steps_on() {
     // The branch's clock starts after the settling: its first report is at most 2,000 steps in,
     // and there is one at least every 2,000 steps of the run.
     assert!(times[0] <= 2000.0 * l.dt_ms * (1.0 + 1e-9), "first report at {} ms", times[0]);
-    assert!(
-        times.len() as u64 >= l.load_steps / 2000 - 10,
-        "{} reports in {} steps",
-        times.len(),
-        l.load_steps
-    );
-    assert!(times.windows(2).all(|w| w[1] > w[0]));
+    let step_ms = 2000.0 * l.dt_ms * (1.0 + 1e-9);
+    for w in times.windows(2) {
+        assert!(w[1] > w[0] && w[1] - w[0] <= step_ms, "reports at {} and {} ms", w[0], w[1]);
+    }
+    assert!(times.len() >= 5, "{} reports", times.len());
 }

@@ -199,9 +199,6 @@ fn cured_cmd(root: &Path, a: CuredArgs) -> Result<ExitCode> {
         }
         file => Case::read(Path::new(file))?,
     };
-    if !(a.cut_mm.is_finite() && a.cut_mm > 0.0) {
-        anyhow::bail!("cut-mm = {}: expected a cut-off > 0 mm", a.cut_mm);
-    }
     let b = CuredBench {
         grading: a.grading,
         cut_mm: a.cut_mm,

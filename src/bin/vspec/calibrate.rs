@@ -7,11 +7,11 @@ use std::time::Instant;
 use anyhow::Result;
 use clap::Args;
 use serde_json::json;
-use vspec::aggregate::{AggregateParams, Convention};
+use vspec::aggregate::AggregateParams;
 use vspec::calibrate::Target;
 use vspec::cure::CureParams;
 use vspec::geometry::formwork::Formwork;
-use vspec::grading::{GradingCurve, Within};
+use vspec::grading::GradingCurve;
 use vspec::material;
 use vspec::pack::PackParams;
 use vspec::runner::{self, Calibration};
@@ -65,16 +65,9 @@ pub fn run(root: &Path, args: CalibrateArgs) -> Result<ExitCode> {
     if !(height.is_finite() && height > 0.0) {
         return Err(vspec::Error::invalid("fill-height-mm", format!("{height} mm"), "a height > 0 mm").into());
     }
-    let aggregate = AggregateParams {
-        grading: GradingCurve::resolve(&args.grading)?,
-        cut_mm: args.cut_mm,
-        volume_mm3: formwork.area_mm2() * height,
-        phi: 0.70,
-        convention: Convention::Total,
-        within: Within::LogUniform,
-        density_g_per_mm3: 2.65e-3,
-        seed: args.seed,
-    };
+    let volume = formwork.area_mm2() * height;
+    let aggregate =
+        AggregateParams::with_defaults(GradingCurve::resolve(&args.grading)?, args.cut_mm, volume, args.seed);
     aggregate.validate()?;
     let c = Calibration {
         material: m,

@@ -175,7 +175,7 @@ fn quiet_on_closed_pipes() {
 /// back to the system at once. glibc's default raises its mapping threshold after the first
 /// large free (up to 32 MiB) and keeps such blocks in the heap from then on, whose holes the
 /// resident set keeps: every neighbour-list rebuild frees and allocates arrays of that size.
-/// A settled 50,000-sphere pour peaked at 0.519 KiB a particle with the default, 0.465 with
+/// A settled 50,000-sphere pour peaked at 0.519 KiB a particle with the default, 0.468 with
 /// these (docs/ENGINE.md, "Memory layout").
 const TUNABLES: &str = "glibc.malloc.mmap_threshold=65536:glibc.malloc.trim_threshold=65536";
 
