@@ -219,14 +219,16 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 /// between steps unless `fresh_bonds` (the law set again before every run, so that they are
 /// always recomputed); otherwise the spring-only Hooke law (fixed at compile time).
 fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
-    dense_state_with(threads, batch, volume, false)
+    dense_state_with(threads, batch, volume, false, false)
 }
 
+/// [`dense_state`], `prefetch`: with the partners' positions prefetched (as in large worlds).
 fn dense_state_with(
     threads: &[usize],
     batch: u64,
     volume: bool,
     fresh_bonds: bool,
+    prefetch: bool,
 ) -> (Vec<u64>, u64, Vec<Vec3>) {
     let pools: Vec<_> =
         threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
@@ -255,6 +257,9 @@ fn dense_state_with(
                 zeta_t: 0.05,
             };
             let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
+            if prefetch {
+                w.set_prefetch_from(0);
+            }
             w.drive_axial(&low, 0.01);
             for k in 0..(1000 / batch) as usize {
                 if fresh_bonds {
@@ -265,6 +270,9 @@ fn dense_state_with(
             (bits(w.bodies()), w.diagnostics().rebuilds, w.wall_forces().to_vec())
         } else {
             let mut w = hooke_world(bodies, &walls);
+            if prefetch {
+                w.set_prefetch_from(0);
+            }
             for k in 0..(1000 / batch) as usize {
                 run(&mut || w.run(batch), k);
             }
@@ -290,8 +298,14 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
     }
     // The bond terms kept between steps are the numbers the kernel computes.
     let kept = dense_state(&[1], 1, true);
-    assert_eq!(kept, dense_state_with(&[1], 1, true, true), "bond terms recomputed every step");
-    assert_eq!(kept, dense_state_with(&[2], 1, true, true), "recomputed every step on 2 threads");
+    assert_eq!(kept, dense_state_with(&[1], 1, true, true, false), "bond terms recomputed every step");
+    assert_eq!(kept, dense_state_with(&[2], 1, true, true, false), "recomputed every step on 2 threads");
+    // Prefetching the partners (large worlds) changes no bit, on either force pass.
+    for volume in [false, true] {
+        let one = dense_state(&[1], 1, volume);
+        assert_eq!(one, dense_state_with(&[1], 1000, volume, false, true), "prefetched, 1 thread");
+        assert_eq!(one, dense_state_with(&[2], 1000, volume, false, true), "prefetched, 2 threads");
+    }
 }
 
 #[test]

@@ -194,6 +194,10 @@ pub struct World<L: NormalLaw> {
     /// The listed pairs' bond terms, kept between steps (`bonds`).
     #[serde(skip)]
     bonds: bonds::BondTerms,
+    /// Particles from which the pair passes prefetch their partners' positions (see
+    /// `step::prefetch_ahead`); a field so that tests can compare both ways.
+    #[serde(skip, default = "step::prefetch_from")]
+    prefetch_from: usize,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -253,6 +257,7 @@ impl<L: NormalLaw> World<L> {
             carry: Default::default(),
             recorder: None,
             bonds: Default::default(),
+            prefetch_from: step::prefetch_from(),
         };
         drop(bodies);
         let dt_max = world.dt_max();
@@ -342,6 +347,13 @@ impl<L: NormalLaw> World<L> {
                 }
             }
         }
+    }
+
+    /// Prefetches the partners' positions in worlds of at least `n` particles (tests compare
+    /// both ways on small worlds).
+    #[cfg(test)]
+    pub(crate) fn set_prefetch_from(&mut self, n: usize) {
+        self.prefetch_from = n;
     }
 
     /// The particles, in id order.
