@@ -71,13 +71,17 @@ spheres=$(python3 -c 'import json, sys; print(json.loads(sys.argv[1])["spheres"]
 radius=$(python3 -c 'import sys; print("%.6e" % (1.05e-3 * (20441 / int(sys.argv[1])) ** (1 / 3)))' "$spheres")
 echo "bench-yade: vspec's specimen has $spheres spheres; Yade's radius $radius m" >&2
 
+# One memo database per radius: the check below then runs the packing for a radius not seen yet
+# (a database of another radius's packing would skip it, and the first timed run would pack).
+memo="$WORK/yade-packings-R$radius.sqlite"
+
 yade_run() {
-    (cd "$WORK/bench" && MEMO_DB="$WORK/yade-packings.sqlite" RADIUS=$radius STEPS=$1 OUT="$WORK/cpm_curve.txt" \
+    (cd "$WORK/bench" && MEMO_DB="$memo" RADIUS=$radius STEPS=$1 OUT="$WORK/cpm_curve.txt" \
         timeout "$2" yade -j1 -n -x yade_cpm_uniax.py 2>>"$WORK/yade.log" | grep '^RESULT ' | tail -1 | cut -c8-)
 }
 
 # Yade's packing first (memoized); a compression that hangs is tried again, at most 3 times.
-if [ ! -s "$WORK/yade-packings.sqlite" ]; then
+if [ ! -s "$memo" ]; then
     for try in 1 2 3; do
         [ -n "$(yade_run 1000 900 || true)" ] && break
         echo "bench-yade: Yade's packing did not finish in 15 minutes (try $try)" >&2
