@@ -1,7 +1,7 @@
 //! The per-contact force kernel shared by particle pairs and walls: the normal law, the
 //! tangential spring with its Coulomb limit and the damping terms, and the pair's outputs.
 
-use super::law::{ContactGeom, NormalLaw, Tangential};
+use super::law::{ContactGeom, NormalLaw, RadiiTerms, Tangential};
 use super::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 
 /// Per-slot pair outputs: the force on the row owner and n × F.
@@ -78,8 +78,21 @@ impl Modes for SpringOnly {
     }
 }
 
+/// A listed pair's terms that depend only on its radii and masses and on the laws, kept by the
+/// world between steps (`world::bonds`): the numbers the kernel would compute.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Kept {
+    /// Bond stiffness k_b, N/mm, and critical damping 2√(k_b m_eff), g/ms.
+    pub(crate) kb: f64,
+    pub(crate) c_crit: f64,
+    /// The kernel's m_eff ([`m_eff`]), g.
+    pub(crate) m_eff: f64,
+    /// The normal law's [`NormalLaw::radii_terms`].
+    pub(crate) radii: RadiiTerms,
+}
+
 /// Contact geometry and tangential update shared by pairs and walls: returns the force on
-/// particle i and updates the spring `xi`.
+/// particle i and updates the spring `xi`; `radii`: the contact's kept radii terms, if any.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn contact_force<L: NormalLaw, M: Modes>(
@@ -91,8 +104,12 @@ pub(crate) fn contact_force<L: NormalLaw, M: Modes>(
     spin: Vec3,
     xi: &mut Vec3,
     dt: f64,
+    radii: Option<&RadiiTerms>,
 ) -> Vec3 {
-    let (f_n, cohesion) = law.force_and_cohesion(g);
+    let (f_n, cohesion) = match radii {
+        Some(r) => law.force_and_cohesion_with(g, r),
+        None => law.force_and_cohesion(g),
+    };
     let mut force = scale(n, f_n);
     // Velocity of the contact point of i relative to the partner's: v_rel − (r_i ω_i + r_j ω_j) × n.
     let vc = sub(vrel, cross(spin, n));
@@ -147,8 +164,8 @@ pub(crate) fn m_eff(uses_mass: bool, inv_mi: f64, inv_mj: f64) -> f64 {
 }
 
 /// The force on `bi` from `bj` and n × F, for a pair that touches, with its centre distance D
-/// and 1/D from [`RowSorter::sort`]; updates the pair's tangential spring `xi`. `bond` is the
-/// pair's (k_b, c_crit) where they are kept (`World`'s bond terms), else they are computed.
+/// and 1/D from [`RowSorter::sort`]; updates the pair's tangential spring `xi`. `kept`: the
+/// pair's [`Kept`] terms where the world keeps them, else they are computed.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
@@ -159,7 +176,7 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     [dist, inv_dist]: [f64; 2],
     xi: &mut Vec3,
     kappa: f64,
-    bond: Option<[f64; 2]>,
+    kept: Option<&Kept>,
     dt: f64,
 ) -> (Vec3, Vec3) {
     let (pi, pj) = (bi.xr, bj.xr);
@@ -174,18 +191,21 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
         ri: pi[3],
         rj: pj[3],
         // Its division is skipped when nothing reads it.
-        m_eff: m_eff(M::mass(law, tang), bi.inv_m, bj.inv_m),
+        m_eff: match kept {
+            Some(k) => k.m_eff,
+            None => m_eff(M::mass(law, tang), bi.inv_m, bj.inv_m),
+        },
         vn: dot(vrel, n),
         kappa,
         kb: 0.0,
         c_crit: 0.0,
     };
-    let g = match bond {
-        Some([kb, c_crit]) => ContactGeom { kb, c_crit, ..g },
+    let g = match kept {
+        Some(k) => ContactGeom { kb: k.kb, c_crit: k.c_crit, ..g },
         None => g.with_bond(law),
     };
     let spin = add(scale(wi, pi[3]), scale(wj, pj[3]));
-    let mut f = contact_force::<L, M>(law, tang, &g, n, vrel, spin, xi, dt);
+    let mut f = contact_force::<L, M>(law, tang, &g, n, vrel, spin, xi, dt, kept.map(|k| &k.radii));
     if M::relative(tang) {
         f = sub(f, scale(vrel, tang.gamma_rel_per_ms * g.m_eff));
     }

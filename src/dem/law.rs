@@ -48,6 +48,10 @@ impl ContactGeom {
     }
 }
 
+/// A normal law's terms of one pair's radii ([`NormalLaw::radii_terms`]); for the volume law
+/// k/d of the force, V_min and k/d of the cohesion.
+pub type RadiiTerms = [f64; 3];
+
 /// A normal force law. `force` is the normal force on particle i along n (pointing from the
 /// partner to i), N: positive pushes apart.
 pub trait NormalLaw: Sync + Send {
@@ -60,6 +64,19 @@ pub trait NormalLaw: Sync + Send {
     #[inline]
     fn force_and_cohesion(&self, g: &ContactGeom) -> (f64, f64) {
         (self.force(g), 0.0)
+    }
+    /// Terms of the normal law that depend only on the radii `ri`, `rj` (`f64::INFINITY`: a
+    /// wall), which [`NormalLaw::force_and_cohesion_with`] reads instead of computing them
+    /// (kept per listed pair by the world where they pay). Default none.
+    #[inline(always)]
+    fn radii_terms(&self, _ri: f64, _rj: f64) -> RadiiTerms {
+        [0.0; 3]
+    }
+    /// [`NormalLaw::force_and_cohesion`] with the contact's [`NormalLaw::radii_terms`] given,
+    /// the same numbers operation for operation. Default: they are not read.
+    #[inline(always)]
+    fn force_and_cohesion_with(&self, g: &ContactGeom, _radii: &RadiiTerms) -> (f64, f64) {
+        self.force_and_cohesion(g)
     }
     /// The largest contact stiffness dF/dh to expect for particles up to radius `r_max`, N/mm
     /// (for the time-step estimate).
@@ -103,28 +120,49 @@ pub struct VolumeLaw {
     pub kappa_bond: f64,
 }
 
+impl VolumeLaw {
+    /// The normal force of eq 20 from the contact and its radii terms [k/d, V_min, ·].
+    #[inline(always)]
+    fn force_with(&self, g: &ContactGeom, &[k_over_d, v_min, _]: &RadiiTerms) -> f64 {
+        let v_c =
+            if g.rj.is_infinite() { wall_cap_volume(g.ri, g.h) } else { lens_volume(g.ri, g.rj, g.dist) };
+        let c = self.gamma_n_per_ms * g.m_eff + self.zeta_n * g.c_crit;
+        k_over_d * (v_c / v_min - g.kappa) * v_min - c * g.vn
+    }
+}
+
 impl NormalLaw for VolumeLaw {
     #[inline]
     fn force(&self, g: &ContactGeom) -> f64 {
-        let (v_min, v_c, d) = if g.rj.is_infinite() {
-            (sphere_volume(g.ri), wall_cap_volume(g.ri, g.h), 2.0 * g.ri)
-        } else {
-            let (di, dj) = (2.0 * g.ri, 2.0 * g.rj);
-            (sphere_volume(g.ri.min(g.rj)), lens_volume(g.ri, g.rj, g.dist), di * dj / (di + dj))
-        };
-        let c = self.gamma_n_per_ms * g.m_eff + self.zeta_n * g.c_crit;
-        self.k_mpa / d * (v_c / v_min - g.kappa) * v_min - c * g.vn
+        self.force_with(g, &self.radii_terms(g.ri, g.rj))
     }
 
     #[inline]
     fn force_and_cohesion(&self, g: &ContactGeom) -> (f64, f64) {
-        let f = self.force(g);
+        self.force_and_cohesion_with(g, &self.radii_terms(g.ri, g.rj))
+    }
+
+    /// [k/d, V_min, k/d'] with 1/d = 1/d_i + 1/d_j (d = d_i for a wall) written two ways, as
+    /// the force (d_i d_j/(d_i + d_j)) and the cohesion (2 r_i r_j/(r_i + r_j)) take it.
+    #[inline(always)]
+    fn radii_terms(&self, ri: f64, rj: f64) -> RadiiTerms {
+        if rj.is_infinite() {
+            let d = 2.0 * ri;
+            [self.k_mpa / d, sphere_volume(ri), self.k_mpa / d]
+        } else {
+            let (di, dj) = (2.0 * ri, 2.0 * rj);
+            let d_coh = 2.0 * ri * rj / (ri + rj);
+            [self.k_mpa / (di * dj / (di + dj)), sphere_volume(ri.min(rj)), self.k_mpa / d_coh]
+        }
+    }
+
+    #[inline]
+    fn force_and_cohesion_with(&self, g: &ContactGeom, radii: &RadiiTerms) -> (f64, f64) {
+        let f = self.force_with(g, radii);
         if g.kappa == 0.0 {
             return (f, 0.0);
         }
-        let v_min = sphere_volume(if g.rj.is_infinite() { g.ri } else { g.ri.min(g.rj) });
-        let d = if g.rj.is_infinite() { 2.0 * g.ri } else { 2.0 * g.ri * g.rj / (g.ri + g.rj) };
-        (f, self.k_mpa / d * g.kappa * v_min)
+        (f, radii[2] * g.kappa * radii[1])
     }
 
     fn max_stiffness(&self, r_max: f64) -> f64 {

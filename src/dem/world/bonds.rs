@@ -1,12 +1,13 @@
-//! The bond terms of every listed pair, kept between steps: its bond stiffness k_b and critical
-//! damping 2√(k_b m_eff) (`ContactGeom::with_bond`). They depend only on the pair's radii and
-//! masses and on the law, but each costs a square root (and k_b two divisions) that the kernel
-//! would otherwise wait for at every contact of every step: in a cured specimen's load case they
-//! were about a sixth of the step. The kernel reads exactly the numbers it would compute, so
-//! the bits are the same with or without them.
+//! The kept terms of every listed pair between steps: its bond stiffness k_b and critical
+//! damping 2√(k_b m_eff) (`ContactGeom::with_bond`), its m_eff and the normal law's terms of its
+//! radii (`NormalLaw::radii_terms`: for the volume law k/d twice and V_min). They depend only on
+//! the pair's radii and masses and on the laws, but cost square roots and divisions that the
+//! kernel would otherwise wait for at every contact of every step: in a cured specimen's load
+//! case the square roots alone were about a sixth of the step. The kernel reads exactly the
+//! numbers it would compute, so the bits are the same with or without them.
 
 use super::*;
-use crate::dem::contact::{Modes, Runtime};
+use crate::dem::contact::{Kept, Modes, Runtime};
 
 /// Steps without a change of law, masses or list before the terms are computed again: a cure
 /// that changes the law every step (the stiffenings) never pays for a refill it cannot use.
@@ -15,8 +16,8 @@ const QUIET_STEPS: u32 = 8;
 /// The kept terms, or none while they are out of date.
 #[derive(Debug, Default, Clone)]
 pub(super) struct BondTerms {
-    /// (k_b, c_crit) per slot of the neighbour list; valid when `valid`.
-    terms: Vec<[f64; 2]>,
+    /// The terms of every slot of the neighbour list; valid when `valid`.
+    terms: Vec<Kept>,
     valid: bool,
     /// Steps since they went out of date.
     quiet: u32,
@@ -39,7 +40,7 @@ impl BondTerms {
         list: &NeighbourList,
         xr: &[[f64; 4]],
         mass: &[[f64; 3]],
-    ) -> Option<&[[f64; 2]]> {
+    ) -> Option<&[Kept]> {
         if !law.has_bond_scale() {
             return None;
         }
@@ -50,12 +51,14 @@ impl BondTerms {
             }
             // Every slot's terms as the kernel computes them, with the kernel's m_eff.
             let uses_mass = Runtime::mass(law, tang);
-            crate::dem::slices::refill(&mut self.terms, list.len(), [0.0; 2]);
+            crate::dem::slices::refill(&mut self.terms, list.len(), Kept::default());
             for i in 0..xr.len() {
                 for s in list.row_start[i] as usize..list.row_start[i + 1] as usize {
                     let j = list.partner[s] as usize;
+                    let (ri, rj) = (xr[i][3], xr[j][3]);
                     let m_eff = crate::dem::contact::m_eff(uses_mass, mass[i][1], mass[j][1]);
-                    self.terms[s] = ContactGeom::bond_terms(law, xr[i][3], xr[j][3], m_eff);
+                    let [kb, c_crit] = ContactGeom::bond_terms(law, ri, rj, m_eff);
+                    self.terms[s] = Kept { kb, c_crit, m_eff, radii: law.radii_terms(ri, rj) };
                 }
             }
             self.valid = true;

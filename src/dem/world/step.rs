@@ -6,7 +6,7 @@ use rayon::prelude::*;
 use super::*;
 use crate::Result;
 use crate::dem::contact::{
-    Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
+    Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
 };
 use crate::dem::law::{ContactGeom, NormalLaw, Tangential};
 use crate::dem::slices::{refill, split_blocks};
@@ -128,7 +128,7 @@ impl<L: NormalLaw> World<L> {
         &mut self,
         rows_of: std::ops::Range<usize>,
         rows: &mut RowSorter,
-        terms: Option<&[[f64; 2]]>,
+        terms: Option<&[Kept]>,
     ) {
         let dt = self.params.dt_ms;
         let (law, tang, list) = (&self.law, &self.tang, &self.list);
@@ -155,8 +155,8 @@ impl<L: NormalLaw> World<L> {
                 let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
                 let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
                 let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                let bond = terms.map(|t| t[s]);
-                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, bond, dt);
+                let kept = terms.map(|t| &t[s]);
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, dt);
                 acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
                 fi = add(fi, f);
                 ti = add(ti, nxf);
@@ -214,8 +214,8 @@ impl<L: NormalLaw> World<L> {
                         let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
                         let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
                         let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        let bond = terms.map(|t| t[k + base]);
-                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, bond, dt);
+                        let kept = terms.map(|t| &t[k + base]);
+                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, dt);
                         slots[k] = Slot { f, nxf };
                     }
                 }
@@ -547,7 +547,7 @@ impl<L: NormalLaw> WallPass<'_, L> {
                     c_crit: 0.0,
                 }
                 .with_bond(law);
-                let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt);
+                let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt, None);
                 f = add(f, fw);
                 tq = add(tq, scale(cross(nrm, fw), -r));
                 let wi = self.face_wall[fi];
