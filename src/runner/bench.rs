@@ -146,6 +146,9 @@ pub fn run(store: &mut Runner, b: &CuredBench, load: bool, progress: Progress<'_
     let (specimen, cured_id) = specimen(store, b, progress.pack, progress.cure)?;
     let load = if load {
         let job = runner::prepare_job(store, &cured_id, &b.case, b.case.kind())?;
+        // The case's first report comes after its settling (minutes on a large specimen): one
+        // at 0 says at once that the load has begun, so that the cure does not seem to go on.
+        (progress.load)(&load::Progress { fraction: 0.0, sample: load::Sample::default(), peak_mpa: 0.0 });
         let out = job.run_once(progress.load)?;
         let c = out.report.common();
         let peak = out.report.peak();

@@ -113,12 +113,17 @@ fn a_monotonic_load_reports_progress_from_its_first_two_thousand_steps_on() {
         case: vspec::runner::calibration::cases().unwrap().0,
         ..CuredBench::standard().unwrap()
     };
-    let mut times = Vec::new();
+    let (mut times, mut first) = (Vec::new(), None);
     let (mut pack, mut cure) = (|_: &vspec::pack::Progress| {}, |_: &vspec::cure::Progress| {});
-    let mut load = |p: &vspec::load::Progress| times.push(p.sample.t_ms);
+    let mut load = |p: &vspec::load::Progress| {
+        first.get_or_insert(p.fraction);
+        times.push(p.sample.t_ms)
+    };
     let r = bench::run(&mut runner, &b, true, Progress { pack: &mut pack, cure: &mut cure, load: &mut load })
         .unwrap();
     let l = r.load.unwrap();
+    // The load says it has begun before its settling, at 0.
+    assert_eq!(first, Some(0.0));
     // The branch's clock starts after the settling: its first report is at most 2,000 steps in,
     // and there is one at least every 2,000 steps of the run.
     assert!(times[0] <= 2000.0 * l.dt_ms * (1.0 + 1e-9), "first report at {} ms", times[0]);
