@@ -349,13 +349,6 @@ impl<L: NormalLaw> World<L> {
         }
     }
 
-    /// Prefetches the partners' positions in worlds of at least `n` particles (tests compare
-    /// both ways on small worlds).
-    #[cfg(test)]
-    pub(crate) fn set_prefetch_from(&mut self, n: usize) {
-        self.prefetch_from = n;
-    }
-
     /// The particles, in id order.
     pub fn bodies(&self) -> Vec<Body> {
         let mut out = vec![Body::default(); self.len()];

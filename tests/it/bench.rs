@@ -123,11 +123,11 @@ fn a_monotonic_load_reports_progress_from_its_first_two_thousand_steps_on() {
         .unwrap();
     let l = r.load.unwrap();
     // The load says it has begun before its settling, at 0.
-    assert_eq!(first, Some(0.0));
-    // The branch's clock starts after the settling: its first report is at most 2,000 steps in,
-    // and there is one at least every 2,000 steps of the run.
-    assert!(times[0] <= 2000.0 * l.dt_ms * (1.0 + 1e-9), "first report at {} ms", times[0]);
+    assert_eq!((first, times[0]), (Some(0.0), 0.0));
+    // The branch's clock starts after the settling: its first own report is at most 2,000
+    // steps in, and there is one at least every 2,000 steps of the run.
     let step_ms = 2000.0 * l.dt_ms * (1.0 + 1e-9);
+    assert!(times[1] > 0.0 && times[1] <= step_ms, "first report of the branch at {} ms", times[1]);
     for w in times.windows(2) {
         assert!(w[1] > w[0] && w[1] - w[0] <= step_ms, "reports at {} and {} ms", w[0], w[1]);
     }

@@ -72,6 +72,13 @@ macro_rules! wall_pass {
 }
 
 impl<L: NormalLaw> World<L> {
+    /// Prefetches the partners' positions in worlds of at least `n` particles (tests compare
+    /// both ways on small worlds).
+    #[cfg(test)]
+    pub(crate) fn set_prefetch_from(&mut self, n: usize) {
+        self.prefetch_from = n;
+    }
+
     /// The force pass and kick on one thread, chunk by chunk: the pair rows of a chunk, then its
     /// wall contacts, then its kick (and drift), while the chunk's particles are still in cache.
     /// This is valid because pair forces are summed straight into `ft` (+ for the row owner i,
