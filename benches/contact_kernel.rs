@@ -16,6 +16,7 @@ fn per_force<L: NormalLaw>(law: &L, calls: usize) -> f64 {
         let g = ContactGeom {
             h,
             dist: 3.0 - h,
+            inv_dist: 1.0 / (3.0 - h),
             ri: 1.0,
             rj: 2.0,
             m_eff: 0.01,

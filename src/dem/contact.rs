@@ -188,6 +188,7 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     let g = ContactGeom {
         h: cut - dist,
         dist,
+        inv_dist,
         ri: pi[3],
         rj: pj[3],
         // Its division is skipped when nothing reads it.

@@ -4,7 +4,7 @@
 
 use std::f64::consts::PI;
 
-use crate::geometry::{lens_volume, sphere_volume, wall_cap_volume};
+use crate::geometry::{lens_volume_inv, sphere_volume, wall_cap_volume};
 
 /// The geometry and kinematics of one contact, as a normal law needs them.
 #[derive(Debug, Clone, Copy)]
@@ -13,6 +13,8 @@ pub struct ContactGeom {
     pub h: f64,
     /// Centre distance D, mm (for a wall: r_i − h).
     pub dist: f64,
+    /// Its inverse 1/D, 1/mm (the kernel has it for the normal; the volume law's lens reads it).
+    pub inv_dist: f64,
     /// Radius of particle i, mm.
     pub ri: f64,
     /// Radius of the partner, mm; `f64::INFINITY` for a wall.
@@ -49,7 +51,7 @@ impl ContactGeom {
 }
 
 /// A normal law's terms of one pair's radii ([`NormalLaw::radii_terms`]); for the volume law
-/// k/d of the force, V_min and k/d of the cohesion.
+/// k/d of the force, (k/d) V_min of the force's offset and of the cohesion.
 pub type RadiiTerms = [f64; 3];
 
 /// A normal force law. `force` is the normal force on particle i along n (pointing from the
@@ -121,13 +123,17 @@ pub struct VolumeLaw {
 }
 
 impl VolumeLaw {
-    /// The normal force of eq 20 from the contact and its radii terms [k/d, V_min, ·].
+    /// The normal force of eq 20 from the contact and its radii terms [k/d, (k/d) V_min, ·],
+    /// written (k/d) V_c − κ (k/d) V_min − c⊥ v⊥: the same force without a division.
     #[inline(always)]
-    fn force_with(&self, g: &ContactGeom, &[k_over_d, v_min, _]: &RadiiTerms) -> f64 {
-        let v_c =
-            if g.rj.is_infinite() { wall_cap_volume(g.ri, g.h) } else { lens_volume(g.ri, g.rj, g.dist) };
+    fn force_with(&self, g: &ContactGeom, &[k_over_d, kd_v_min, _]: &RadiiTerms) -> f64 {
+        let v_c = if g.rj.is_infinite() {
+            wall_cap_volume(g.ri, g.h)
+        } else {
+            lens_volume_inv(g.ri, g.rj, g.dist, g.inv_dist)
+        };
         let c = self.gamma_n_per_ms * g.m_eff + self.zeta_n * g.c_crit;
-        k_over_d * (v_c / v_min - g.kappa) * v_min - c * g.vn
+        k_over_d * v_c - g.kappa * kd_v_min - c * g.vn
     }
 }
 
@@ -142,18 +148,20 @@ impl NormalLaw for VolumeLaw {
         self.force_and_cohesion_with(g, &self.radii_terms(g.ri, g.rj))
     }
 
-    /// [k/d, V_min, k/d'] with 1/d = 1/d_i + 1/d_j (d = d_i for a wall) written two ways, as
-    /// the force (d_i d_j/(d_i + d_j)) and the cohesion (2 r_i r_j/(r_i + r_j)) take it.
+    /// [k/d, (k/d) V_min, (k/d') V_min] with 1/d = 1/d_i + 1/d_j (d = d_i for a wall) written
+    /// two ways, as the force (d_i d_j/(d_i + d_j)) and the cohesion (2 r_i r_j/(r_i + r_j))
+    /// take it.
     #[inline(always)]
     fn radii_terms(&self, ri: f64, rj: f64) -> RadiiTerms {
-        if rj.is_infinite() {
+        let (k_over_d, k_over_d_coh, v_min) = if rj.is_infinite() {
             let d = 2.0 * ri;
-            [self.k_mpa / d, sphere_volume(ri), self.k_mpa / d]
+            (self.k_mpa / d, self.k_mpa / d, sphere_volume(ri))
         } else {
             let (di, dj) = (2.0 * ri, 2.0 * rj);
             let d_coh = 2.0 * ri * rj / (ri + rj);
-            [self.k_mpa / (di * dj / (di + dj)), sphere_volume(ri.min(rj)), self.k_mpa / d_coh]
-        }
+            (self.k_mpa / (di * dj / (di + dj)), self.k_mpa / d_coh, sphere_volume(ri.min(rj)))
+        };
+        [k_over_d, k_over_d * v_min, k_over_d_coh * v_min]
     }
 
     #[inline]
@@ -162,7 +170,7 @@ impl NormalLaw for VolumeLaw {
         if g.kappa == 0.0 {
             return (f, 0.0);
         }
-        (f, radii[2] * g.kappa * radii[1])
+        (f, g.kappa * radii[2])
     }
 
     fn max_stiffness(&self, r_max: f64) -> f64 {

@@ -445,6 +445,7 @@ fn the_bond_stiffness_is_the_slope_of_the_law_at_a_bond_at_rest() {
         let geom = |h: f64| ContactGeom {
             h,
             dist: if rj.is_infinite() { ri - h } else { ri + rj - h },
+            inv_dist: 1.0 / if rj.is_infinite() { ri - h } else { ri + rj - h },
             ri,
             rj,
             m_eff: 1.0,

@@ -24,6 +24,13 @@ pub fn cap_volume(r: f64, t: f64) -> f64 {
 /// Volume of the lens where spheres of radii `r1`, `r2` at centre distance `dist` overlap, mm³.
 /// Zero when apart; the smaller sphere's whole volume when it is engulfed (dist ≤ R − r).
 pub fn lens_volume(r1: f64, r2: f64, dist: f64) -> f64 {
+    lens_volume_inv(r1, r2, dist, 1.0 / dist)
+}
+
+/// [`lens_volume`] with the inverse distance `inv_dist` = 1/`dist` given (the contact kernel
+/// has it), so that the lens takes no division: π h² (D² + 2D(r₁ + r₂) − 3(r₁ − r₂)²)/(12 D).
+#[inline(always)]
+pub fn lens_volume_inv(r1: f64, r2: f64, dist: f64, inv_dist: f64) -> f64 {
     let (r, big) = if r1 <= r2 { (r1, r2) } else { (r2, r1) };
     if dist >= r1 + r2 {
         return 0.0;
@@ -33,7 +40,7 @@ pub fn lens_volume(r1: f64, r2: f64, dist: f64) -> f64 {
     }
     let h = r1 + r2 - dist;
     let diff = r1 - r2;
-    PI * h * h * (dist * dist + 2.0 * dist * (r1 + r2) - 3.0 * diff * diff) / (12.0 * dist)
+    PI / 12.0 * h * h * (dist * dist + 2.0 * dist * (r1 + r2) - 3.0 * diff * diff) * inv_dist
 }
 
 /// Contact volume of a sphere of radius `r` with a plane it penetrates by `h`: the cap of

@@ -28,15 +28,15 @@ const CASES: [(&str, &str); 7] = [
 /// Pinned ids: (stage, content id).
 const PINNED: [(&str, &str); 10] = [
     ("aggregate", "de8244c0272383521be5299edb6f58369d072b547dfcd00559b5eb7d0c09d689"),
-    ("packed", "5d9a8df8ffad444630281579aaa564bb72e9a8270e8e510f3238f60abd578bfa"),
-    ("cured", "7044d8a45923f5ded76c6be64bd294694b665d6fb03781a05ff8c6eaca5e5a0f"),
-    ("compression", "d2ba5391172ed3e000d73994bd03be265864ea917c2870b738b1ddc8a790c69a"),
-    ("tension", "ea6751c344376abe57fd3ed5be27bbb79586e470b7f65775510e1d2e92daf8f8"),
-    ("drop", "ae11b17ac42c300c5884efd5aa494cf66225d5f1238bc06213311b3396711022"),
-    ("cyclic", "a7e1e458616525addac3046224c83bd5fa083733a974639a8af3f80a39cbce8f"),
-    ("triaxial", "bf9adef92b6dff8532c26f356f4cf94b0ca677d5ff8fcef08dad9657ecd530f6"),
-    ("spall", "8da097827576b910181308bd33069f3d0ac981092bcbb3b1a1e85b66af625900"),
-    ("splitting", "56e013bec0a61dddc1edfaa810aeb41eac6f5da63277eee135d3b8d59d9b87e9"),
+    ("packed", "7ef83755a52b4a1de20f8c2026edbf0d65eae307775845c915aeb715078b34d2"),
+    ("cured", "6dc117f8e31af8960628db795720059c40f7b28a9cdf7ba34ff3139e98e24778"),
+    ("compression", "15deba896b5e5adfbb63abe7791bc60e750122e8b6227c160366a50d6c31a677"),
+    ("tension", "b4f7a5c2a263e14e58d16997658b082a5326fb1d44f929d0134fb9c45af75f79"),
+    ("drop", "d047c661a63aa85e8a9edf38d8082b48181cecd533d36d941c443a53dfbf5cac"),
+    ("cyclic", "996105e826145802c65b9634a379edf98a9d550dd85a6a6e405db97e37ea411f"),
+    ("triaxial", "eee5d257cf4b6f5edb52857deab13d8d57e14322614a18c5a0c53aa897e026c4"),
+    ("spall", "dc5711cca2e85f5c450283de3c35bc1308c353ad1856a84e2087a138a4dac040"),
+    ("splitting", "a21f722c0106a76d4d80154e092ef0e6da3a51cf3a7c587c113afe1c15244121"),
 ];
 
 #[test]

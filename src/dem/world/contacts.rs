@@ -22,12 +22,14 @@ impl<L: NormalLaw> World<L> {
                 }
                 let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
                 let dist = norm2(d).sqrt();
-                let n = scale(d, 1.0 / dist);
+                let inv_dist = 1.0 / dist;
+                let n = scale(d, inv_dist);
                 let vrel = sub(self.vw[i][0], self.vw[j][0]);
                 let inv = self.mass[i][1] + self.mass[j][1];
                 let g = ContactGeom {
                     h: a[3] + b[3] - dist,
                     dist,
+                    inv_dist,
                     ri: a[3],
                     rj: b[3],
                     m_eff: if inv > 0.0 { 1.0 / inv } else { 0.0 },

@@ -545,6 +545,7 @@ impl<L: NormalLaw> WallPass<'_, L> {
                 let geom = ContactGeom {
                     h,
                     dist: r - h,
+                    inv_dist: 1.0 / (r - h),
                     ri: r,
                     rj: f64::INFINITY,
                     m_eff: m,
