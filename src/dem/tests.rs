@@ -471,3 +471,50 @@ fn the_bond_stiffness_is_the_slope_of_the_law_at_a_bond_at_rest() {
     // Without a bond scale nothing scales.
     assert_eq!(VolumeLaw { kappa_bond: 0.0, ..law }.bond_stiffness(1.0, 1.0), 0.0);
 }
+
+#[test]
+fn the_volume_laws_force_and_cohesion_are_eq_20() {
+    // Eq 20 written out, f⊥ = (k/d)(V_c/V_min − κ)V_min − c⊥ v⊥ with 1/d = 1/d_i + 1/d_j, the
+    // lens as the two caps cut by the plane of intersection and the wall's as its cap; the
+    // cohesion (k/d)κ V_min. The law takes no division on its way, so it agrees to rounding.
+    use crate::geometry::cap_volume;
+    let law = VolumeLaw { k_mpa: 700.0, gamma_n_per_ms: 0.3, s_max: 0.05, zeta_n: 0.1, kappa_bond: 2e-4 };
+    for (ri, rj, h, kappa) in [
+        (1.5, 1.5, 0.01, 2e-4),
+        (1.0, 3.0, 0.004, 1e-4),
+        (2.0, 8.0, 0.05, 0.0),
+        (2.0, f64::INFINITY, 0.02, 3e-4),
+    ] {
+        let wall = rj.is_infinite();
+        let dist = if wall { ri - h } else { ri + rj - h };
+        let (v_c, v_min, d) = if wall {
+            (cap_volume(ri, h), sphere_volume(ri), 2.0 * ri)
+        } else {
+            // The plane of intersection lies x from the centre of i, D − x from that of j.
+            let x = (dist * dist + ri * ri - rj * rj) / (2.0 * dist);
+            let lens = cap_volume(ri, ri - x) + cap_volume(rj, rj - (dist - x));
+            (lens, sphere_volume(ri.min(rj)), 1.0 / (1.0 / (2.0 * ri) + 1.0 / (2.0 * rj)))
+        };
+        let g = ContactGeom {
+            h,
+            dist,
+            inv_dist: 1.0 / dist,
+            ri,
+            rj,
+            m_eff: 0.02,
+            vn: -0.3,
+            kappa,
+            kb: 0.0,
+            c_crit: 0.0,
+        }
+        .with_bond(&law);
+        let c = law.gamma_n_per_ms * g.m_eff + law.zeta_n * g.c_crit;
+        let want = law.k_mpa / d * (v_c / v_min - kappa) * v_min - c * g.vn;
+        let (f, cohesion) = law.force_and_cohesion(&g);
+        assert!((f / want - 1.0).abs() < 1e-12, "r {ri}, {rj}: f {f} vs eq 20's {want}");
+        let want_c = law.k_mpa / d * kappa * v_min;
+        assert!((cohesion - want_c).abs() <= 1e-12 * want_c, "r {ri}, {rj}: cohesion {cohesion} vs {want_c}");
+        // The kept radii terms give the same bits as the computed ones.
+        assert_eq!(law.force_and_cohesion_with(&g, &law.radii_terms(ri, rj)), (f, cohesion));
+    }
+}
