@@ -13,7 +13,8 @@ pub struct ContactGeom {
     pub h: f64,
     /// Centre distance D, mm (for a wall: r_i − h).
     pub dist: f64,
-    /// Its inverse 1/D, 1/mm (the kernel has it for the normal; the volume law's lens reads it).
+    /// Its inverse 1/D, 1/mm (the kernel has it for the normal; the volume law's lens reads it);
+    /// NaN for a wall, whose cap volume does not need it.
     pub inv_dist: f64,
     /// Radius of particle i, mm.
     pub ri: f64,

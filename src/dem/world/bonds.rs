@@ -1,6 +1,6 @@
 //! The kept terms of every listed pair between steps: its bond stiffness k_b and critical
 //! damping 2√(k_b m_eff) (`ContactGeom::with_bond`), its m_eff and the normal law's terms of its
-//! radii (`NormalLaw::radii_terms`: for the volume law k/d twice and V_min). They depend only on
+//! radii (`NormalLaw::radii_terms`: for the volume law k/d and (k/d)V_min). They depend only on
 //! the pair's radii and masses and on the laws, but cost square roots and divisions that the
 //! kernel would otherwise wait for at every contact of every step: in a cured specimen's load
 //! case the square roots alone were about a sixth of the step. The kernel reads exactly the

@@ -545,7 +545,8 @@ impl<L: NormalLaw> WallPass<'_, L> {
                 let geom = ContactGeom {
                     h,
                     dist: r - h,
-                    inv_dist: 1.0 / (r - h),
+                    // Not read: a wall's cap volume takes no 1/D.
+                    inv_dist: f64::NAN,
                     ri: r,
                     rj: f64::INFINITY,
                     m_eff: m,
