@@ -511,25 +511,27 @@ pub fn cure_with(
         if t == end {
             break;
         }
-        let phase = if t < ramp_at {
+        // The phase and how many of its steps to take in one run: the hold and the stand change
+        // nothing from step to step, so they run to the next phase end or progress report at
+        // once (the same bits as step by step; `World::run` saves a pass a step).
+        let (phase, steps) = if t < ramp_at {
             world.params.dt_ms = prestiffening.dt_at(t);
             world.set_law(law_at(prestiffening.k_at(t + 1)))?;
-            "prestiffen"
+            ("prestiffen", 1)
         } else if t < stiffen_at {
             world.set_kappa_all(p.kappa * (t + 1 - ramp_at) as f64 / n_ramp as f64);
-            "ramp"
+            ("ramp", 1)
         } else if t < hold_at {
             let s = t - stiffen_at;
             world.params.dt_ms = stiffening.dt_at(s);
             world.set_law(law_at(stiffening.k_at(s + 1)))?;
-            "stiffen"
-        } else if t < strip_at {
-            "hold"
+            ("stiffen", 1)
         } else {
-            "stand"
+            let (phase, next) = if t < strip_at { ("hold", strip_at) } else { ("stand", end) };
+            (phase, (next - t).min(every - t % every))
         };
-        world.step()?;
-        run.t += 1;
+        world.run(steps)?;
+        run.t += steps;
         if run.t.is_multiple_of(every) {
             progress(&Progress { phase, t_ms: t_ms(run.t), total_ms, bonds: world.bonds() });
         }

@@ -483,12 +483,12 @@ pub fn pack_with(
             );
             ckpt.save(step, &pour)?;
         }
-        world.step()?;
-        particle_steps += world.len() as u64;
+        // Nothing is read or changed between the checks: the steps up to the next one in one
+        // run (the same bits as step by step; `World::run` saves a pass a step).
+        let run = CHECK_EVERY - step % CHECK_EVERY;
+        world.run(run)?;
+        particle_steps += world.len() as u64 * run;
         let steps = world.diagnostics().steps;
-        if steps % CHECK_EVERY != 0 {
-            continue;
-        }
         let t_ms = steps as f64 * dt;
         let ke = translational_ke(&world.internal()) / world.len() as f64;
         let v_max = world.diagnostics().v_max;

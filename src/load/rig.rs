@@ -153,11 +153,32 @@ impl Rig {
     }
 
     pub(super) fn step(&mut self) -> Result<()> {
-        self.world.step()?;
+        self.run(1)
+    }
+
+    /// `steps` steps at the present speed, the same bits as as many [`Rig::step`]s (the clock
+    /// and the displacement add up step by step).
+    pub(super) fn run(&mut self, steps: u64) -> Result<()> {
+        self.world.run(steps)?;
         let dt = self.world.params.dt_ms;
-        self.t += dt;
-        self.disp += self.speed * dt;
+        for _ in 0..steps {
+            self.t += dt;
+            self.disp += self.speed * dt;
+        }
         Ok(())
+    }
+
+    /// Steps from now, up to `limit`, until the displacement first reaches `max_disp` at the
+    /// present speed (as [`Rig::step`] would add it up), or `limit`.
+    fn steps_to_disp(&self, max_disp: f64, limit: u64) -> u64 {
+        let (dt, mut disp) = (self.world.params.dt_ms, self.disp);
+        for k in 1..=limit {
+            disp += self.speed * dt;
+            if disp >= max_disp {
+                return k;
+            }
+        }
+        limit
     }
 
     pub(super) fn dt(&self) -> f64 {
@@ -238,6 +259,9 @@ pub(super) struct Monotonic {
     pub(super) every: u64,
 }
 
+/// What a branch runs after each step (the triaxial test's lateral servo).
+pub(super) type Servo<'a> = &'a mut dyn FnMut(&mut Rig) -> Result<()>;
+
 /// A monotonic branch reports its progress at least every this many steps.
 const PROGRESS_STEPS: u64 = 2000;
 
@@ -272,7 +296,7 @@ impl Monotonic {
             if ckpt.due(self.step) {
                 ckpt.save(self.step, &(&*rig, &*series, &*self))?;
             }
-            if let Some(why) = self.advance(rig, series, progress, &mut |_| Ok(()))? {
+            if let Some(why) = self.advance(rig, series, progress, None)? {
                 return Ok(why);
             }
         }
@@ -299,23 +323,32 @@ impl Monotonic {
         Ok(Self { peak: 0.0, peak_k, step: 0, speed, ramp_steps, max_disp, stop, every })
     }
 
-    /// One step (then `servo`); `Some(why)` once the branch has ended.
+    /// One step (then `servo`), or without a servo (`None`) and past the ramp the steps up to
+    /// the next sample, progress report or the end of the strain, where nothing is read in
+    /// between (the same bits as step by step; `World::run` saves a pass a step); `Some(why)`
+    /// once the branch has ended.
     pub(super) fn advance(
         &mut self,
         rig: &mut Rig,
         series: &mut Vec<Sample>,
         progress: &mut dyn FnMut(&Progress),
-        servo: &mut dyn FnMut(&mut Rig) -> Result<()>,
+        servo: Option<Servo<'_>>,
     ) -> Result<Option<&'static str>> {
         if rig.disp >= self.max_disp {
             return Ok(Some("max_strain"));
         }
+        let mut steps = 1;
         if self.step < self.ramp_steps {
             rig.set_speed(self.speed * (self.step + 1) as f64 / self.ramp_steps as f64)?;
+        } else if servo.is_none() {
+            let next = (self.every - self.step % self.every).min(PROGRESS_STEPS - self.step % PROGRESS_STEPS);
+            steps = rig.steps_to_disp(self.max_disp, next);
         }
-        rig.step()?;
-        servo(rig)?;
-        self.step += 1;
+        rig.run(steps)?;
+        if let Some(servo) = servo {
+            servo(rig)?;
+        }
+        self.step += steps;
         let (step, every) = (self.step, self.every);
         let last = rig.disp >= self.max_disp;
         if !step.is_multiple_of(every) && !last {

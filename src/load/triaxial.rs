@@ -265,7 +265,9 @@ impl LoadCase for Triaxial {
                 continue;
             };
             tx.steps += 1;
-            let Some(ended) = branch.advance(rig, &mut tx.series, progress, &mut servo)? else { continue };
+            let Some(ended) = branch.advance(rig, &mut tx.series, progress, Some(&mut servo))? else {
+                continue;
+            };
             let b = moduli(&tx.series[tx.first..], true);
             let at = tx.series[tx.first + b.peak_k];
             tx.stages.push(TriaxialRun {

@@ -164,8 +164,9 @@ fn a_small_pour_stays_inside_settles_with_small_overlaps_and_repeats_exactly() {
     assert!(r.layers >= 2);
     // Again, with checkpoints at 1/3 and 2/3 of the steps: they change nothing, and a run that
     // resumes from the last one ends in the same bits. (Past a third, so that the last one is
-    // at 2/3 whatever the step count, not at the end.)
-    let every = r.steps / 3 + 1;
+    // at 2/3 whatever the step count, not at the end; a multiple of the checks' interval, where
+    // the pour looks at its checkpoints.)
+    let every = (r.steps / 3 / CHECK_EVERY + 1) * CHECK_EVERY;
     let mut kept = InMemory { every, ..Default::default() };
     let b = pack_with(&d, &m, &f, &p, &mut |_| {}, &mut kept).unwrap();
     assert_eq!(a.x_mm, b.x_mm);
