@@ -99,6 +99,20 @@ pub trait NormalLaw: Sync + Send {
     fn name(&self) -> &'static str;
     /// Whether `force` reads `ContactGeom::m_eff` (so that it can be skipped when not).
     fn uses_mass(&self) -> bool;
+    /// The law's numbers where the one-thread pass computes its pairs two at a time
+    /// (`src/dem/lanes.rs`), with the same operations. Default none: one at a time.
+    fn lanes(&self) -> Option<LaneLaw> {
+        None
+    }
+}
+
+/// A law whose pairs the one-thread pass computes in lanes ([`NormalLaw::lanes`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum LaneLaw {
+    /// [`HookeLaw`]: k_n (N/mm) and c_n (g/ms).
+    Hooke([f64; 2]),
+    /// [`VolumeLaw`]: γ⊥ (1/ms) and ζ⊥.
+    Volume([f64; 2]),
 }
 
 /// The paper's volume law (eq 20): f⊥ = (k/d)(V_rel − κ)V_min − c⊥ v⊥, with V_rel the
@@ -197,6 +211,10 @@ impl NormalLaw for VolumeLaw {
         "volume"
     }
 
+    fn lanes(&self) -> Option<LaneLaw> {
+        Some(LaneLaw::Volume([self.gamma_n_per_ms, self.zeta_n]))
+    }
+
     fn uses_mass(&self) -> bool {
         self.gamma_n_per_ms != 0.0 || self.zeta_n != 0.0
     }
@@ -224,6 +242,10 @@ impl NormalLaw for HookeLaw {
 
     fn name(&self) -> &'static str {
         "hooke"
+    }
+
+    fn lanes(&self) -> Option<LaneLaw> {
+        Some(LaneLaw::Hooke([self.kn_n_per_mm, self.cn_g_per_ms]))
     }
 
     fn uses_mass(&self) -> bool {

@@ -219,16 +219,19 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 /// between steps unless `fresh_bonds` (the law set again before every run, so that they are
 /// always recomputed); otherwise the spring-only Hooke law (fixed at compile time).
 fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
-    dense_state_with(threads, batch, volume, false, false)
+    dense_state_with(threads, batch, volume, false, false, false)
 }
 
-/// [`dense_state`], `prefetch`: with the partners' positions prefetched (as in large worlds).
+/// [`dense_state`], `prefetch`: with the partners' positions prefetched (as in large worlds);
+/// `viscous` (with `volume`): a tangential law without a spring (viscous damping with its
+/// Coulomb limit) and bonds (κ > 0) on every contact that forms.
 fn dense_state_with(
     threads: &[usize],
     batch: u64,
     volume: bool,
     fresh_bonds: bool,
     prefetch: bool,
+    viscous: bool,
 ) -> (Vec<u64>, u64, Vec<Vec3>) {
     let pools: Vec<_> =
         threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
@@ -248,15 +251,20 @@ fn dense_state_with(
             let low: Vec<bool> = bodies.iter().map(|b| b.x[2] < 4.9).collect();
             let law =
                 VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, zeta_n: 0.05, kappa_bond: 1e-3 };
+            let spring = if viscous { 0.0 } else { 1.0 };
             let tang = Tangential {
-                kt_n_per_mm: 1.0,
+                kt_n_per_mm: spring,
                 mu: 0.4,
                 gamma_t_per_ms: 0.1,
                 gamma_rel_per_ms: 0.05,
-                kt_ratio: 0.1,
+                kt_ratio: 0.1 * spring,
                 zeta_t: 0.05,
             };
-            let mut w = World::new(bodies, &walls, law, tang, params(1.5e-3, [0.0, 0.0, -9.81e-3])).unwrap();
+            let p = WorldParams {
+                kappa_new: if viscous { 1e-4 } else { 0.0 },
+                ..params(1.5e-3, [0.0, 0.0, -9.81e-3])
+            };
+            let mut w = World::new(bodies, &walls, law, tang, p).unwrap();
             if prefetch {
                 w.set_prefetch_from(0);
             }
@@ -298,14 +306,23 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
     }
     // The bond terms kept between steps are the numbers the kernel computes.
     let kept = dense_state(&[1], 1, true);
-    assert_eq!(kept, dense_state_with(&[1], 1, true, true, false), "bond terms recomputed every step");
-    assert_eq!(kept, dense_state_with(&[2], 1, true, true, false), "recomputed every step on 2 threads");
+    assert_eq!(kept, dense_state_with(&[1], 1, true, true, false, false), "bond terms recomputed every step");
+    assert_eq!(
+        kept,
+        dense_state_with(&[2], 1, true, true, false, false),
+        "recomputed every step on 2 threads"
+    );
     // Prefetching the partners (large worlds) changes no bit, on either force pass.
     for volume in [false, true] {
         let one = dense_state(&[1], 1, volume);
-        assert_eq!(one, dense_state_with(&[1], 1000, volume, false, true), "prefetched, 1 thread");
-        assert_eq!(one, dense_state_with(&[2], 1000, volume, false, true), "prefetched, 2 threads");
+        assert_eq!(one, dense_state_with(&[1], 1000, volume, false, true, false), "prefetched, 1 thread");
+        assert_eq!(one, dense_state_with(&[2], 1000, volume, false, true, false), "prefetched, 2 threads");
     }
+    // The one-thread pass takes two pairs at a time (src/dem/lanes.rs), the parallel one one at a
+    // time: also without a spring, and with bonds whose cohesion lifts the Coulomb limit.
+    let viscous = dense_state_with(&[1], 1, true, false, false, true);
+    assert_ne!(viscous, dense_state(&[1], 1, true), "the viscous law must differ from the spring's");
+    assert_eq!(viscous, dense_state_with(&[2], 1, true, false, false, true), "viscous and bonded, 2 threads");
 }
 
 #[test]

@@ -8,6 +8,7 @@ use crate::Result;
 use crate::dem::contact::{
     Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
 };
+use crate::dem::lanes::{Lane, Rows};
 use crate::dem::law::{ContactGeom, NormalLaw, Tangential};
 use crate::dem::slices::{refill, split_blocks};
 use crate::dem::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
@@ -146,6 +147,7 @@ impl<L: NormalLaw> World<L> {
         let mut broken = 0;
         let ahead = xr.len() >= self.prefetch_from;
         let first = rows_of.start;
+        let lanes = Lane::choose(law, tang, terms.is_some(), dt);
         for i in rows_of {
             if ahead {
                 prefetch_ahead(list, xr, first, i);
@@ -156,6 +158,17 @@ impl<L: NormalLaw> World<L> {
                 rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
             broken += end_contacts(ended, None, hist, kappa, kappa_new);
             let [mut fi, mut ti] = acc[i];
+            // With a lane kernel, every pair goes through it; else one at a time below.
+            if let Some(kernel) = &lanes {
+                let mut rows = Rows { partner: &list.partner, xr, vw, hist, kappa, kappa_new, terms, acc };
+                let mut f = [fi, ti];
+                match kernel {
+                    Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut f),
+                    Lane::Volume(k) => rows.row(k, i, hits, dist, &mut f),
+                }
+                acc[i] = [f[0], scale(f[1], -xr[i][3])];
+                continue;
+            }
             for (&s, &dist) in hits.iter().zip(dist) {
                 let s = s as usize;
                 let j = list.partner[s] as usize;

@@ -1,0 +1,517 @@
+//! Two contacts at once: the numbers of the contact kernel in lanes (SSE2's two f64 of one
+//! register on x86-64), each lane the same IEEE operations as the scalar kernel.
+
+use std::f64::consts::PI;
+use std::ops::{Add, Div, Mul, Sub};
+
+use super::contact::{Kept, Modes, Runtime, SpringOnly};
+use super::law::{LaneLaw, NormalLaw, Tangential};
+use super::vec3::Vec3;
+
+/// A number or a set of lanes of numbers, with the operations of the contact kernel.
+pub(crate) trait Real:
+    Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
+{
+    /// Per-lane truth values.
+    type Mask: Copy;
+    /// Lanes: 1 for a number.
+    const LANES: usize;
+    /// Lane l from `f(l)`.
+    fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
+    /// Lane l.
+    fn get(self, l: usize) -> f64;
+    fn splat(x: f64) -> Self;
+    fn sqrt(self) -> Self;
+    fn abs(self) -> Self;
+    /// self > other, per lane (false for NaN); `ge`, `le` and `eq` likewise.
+    fn gt(self, other: Self) -> Self::Mask;
+    fn ge(self, other: Self) -> Self::Mask;
+    fn le(self, other: Self) -> Self::Mask;
+    fn eq(self, other: Self) -> Self::Mask;
+    /// `m ? a : b`, per lane.
+    fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// Whether any lane is true.
+    fn any(m: Self::Mask) -> bool;
+}
+
+impl Real for f64 {
+    type Mask = bool;
+    const LANES: usize = 1;
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        f(0)
+    }
+    #[inline(always)]
+    fn get(self, _: usize) -> f64 {
+        self
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        x
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        f64::sqrt(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> bool {
+        self > other
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> bool {
+        self >= other
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> bool {
+        self <= other
+    }
+    #[inline(always)]
+    fn eq(self, other: Self) -> bool {
+        self == other
+    }
+    #[inline(always)]
+    fn select(m: bool, a: Self, b: Self) -> Self {
+        if m { a } else { b }
+    }
+    #[inline(always)]
+    fn any(m: bool) -> bool {
+        m
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+pub(crate) use safe_arch::m128d as F2;
+
+#[cfg(target_arch = "x86_64")]
+impl Real for F2 {
+    type Mask = F2;
+    const LANES: usize = 2;
+    #[inline(always)]
+    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
+        F2::from_array([f(0), f(1)])
+    }
+    #[inline(always)]
+    fn get(self, l: usize) -> f64 {
+        self.to_array()[l]
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        safe_arch::set_splat_m128d(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        safe_arch::sqrt_m128d(self)
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        safe_arch::bitandnot_m128d(safe_arch::set_splat_m128d(-0.0), self)
+    }
+    #[inline(always)]
+    fn gt(self, other: Self) -> F2 {
+        safe_arch::cmp_gt_mask_m128d(self, other)
+    }
+    #[inline(always)]
+    fn ge(self, other: Self) -> F2 {
+        safe_arch::cmp_ge_mask_m128d(self, other)
+    }
+    #[inline(always)]
+    fn le(self, other: Self) -> F2 {
+        safe_arch::cmp_le_mask_m128d(self, other)
+    }
+    #[inline(always)]
+    fn eq(self, other: Self) -> F2 {
+        safe_arch::cmp_eq_mask_m128d(self, other)
+    }
+    #[inline(always)]
+    fn select(m: F2, a: Self, b: Self) -> Self {
+        safe_arch::bitand_m128d(m, a) | safe_arch::bitandnot_m128d(m, b)
+    }
+    #[inline(always)]
+    fn any(m: F2) -> bool {
+        safe_arch::move_mask_m128d(m) != 0
+    }
+}
+
+/// A 3-vector of lanes.
+pub(crate) type V<R> = [R; 3];
+
+#[inline(always)]
+pub(crate) fn add<R: Real>(a: V<R>, b: V<R>) -> V<R> {
+    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+}
+#[inline(always)]
+pub(crate) fn sub<R: Real>(a: V<R>, b: V<R>) -> V<R> {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+#[inline(always)]
+pub(crate) fn scale<R: Real>(a: V<R>, s: R) -> V<R> {
+    [a[0] * s, a[1] * s, a[2] * s]
+}
+#[inline(always)]
+pub(crate) fn dot<R: Real>(a: V<R>, b: V<R>) -> R {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+#[inline(always)]
+pub(crate) fn cross<R: Real>(a: V<R>, b: V<R>) -> V<R> {
+    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+}
+
+/// What a pair kernel reads of one listed pair, in lanes: the row owner's centre and radius,
+/// velocity and angular velocity (the same in every lane), the partner's, the centre distance
+/// D and 1/D, the pair's κ and its kept terms ([`Kept`]: k_b, 2√(k_b m_eff), m_eff, the radii
+/// terms; zero where the kernel reads none).
+#[derive(Clone, Copy)]
+pub(crate) struct PairIn<R> {
+    pub(crate) xi: [R; 4],
+    pub(crate) vi: V<R>,
+    pub(crate) wi: V<R>,
+    pub(crate) xj: [R; 4],
+    pub(crate) vj: V<R>,
+    pub(crate) wj: V<R>,
+    pub(crate) dist: R,
+    pub(crate) inv_dist: R,
+    pub(crate) kappa: R,
+    pub(crate) kept: [R; 6],
+}
+
+/// A contact law on lanes: the force on the row owner and n × F of each lane's pair, with the
+/// same operations as `contact::pair_kernel` for the laws it stands for; updates the springs.
+pub(crate) trait LaneKernel {
+    /// Whether it reads κ and the kept terms.
+    const BONDED: bool;
+    /// Whether the pairs have a tangential spring (else `spring` is not read).
+    fn spring(&self) -> bool;
+    fn pair<R: Real>(&self, p: &PairIn<R>, spring: &mut V<R>) -> (V<R>, V<R>);
+}
+
+/// The geometry every kernel starts from: the normal n, v_i − v_j, the overlap h, v⊥ and the
+/// spin term r_i ω_i + r_j ω_j.
+#[inline(always)]
+fn geometry<R: Real>(p: &PairIn<R>) -> (V<R>, V<R>, R, R, V<R>) {
+    let (pi, pj) = (p.xi, p.xj);
+    let d = [pi[0] - pj[0], pi[1] - pj[1], pi[2] - pj[2]];
+    let cut = pi[3] + pj[3];
+    let n = scale(d, p.inv_dist);
+    let vrel = sub(p.vi, p.vj);
+    let h = cut - p.dist;
+    let vn = dot(vrel, n);
+    let spin = add(scale(p.wi, pi[3]), scale(p.wj, pj[3]));
+    (n, vrel, h, vn, spin)
+}
+
+/// The tangential spring with its Coulomb limit μ|f⊥ + c| (`limit`), stiffness `kt` and damping
+/// coefficient `damping`: the spring's new extension and the force (see
+/// `contact::contact_force`).
+#[inline(always)]
+fn coulomb_spring<R: Real>(
+    n: V<R>,
+    vt: V<R>,
+    xi: V<R>,
+    kt: R,
+    damping: R,
+    limit: R,
+    dt: f64,
+) -> (V<R>, V<R>) {
+    let mut s = sub(xi, scale(n, dot(xi, n)));
+    s = add(s, scale(vt, R::splat(dt)));
+    let damp = scale(vt, damping);
+    let mut ft = scale(add(scale(s, kt), damp), R::splat(-1.0));
+    let ft2 = dot(ft, ft);
+    let slip = ft2.gt(limit * limit);
+    if R::any(slip) {
+        let k = limit / ft2.sqrt();
+        let ft_l = scale(ft, k);
+        let s_l = scale(add(ft_l, damp), R::splat(-1.0) / kt);
+        for c in 0..3 {
+            ft[c] = R::select(slip, ft_l[c], ft[c]);
+            s[c] = R::select(slip, s_l[c], s[c]);
+        }
+    }
+    (s, ft)
+}
+
+/// The Hooke law with a Coulomb-limited tangential spring and no other damping (`SpringOnly`,
+/// the law of comparisons with other DEM codes): k_n, c_n, k_t, the tangential damping
+/// coefficient (0 here, kept for the same operations), μ and Δt.
+pub(crate) struct HookeSpring(pub(crate) [f64; 6]);
+
+impl LaneKernel for HookeSpring {
+    const BONDED: bool = false;
+    fn spring(&self) -> bool {
+        true
+    }
+    #[inline(always)]
+    fn pair<R: Real>(&self, p: &PairIn<R>, xi: &mut V<R>) -> (V<R>, V<R>) {
+        let [kn, cn, kt, damping, mu, dt] = self.0;
+        let (n, vrel, h, vn, spin) = geometry(p);
+        let x = R::splat(kn) * h - R::splat(cn) * vn;
+        let zero = R::splat(0.0);
+        let f_n = R::select(x.gt(zero), x, zero);
+        let vc = sub(vrel, cross(spin, n));
+        let vt = sub(vc, scale(n, dot(vc, n)));
+        let limit = R::splat(mu) * (f_n + zero).abs();
+        let (s, ft) = coulomb_spring(n, vt, *xi, R::splat(kt), R::splat(damping), limit, dt);
+        *xi = s;
+        let force = add(scale(n, f_n), ft);
+        (force, cross(n, force))
+    }
+}
+
+/// The paper's volume law with the listed pairs' kept terms and the tangential law's terms as
+/// they are set at run time (`contact::Runtime`): γ⊥, ζ⊥, the tangential law, which of its terms
+/// act (spring, viscous, relative) and Δt.
+pub(crate) struct VolumeKept {
+    pub(crate) gamma_n: f64,
+    pub(crate) zeta_n: f64,
+    pub(crate) tang: Tangential,
+    pub(crate) modes: [bool; 3],
+    pub(crate) dt: f64,
+}
+
+impl LaneKernel for VolumeKept {
+    const BONDED: bool = true;
+    fn spring(&self) -> bool {
+        self.modes[0]
+    }
+    #[inline(always)]
+    fn pair<R: Real>(&self, p: &PairIn<R>, xi: &mut V<R>) -> (V<R>, V<R>) {
+        let (t, [spring, viscous, relative]) = (&self.tang, self.modes);
+        let (n, vrel, h, vn, spin) = geometry(p);
+        let [kb, c_crit, m_eff, k_over_d, kd_v_min, kdc_v_min] = p.kept;
+        let v_c = lens_volume(p.xi[3], p.xj[3], h, p.dist, p.inv_dist);
+        let c = R::splat(self.gamma_n) * m_eff + R::splat(self.zeta_n) * c_crit;
+        let f_n = k_over_d * v_c - p.kappa * kd_v_min - c * vn;
+        let zero = R::splat(0.0);
+        let cohesion = R::select(p.kappa.eq(zero), zero, p.kappa * kdc_v_min);
+        let mut force = scale(n, f_n);
+        let vc = sub(vrel, cross(spin, n));
+        let vt = sub(vc, scale(n, dot(vc, n)));
+        let damping = R::splat(t.gamma_t_per_ms) * m_eff + R::splat(t.zeta_t) * c_crit;
+        let limit = R::splat(t.mu) * (f_n + cohesion).abs();
+        if spring {
+            let kt = R::splat(t.kt_n_per_mm) + R::splat(t.kt_ratio) * kb;
+            let (s, ft) = coulomb_spring(n, vt, *xi, kt, damping, limit, self.dt);
+            *xi = s;
+            force = add(force, ft);
+        } else if viscous {
+            let mut ft = scale(vt, damping * R::splat(-1.0));
+            let ft2 = dot(ft, ft);
+            let slip = ft2.gt(limit * limit);
+            if t.mu > 0.0 && R::any(slip) {
+                let ft_l = scale(ft, limit / ft2.sqrt());
+                for c in 0..3 {
+                    ft[c] = R::select(slip, ft_l[c], ft[c]);
+                }
+            }
+            force = add(force, ft);
+        }
+        if relative {
+            force = sub(force, scale(vrel, R::splat(t.gamma_rel_per_ms) * m_eff));
+        }
+        (force, cross(n, force))
+    }
+}
+
+/// The lens volume of two spheres of radii `r1`, `r2` at distance `dist` (overlap `h` =
+/// r1 + r2 − D, 1/D `inv_dist`), the operations of `geometry::lens_volume_inv`: 0 apart, the
+/// smaller sphere's volume when engulfed.
+#[inline(always)]
+fn lens_volume<R: Real>(r1: R, r2: R, h: R, dist: R, inv_dist: R) -> R {
+    let first = r1.le(r2);
+    let (r, big) = (R::select(first, r1, r2), R::select(first, r2, r1));
+    let diff = r1 - r2;
+    let sum = dist * dist + R::splat(2.0) * dist * (r1 + r2) - R::splat(3.0) * diff * diff;
+    let mut v = R::splat(PI / 12.0) * h * h * sum * inv_dist;
+    let engulfed = dist.le(big - r);
+    if R::any(engulfed) {
+        v = R::select(engulfed, R::splat(4.0 / 3.0 * PI) * r * r * r, v);
+    }
+    let apart = dist.ge(r1 + r2);
+    if R::any(apart) {
+        v = R::select(apart, R::splat(0.0), v);
+    }
+    v
+}
+
+/// The lane kernel of the one-thread pass, where the laws have one (`src/dem/lanes.rs`).
+pub(crate) enum Lane {
+    Hooke(HookeSpring),
+    Volume(VolumeKept),
+}
+
+impl Lane {
+    /// The kernel for these laws (`kept`: whether the pairs' terms are kept this step), if any:
+    /// the Hooke law with a spring and no other tangential damping, or the volume law with its
+    /// kept terms.
+    pub(crate) fn choose<L: NormalLaw>(law: &L, tang: &Tangential, kept: bool, dt: f64) -> Option<Self> {
+        match law.lanes()? {
+            LaneLaw::Hooke([kn, cn]) if SpringOnly::matches(law, tang) => {
+                // The kernel's tangential terms of a law without a bond scale (k_b = m_eff = 0).
+                let damping = tang.gamma_t_per_ms * 0.0 + tang.zeta_t * 0.0;
+                Some(Lane::Hooke(HookeSpring([kn, cn, tang.kt(0.0), damping, tang.mu, dt])))
+            }
+            LaneLaw::Volume([gamma_n, zeta_n]) if kept => Some(Lane::Volume(VolumeKept {
+                gamma_n,
+                zeta_n,
+                tang: *tang,
+                modes: [Runtime::spring(tang), Runtime::viscous(tang), Runtime::relative(tang)],
+                dt,
+            })),
+            _ => None,
+        }
+    }
+}
+
+/// The arrays a row of the one-thread pass reads and writes (see `World::pair_rows_serial`).
+pub(crate) struct Rows<'a> {
+    pub(crate) partner: &'a [u32],
+    pub(crate) xr: &'a [[f64; 4]],
+    pub(crate) vw: &'a [[Vec3; 2]],
+    pub(crate) hist: &'a mut [Vec3],
+    pub(crate) kappa: &'a [f64],
+    pub(crate) kappa_new: f64,
+    pub(crate) terms: Option<&'a [Kept]>,
+    pub(crate) acc: &'a mut [[Vec3; 2]],
+}
+
+impl Rows<'_> {
+    /// The touching pairs `hits` (slots, with their [D, 1/D] `dist`) of row `i`, two at a time
+    /// where the target has lanes: each pair's force is subtracted from its partner's sum and
+    /// added to `fi` (n × F to both torques' sums), pair after pair in the order of `hits`, as
+    /// the scalar pass does.
+    #[inline(always)]
+    pub(crate) fn row<K: LaneKernel>(
+        &mut self,
+        k: &K,
+        i: usize,
+        hits: &[u32],
+        dist: &[[f64; 2]],
+        f: &mut [Vec3; 2],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        let (hits, dist) = self.pairs::<F2, K>(k, i, hits, dist, f);
+        self.pairs::<f64, K>(k, i, hits, dist, f);
+    }
+
+    /// [`Rows::row`] in chunks of `R::LANES` pairs; returns the pairs left over.
+    #[inline(always)]
+    fn pairs<'h, R: Real, K: LaneKernel>(
+        &mut self,
+        k: &K,
+        i: usize,
+        hits: &'h [u32],
+        dist: &'h [[f64; 2]],
+        [fi, ti]: &mut [Vec3; 2],
+    ) -> (&'h [u32], &'h [[f64; 2]]) {
+        let (xr, vw, partner) = (self.xr, self.vw, self.partner);
+        let (x, [v, w]) = (xr[i], vw[i]);
+        let xi = [R::splat(x[0]), R::splat(x[1]), R::splat(x[2]), R::splat(x[3])];
+        let (vi, wi) = (v3(|_| v), v3(|_| w));
+        let spring = k.spring();
+        let mut hs = hits.chunks_exact(R::LANES);
+        let mut ds = dist.chunks_exact(R::LANES);
+        for (h, d) in (&mut hs).zip(&mut ds) {
+            let slot = |l: usize| h[l] as usize;
+            let j = |l: usize| partner[slot(l)] as usize;
+            let (mut kappa, mut kept) = (R::splat(0.0), [R::splat(0.0); 6]);
+            if K::BONDED {
+                kappa =
+                    R::from_fn(|l| if self.kappa.is_empty() { self.kappa_new } else { self.kappa[slot(l)] });
+                if let Some(t) = self.terms {
+                    let e = |l: usize| &t[slot(l)];
+                    kept = [
+                        R::from_fn(|l| e(l).kb),
+                        R::from_fn(|l| e(l).c_crit),
+                        R::from_fn(|l| e(l).m_eff),
+                        R::from_fn(|l| e(l).radii[0]),
+                        R::from_fn(|l| e(l).radii[1]),
+                        R::from_fn(|l| e(l).radii[2]),
+                    ];
+                }
+            }
+            let p = PairIn {
+                xi,
+                vi,
+                wi,
+                xj: [
+                    R::from_fn(|l| xr[j(l)][0]),
+                    R::from_fn(|l| xr[j(l)][1]),
+                    R::from_fn(|l| xr[j(l)][2]),
+                    R::from_fn(|l| xr[j(l)][3]),
+                ],
+                vj: v3(|l| vw[j(l)][0]),
+                wj: v3(|l| vw[j(l)][1]),
+                dist: R::from_fn(|l| d[l][0]),
+                inv_dist: R::from_fn(|l| d[l][1]),
+                kappa,
+                kept,
+            };
+            let hist = &*self.hist;
+            let mut s = if spring { v3(|l| hist[slot(l)]) } else { [R::splat(0.0); 3] };
+            let (f, nxf) = k.pair(&p, &mut s);
+            for l in 0..R::LANES {
+                if spring {
+                    self.hist[slot(l)] = lane(s, l);
+                }
+                let (f, nxf) = (lane(f, l), lane(nxf, l));
+                let a = &mut self.acc[j(l)];
+                *a = [crate::dem::vec3::sub(a[0], f), crate::dem::vec3::add(a[1], nxf)];
+                *fi = crate::dem::vec3::add(*fi, f);
+                *ti = crate::dem::vec3::add(*ti, nxf);
+            }
+        }
+        (hs.remainder(), ds.remainder())
+    }
+}
+
+/// The lanes of 3-vectors `f(l)`.
+#[inline(always)]
+fn v3<R: Real>(f: impl Fn(usize) -> Vec3) -> V<R> {
+    [R::from_fn(|l| f(l)[0]), R::from_fn(|l| f(l)[1]), R::from_fn(|l| f(l)[2])]
+}
+
+/// Lane `l` of `v`.
+#[inline(always)]
+fn lane<R: Real>(v: V<R>, l: usize) -> Vec3 {
+    [v[0].get(l), v[1].get(l), v[2].get(l)]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::lens_volume_inv;
+
+    /// The lens volume on lanes and on numbers gives the bits of `geometry::lens_volume_inv`,
+    /// also where the spheres are apart, just touching or one engulfs the other.
+    #[test]
+    fn the_lens_volume_in_lanes_is_the_scalar_one_bit_for_bit() {
+        let mut rng = crate::rng::Stream::new(7, "lanes");
+        let mut cases: Vec<[f64; 3]> =
+            vec![[1.0, 2.0, 3.0], [1.0, 2.0, 0.5], [2.0, 1.0, 1.0], [1.0, 1.0, 0.0001]];
+        for _ in 0..2000 {
+            let (r1, r2) = (0.5 + 4.0 * rng.uniform_open(), 0.5 + 4.0 * rng.uniform_open());
+            cases.push([r1, r2, (r1 + r2) * (0.05 + 1.0 * rng.uniform_open())]);
+        }
+        let mut kinds = [0; 3];
+        let scalar = |[r1, r2, d]: [f64; 3]| lens_volume(r1, r2, r1 + r2 - d, d, 1.0 / d);
+        for c in &cases {
+            let want = lens_volume_inv(c[0], c[1], c[2], 1.0 / c[2]);
+            kinds[usize::from(c[2] >= c[0] + c[1]) + 2 * usize::from(c[2] <= (c[0] - c[1]).abs())] += 1;
+            assert_eq!(scalar(*c).to_bits(), want.to_bits(), "{c:?}");
+        }
+        assert!(kinds.iter().all(|&k| k > 0), "apart, overlapping and engulfed cases: {kinds:?}");
+        #[cfg(target_arch = "x86_64")]
+        for p in cases.chunks_exact(2) {
+            let two = |k: usize| F2::from_array([p[0][k], p[1][k]]);
+            let (r1, r2, d) = (two(0), two(1), two(2));
+            let v = lens_volume(r1, r2, r1 + r2 - d, d, F2::splat(1.0) / d);
+            for (l, c) in p.iter().enumerate() {
+                assert_eq!(v.get(l).to_bits(), scalar(*c).to_bits(), "{c:?}");
+            }
+        }
+    }
+}
