@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 use std::ops::{Add, Div, Mul, Sub};
 
-use super::contact::{Kept, Modes, Runtime, SpringOnly};
+use super::contact::{Kept, Modes, Runtime, Slot, SpringOnly};
 use super::law::{LaneLaw, NormalLaw, Tangential};
 use super::vec3::Vec3;
 
@@ -366,7 +366,42 @@ impl Lane {
     }
 }
 
-/// The arrays a row of the one-thread pass reads and writes (see `World::pair_rows_serial`).
+/// Where a row's pair outputs go, pair after pair in the order of the row.
+pub(crate) trait PairOut {
+    /// The force `f` on the row owner and n × F `nxf` of the pair in `slot` with partner `j`.
+    fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3);
+}
+
+/// The one-thread pass's sums (`World::pair_rows_serial`): each pair's force is subtracted from
+/// its partner's sum in `acc` and added to the row owner's `[F, Σ n × F]`, n × F to both
+/// torques' sums, as the scalar pass does.
+pub(crate) struct SumInto<'a> {
+    pub(crate) acc: &'a mut [[Vec3; 2]],
+    pub(crate) owner: [Vec3; 2],
+}
+
+impl PairOut for SumInto<'_> {
+    #[inline(always)]
+    fn pair(&mut self, _: usize, j: usize, f: Vec3, nxf: Vec3) {
+        use crate::dem::vec3::{add, sub};
+        let a = &mut self.acc[j];
+        *a = [sub(a[0], f), add(a[1], nxf)];
+        self.owner = [add(self.owner[0], f), add(self.owner[1], nxf)];
+    }
+}
+
+/// The parallel pass's slots (`World::pair_forces_parallel`), which its gather sums.
+pub(crate) struct IntoSlots<'a>(pub(crate) &'a mut [Slot]);
+
+impl PairOut for IntoSlots<'_> {
+    #[inline(always)]
+    fn pair(&mut self, slot: usize, _: usize, f: Vec3, nxf: Vec3) {
+        self.0[slot] = Slot { f, nxf };
+    }
+}
+
+/// The arrays a row of a pair pass reads and writes (see `World::pair_rows_serial`): the
+/// partners, springs, κ and kept terms by slot (numbered from the start of the slices).
 pub(crate) struct Rows<'a> {
     pub(crate) partner: &'a [u32],
     pub(crate) xr: &'a [[f64; 4]],
@@ -375,37 +410,34 @@ pub(crate) struct Rows<'a> {
     pub(crate) kappa: &'a [f64],
     pub(crate) kappa_new: f64,
     pub(crate) terms: Option<&'a [Kept]>,
-    pub(crate) acc: &'a mut [[Vec3; 2]],
 }
 
 impl Rows<'_> {
     /// The touching pairs `hits` (slots, with their [D, 1/D] `dist`) of row `i`, two at a time
-    /// where the target has lanes: each pair's force is subtracted from its partner's sum and
-    /// added to `fi` (n × F to both torques' sums), pair after pair in the order of `hits`, as
-    /// the scalar pass does.
+    /// where the target has lanes, their outputs to `out` pair after pair in the order of `hits`.
     #[inline(always)]
-    pub(crate) fn row<K: LaneKernel>(
+    pub(crate) fn row<K: LaneKernel, O: PairOut>(
         &mut self,
         k: &K,
         i: usize,
         hits: &[u32],
         dist: &[[f64; 2]],
-        f: &mut [Vec3; 2],
+        out: &mut O,
     ) {
         #[cfg(target_arch = "x86_64")]
-        let (hits, dist) = self.pairs::<F2, K>(k, i, hits, dist, f);
-        self.pairs::<f64, K>(k, i, hits, dist, f);
+        let (hits, dist) = self.pairs::<F2, K, O>(k, i, hits, dist, out);
+        self.pairs::<f64, K, O>(k, i, hits, dist, out);
     }
 
     /// [`Rows::row`] in chunks of `R::LANES` pairs; returns the pairs left over.
     #[inline(always)]
-    fn pairs<'h, R: Real, K: LaneKernel>(
+    fn pairs<'h, R: Real, K: LaneKernel, O: PairOut>(
         &mut self,
         k: &K,
         i: usize,
         hits: &'h [u32],
         dist: &'h [[f64; 2]],
-        [fi, ti]: &mut [Vec3; 2],
+        out: &mut O,
     ) -> (&'h [u32], &'h [[f64; 2]]) {
         let (xr, vw, partner) = (self.xr, self.vw, self.partner);
         let (x, [v, w]) = (xr[i], vw[i]);
@@ -457,11 +489,7 @@ impl Rows<'_> {
                 if spring {
                     self.hist[slot(l)] = lane(s, l);
                 }
-                let (f, nxf) = (lane(f, l), lane(nxf, l));
-                let a = &mut self.acc[j(l)];
-                *a = [crate::dem::vec3::sub(a[0], f), crate::dem::vec3::add(a[1], nxf)];
-                *fi = crate::dem::vec3::add(*fi, f);
-                *ti = crate::dem::vec3::add(*ti, nxf);
+                out.pair(slot(l), j(l), lane(f, l), lane(nxf, l));
             }
         }
         (hs.remainder(), ds.remainder())
@@ -481,37 +509,4 @@ fn lane<R: Real>(v: V<R>, l: usize) -> Vec3 {
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::lens_volume_inv;
-
-    /// The lens volume on lanes and on numbers gives the bits of `geometry::lens_volume_inv`,
-    /// also where the spheres are apart, just touching or one engulfs the other.
-    #[test]
-    fn the_lens_volume_in_lanes_is_the_scalar_one_bit_for_bit() {
-        let mut rng = crate::rng::Stream::new(7, "lanes");
-        let mut cases: Vec<[f64; 3]> =
-            vec![[1.0, 2.0, 3.0], [1.0, 2.0, 0.5], [2.0, 1.0, 1.0], [1.0, 1.0, 0.0001]];
-        for _ in 0..2000 {
-            let (r1, r2) = (0.5 + 4.0 * rng.uniform_open(), 0.5 + 4.0 * rng.uniform_open());
-            cases.push([r1, r2, (r1 + r2) * (0.05 + 1.0 * rng.uniform_open())]);
-        }
-        let mut kinds = [0; 3];
-        let scalar = |[r1, r2, d]: [f64; 3]| lens_volume(r1, r2, r1 + r2 - d, d, 1.0 / d);
-        for c in &cases {
-            let want = lens_volume_inv(c[0], c[1], c[2], 1.0 / c[2]);
-            kinds[usize::from(c[2] >= c[0] + c[1]) + 2 * usize::from(c[2] <= (c[0] - c[1]).abs())] += 1;
-            assert_eq!(scalar(*c).to_bits(), want.to_bits(), "{c:?}");
-        }
-        assert!(kinds.iter().all(|&k| k > 0), "apart, overlapping and engulfed cases: {kinds:?}");
-        #[cfg(target_arch = "x86_64")]
-        for p in cases.chunks_exact(2) {
-            let two = |k: usize| F2::from_array([p[0][k], p[1][k]]);
-            let (r1, r2, d) = (two(0), two(1), two(2));
-            let v = lens_volume(r1, r2, r1 + r2 - d, d, F2::splat(1.0) / d);
-            for (l, c) in p.iter().enumerate() {
-                assert_eq!(v.get(l).to_bits(), scalar(*c).to_bits(), "{c:?}");
-            }
-        }
-    }
-}
+mod tests;

@@ -318,8 +318,10 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
         assert_eq!(one, dense_state_with(&[1], 1000, volume, false, true, false), "prefetched, 1 thread");
         assert_eq!(one, dense_state_with(&[2], 1000, volume, false, true, false), "prefetched, 2 threads");
     }
-    // The one-thread pass takes two pairs at a time (src/dem/lanes.rs), the parallel one one at a
-    // time: also without a spring, and with bonds whose cohesion lifts the Coulomb limit.
+    // Both passes take these laws' pairs two at a time (src/dem/lanes.rs; its tests hold the
+    // lanes to the scalar kernel), the one-thread pass summing them at once, the parallel one
+    // through its slots and gather: also without a spring, and with bonds whose cohesion lifts
+    // the Coulomb limit.
     let viscous = dense_state_with(&[1], 1, true, false, false, true);
     assert_ne!(viscous, dense_state(&[1], 1, true), "the viscous law must differ from the spring's");
     assert_eq!(viscous, dense_state_with(&[2], 1, true, false, false, true), "viscous and bonded, 2 threads");

@@ -8,7 +8,7 @@ use crate::Result;
 use crate::dem::contact::{
     Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
 };
-use crate::dem::lanes::{Lane, Rows};
+use crate::dem::lanes::{IntoSlots, Lane, Rows, SumInto};
 use crate::dem::law::{ContactGeom, NormalLaw, Tangential};
 use crate::dem::slices::{refill, split_blocks};
 use crate::dem::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
@@ -160,13 +160,14 @@ impl<L: NormalLaw> World<L> {
             let [mut fi, mut ti] = acc[i];
             // With a lane kernel, every pair goes through it; else one at a time below.
             if let Some(kernel) = &lanes {
-                let mut rows = Rows { partner: &list.partner, xr, vw, hist, kappa, kappa_new, terms, acc };
-                let mut f = [fi, ti];
+                let mut rows = Rows { partner: &list.partner, xr, vw, hist, kappa, kappa_new, terms };
+                let mut out = SumInto { acc, owner: [fi, ti] };
                 match kernel {
-                    Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut f),
-                    Lane::Volume(k) => rows.row(k, i, hits, dist, &mut f),
+                    Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut out),
+                    Lane::Volume(k) => rows.row(k, i, hits, dist, &mut out),
                 }
-                acc[i] = [f[0], scale(f[1], -xr[i][3])];
+                let [fi, ti] = out.owner;
+                acc[i] = [fi, scale(ti, -xr[i][3])];
                 continue;
             }
             for (&s, &dist) in hits.iter().zip(dist) {
@@ -207,6 +208,7 @@ impl<L: NormalLaw> World<L> {
         let hist_parts = split_blocks(&mut self.hist, &lens);
         let kappa_parts = split_blocks(&mut self.kappa, &lens);
         let kappa_new = self.params.kappa_new;
+        let lanes = Lane::choose(law, tang, terms.is_some(), dt);
         let broken: u64 = blocks
             .into_par_iter()
             .zip(slot_parts)
@@ -228,6 +230,18 @@ impl<L: NormalLaw> World<L> {
                     let (hits, dist, ended) =
                         rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
                     broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
+                    // With a lane kernel, every pair goes through it (slots, springs and κ are
+                    // the block's, numbered from `base`); else one at a time below.
+                    if let Some(kernel) = &lanes {
+                        let (partner, terms) = (&list.partner[base..], terms.map(|t| &t[base..]));
+                        let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new, terms };
+                        let mut out = IntoSlots(slots);
+                        match kernel {
+                            Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut out),
+                            Lane::Volume(k) => rows.row(k, i, hits, dist, &mut out),
+                        }
+                        continue;
+                    }
                     for (&k, &dist) in hits.iter().zip(dist) {
                         let k = k as usize;
                         let j = list.partner[k + base] as usize;
