@@ -337,13 +337,29 @@ fn lens_volume<R: Real>(r1: R, r2: R, h: R, dist: R, inv_dist: R) -> R {
     v
 }
 
-/// The lane kernel of the one-thread pass, where the laws have one (`src/dem/lanes.rs`).
+/// The lane kernel of the pair passes, where the laws have one (`src/dem/lanes.rs`).
 pub(crate) enum Lane {
     Hooke(HookeSpring),
     Volume(VolumeKept),
 }
 
 impl Lane {
+    /// [`Rows::row`] with this kernel: the touching pairs `hits` of row `i`, their outputs to `out`.
+    #[inline(always)]
+    pub(crate) fn row<O: PairOut>(
+        &self,
+        rows: &mut Rows<'_>,
+        i: usize,
+        hits: &[u32],
+        dist: &[[f64; 2]],
+        out: &mut O,
+    ) {
+        match self {
+            Lane::Hooke(k) => rows.row(k, i, hits, dist, out),
+            Lane::Volume(k) => rows.row(k, i, hits, dist, out),
+        }
+    }
+
     /// The kernel for these laws (`kept`: whether the pairs' terms are kept this step), if any:
     /// the Hooke law with a spring and no other tangential damping, or the volume law with its
     /// kept terms.

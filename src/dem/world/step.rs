@@ -162,10 +162,7 @@ impl<L: NormalLaw> World<L> {
             if let Some(kernel) = &lanes {
                 let mut rows = Rows { partner: &list.partner, xr, vw, hist, kappa, kappa_new, terms };
                 let mut out = SumInto { acc, owner: [fi, ti] };
-                match kernel {
-                    Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut out),
-                    Lane::Volume(k) => rows.row(k, i, hits, dist, &mut out),
-                }
+                kernel.row(&mut rows, i, hits, dist, &mut out);
                 let [fi, ti] = out.owner;
                 acc[i] = [fi, scale(ti, -xr[i][3])];
                 continue;
@@ -217,6 +214,8 @@ impl<L: NormalLaw> World<L> {
             .zip(kappa_parts)
             .map(|(((((a, b), slots), touch), hist), kappa)| {
                 let base = list.row_start[a] as usize;
+                // The lanes number slots from the block's start, as its springs and κ are.
+                let (partner, block_terms) = (&list.partner[base..], terms.map(|t| &t[base..]));
                 let mut dummy = [0.0; 3];
                 let mut rows = RowSorter::default();
                 let mut broken = 0;
@@ -230,16 +229,11 @@ impl<L: NormalLaw> World<L> {
                     let (hits, dist, ended) =
                         rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
                     broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
-                    // With a lane kernel, every pair goes through it (slots, springs and κ are
-                    // the block's, numbered from `base`); else one at a time below.
+                    // With a lane kernel, every pair goes through it; else one at a time below.
                     if let Some(kernel) = &lanes {
-                        let (partner, terms) = (&list.partner[base..], terms.map(|t| &t[base..]));
+                        let terms = block_terms;
                         let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new, terms };
-                        let mut out = IntoSlots(slots);
-                        match kernel {
-                            Lane::Hooke(k) => rows.row(k, i, hits, dist, &mut out),
-                            Lane::Volume(k) => rows.row(k, i, hits, dist, &mut out),
-                        }
+                        kernel.row(&mut rows, i, hits, dist, &mut IntoSlots(slots));
                         continue;
                     }
                     for (&k, &dist) in hits.iter().zip(dist) {
