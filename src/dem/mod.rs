@@ -16,5 +16,11 @@ pub use world::{
     Body, ContactState, DT_SAFETY, Diagnostics, Internal, Snapshot, World, WorldParams, stable_dt,
 };
 
+/// The engine's version. Raise it in the commit that changes any bit of what the engine computes
+/// for the same inputs (the commit that moves the tests' pinned ids): the recipes of the stages
+/// that run the engine (pack, cure, load) carry it, so that a store answers a recipe only with an
+/// object the running engine would make (docs/STORE.md, "Recipe key").
+pub const ENGINE_VERSION: u64 = 1;
+
 #[cfg(test)]
 mod tests;

@@ -41,6 +41,7 @@ pub fn store_case(store: &mut Runner, case: &Case) -> Result<Stored> {
 /// The recipe of `case` on the cured specimen `specimen_id` (its full id).
 pub fn load_recipe(specimen_id: &str, case: &Case) -> Recipe {
     Recipe::new("load", 5)
+        .with("engine", RecipeValue::U64(crate::dem::ENGINE_VERSION))
         .with("specimen", RecipeValue::Str(specimen_id.to_string()))
         .with("case", RecipeValue::Str(case_recipe(case).key()))
 }

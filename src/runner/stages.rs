@@ -5,6 +5,7 @@ use super::{Runner, Stored, memo, specimen_meta};
 use crate::Result;
 use crate::aggregate::{self, AggregateParams};
 use crate::cure::{self, CureParams};
+use crate::dem::ENGINE_VERSION;
 use crate::geometry::formwork::Formwork;
 use crate::grading::Within;
 use crate::objects::aggregate::{AggregateMeta, Perturb, aggregate_object, read_particles};
@@ -76,6 +77,7 @@ pub fn store_perturbed(store: &mut Runner, parent_id: &str, pct: f64, seed: u64)
 pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> Recipe {
     let f = RecipeValue::F64;
     Recipe::new("pack", 1)
+        .with("engine", RecipeValue::U64(ENGINE_VERSION))
         .with("aggregate", RecipeValue::Str(aggregate_id.to_string()))
         .with("formwork", RecipeValue::Str(formwork.spec.clone()))
         .with("k_mpa", f(p.k_mpa))
@@ -147,6 +149,7 @@ pub fn cure_recipe(packed_id: &str, p: &CureParams) -> Recipe {
     let f = RecipeValue::F64;
     let ms = |v: Option<f64>| f(v.unwrap_or(f64::NAN));
     Recipe::new("cure", 3)
+        .with("engine", RecipeValue::U64(ENGINE_VERSION))
         .with("packed", RecipeValue::Str(packed_id.to_string()))
         .with("k_mpa", f(p.k_mpa))
         .with("kappa", f(p.kappa))

@@ -130,3 +130,26 @@ fn every_field_of_every_parameter_record_changes_its_recipe_key() {
     }
     assert_eq!(keys.len(), vspec::load::KINDS.len(), "two kinds share a recipe key");
 }
+
+#[test]
+fn the_engine_stages_recipes_carry_the_engines_version() {
+    let engine = |r: vspec::store::canonical::Recipe| r.to_json()["inputs"]["engine"].as_u64();
+    let formwork = Formwork::parse("cube:30").unwrap();
+    let v = Some(vspec::dem::ENGINE_VERSION);
+    assert_eq!(engine(runner::pack_recipe("ab", &formwork, &PackParams::default())), v, "pack");
+    assert_eq!(engine(runner::cure_recipe("ab", &CureParams::default())), v, "cure");
+    let case = Case::parse("kind = \"tension\"\n", std::path::Path::new("case.toml")).unwrap();
+    assert_eq!(engine(runner::load_recipe("ab", &case)), v, "load");
+    // The draw runs no engine: its objects stay valid across engines.
+    let agg = AggregateParams {
+        grading: builtin("B8").unwrap(),
+        cut_mm: 2.0,
+        volume_mm3: 1e4,
+        phi: 0.6,
+        convention: Convention::Total,
+        within: Within::Fuller { q: 0.5 },
+        density_g_per_mm3: 2.65e-3,
+        seed: 1,
+    };
+    assert_eq!(engine(runner::aggregate_recipe(&agg)), None, "aggregate");
+}
