@@ -92,11 +92,10 @@ fn every_field_counts<T: Serialize + DeserializeOwned>(name: &str, record: &T, k
     }
 }
 
-#[test]
-fn every_field_of_every_parameter_record_changes_its_recipe_key() {
-    let grading = builtin("B8").unwrap();
-    let agg = AggregateParams {
-        grading,
+/// A small B8 draw's parameters.
+fn draw() -> AggregateParams {
+    AggregateParams {
+        grading: builtin("B8").unwrap(),
         cut_mm: 2.0,
         volume_mm3: 1e4,
         phi: 0.6,
@@ -104,7 +103,12 @@ fn every_field_of_every_parameter_record_changes_its_recipe_key() {
         within: Within::Fuller { q: 0.5 },
         density_g_per_mm3: 2.65e-3,
         seed: 1,
-    };
+    }
+}
+
+#[test]
+fn every_field_of_every_parameter_record_changes_its_recipe_key() {
+    let agg = draw();
     every_field_counts("aggregate", &agg, |p| runner::aggregate_recipe(p).key());
     let formwork = Formwork::parse("cube:30").unwrap();
     let pack = PackParams::default();
@@ -141,15 +145,5 @@ fn the_engine_stages_recipes_carry_the_engines_version() {
     let case = Case::parse("kind = \"tension\"\n", std::path::Path::new("case.toml")).unwrap();
     assert_eq!(engine(runner::load_recipe("ab", &case)), v, "load");
     // The draw runs no engine: its objects stay valid across engines.
-    let agg = AggregateParams {
-        grading: builtin("B8").unwrap(),
-        cut_mm: 2.0,
-        volume_mm3: 1e4,
-        phi: 0.6,
-        convention: Convention::Total,
-        within: Within::Fuller { q: 0.5 },
-        density_g_per_mm3: 2.65e-3,
-        seed: 1,
-    };
-    assert_eq!(engine(runner::aggregate_recipe(&agg)), None, "aggregate");
+    assert_eq!(engine(runner::aggregate_recipe(&draw())), None, "aggregate");
 }
