@@ -144,10 +144,10 @@ pub struct Shipped {
 /// The shipped calibrations, each found by `vspec calibrate --target NAME` with its defaults
 /// (2026-12-17, on this project's 2-vCPU machine; docs/MATERIALS.md lists what each gives).
 pub const SHIPPED: [Shipped; 4] = [
-    Shipped { name: "C20/25", k_mpa: 117934795.79613678, kappa: 5.957571836981495e-8, mu: 0.4 },
-    Shipped { name: "C30/37", k_mpa: 115195558.21427202, kappa: 7.816935314281546e-8, mu: 0.4 },
-    Shipped { name: "C40/50", k_mpa: 101167933.05670965, kappa: 1.112195573166448e-7, mu: 0.4 },
-    Shipped { name: "C50/60", k_mpa: 87112302.34117705, kappa: 1.6018354079398293e-7, mu: 0.4 },
+    Shipped { name: "C20/25", k_mpa: 121628374.64856178, kappa: 6.085489239183333e-8, mu: 0.4 },
+    Shipped { name: "C30/37", k_mpa: 119254513.79646362, kappa: 7.810690762097299e-8, mu: 0.4 },
+    Shipped { name: "C40/50", k_mpa: 119043370.84299861, kappa: 9.318838954493863e-8, mu: 0.4 },
+    Shipped { name: "C50/60", k_mpa: 124473091.2643876, kappa: 1.0246199455741174e-7, mu: 0.4 },
 ];
 
 /// The shipped calibration of the material `name` (as [`find`] names it), if there is one.

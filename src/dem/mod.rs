@@ -20,7 +20,7 @@ pub use world::{
 /// for the same inputs (the commit that moves the tests' pinned ids): the recipes of the stages
 /// that run the engine (pack, cure, load) carry it, so that a store answers a recipe only with an
 /// object the running engine would make (docs/STORE.md, "Recipe key").
-pub const ENGINE_VERSION: u64 = 1;
+pub const ENGINE_VERSION: u64 = 2;
 
 #[cfg(test)]
 mod tests;

@@ -10,9 +10,12 @@ use crate::dem::walls::Face;
 
 impl<L: NormalLaw> World<L> {
     /// Puts the particles in the order of the Morton (Z-order) code of their cell, ties by id,
-    /// so that neighbours sit close in memory. Returns, for each new index, the old one.
+    /// so that neighbours sit close in memory. The cells are as wide as the smallest sphere:
+    /// cells of the largest one hold dozens of small spheres of a wide grading (some 70 in a B16
+    /// specimen cut at 2 mm), in the order of their ids, and a particle's partners scatter
+    /// over them. Returns, for each new index, the old one.
     pub(super) fn reorder(&mut self) -> Vec<u32> {
-        let cell = 2.0 * self.xr.iter().map(|p| p[3]).fold(0.0, f64::max) + self.params.skin_mm;
+        let cell = 2.0 * self.xr.iter().map(|p| p[3]).fold(f64::INFINITY, f64::min);
         let old = neighbours::morton_order(&self.xr, cell, &self.id);
         permute_in_place(&mut self.xr, &old, 1);
         permute_in_place(&mut self.vw, &old, 1);
