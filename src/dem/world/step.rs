@@ -231,8 +231,7 @@ impl<L: NormalLaw> World<L> {
                     broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
                     // With a lane kernel, every pair goes through it; else one at a time below.
                     if let Some(kernel) = &lanes {
-                        let terms = block_terms;
-                        let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new, terms };
+                        let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new, terms: block_terms };
                         kernel.row(&mut rows, i, hits, dist, &mut IntoSlots(slots));
                         continue;
                     }
