@@ -142,7 +142,8 @@ pub struct Shipped {
 }
 
 /// The shipped calibrations, each found by `vspec calibrate --target NAME` with its defaults
-/// (2026-12-17, on this project's 2-vCPU machine; docs/MATERIALS.md lists what each gives).
+/// (2026-12-22, with `dem::ENGINE_VERSION` 2, on this project's 2-vCPU machine;
+/// docs/MATERIALS.md lists what each gives). A change of the engine's version finds them again.
 pub const SHIPPED: [Shipped; 4] = [
     Shipped { name: "C20/25", k_mpa: 121628374.64856178, kappa: 6.085489239183333e-8, mu: 0.4 },
     Shipped { name: "C30/37", k_mpa: 119254513.79646362, kappa: 7.810690762097299e-8, mu: 0.4 },
