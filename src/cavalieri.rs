@@ -42,7 +42,8 @@ pub struct Specimen {
 impl Specimen {
     /// The statistical error of the fill height from one specimen: φ_slab's standard error
     /// propagated to H = z_c + V_above/(A φ_slab), where only the top m (z_c = H − m) is
-    /// converted with φ_slab, so δH/H = (m/H)·δφ/φ. Checked against replicates (BENCHMARKS.md).
+    /// converted with φ_slab, so δH/H = (m/H)·δφ/φ. Checked against replicates
+    /// (docs/PACKING.md, "Clones over six seeds").
     pub fn height_stat_rel(&self) -> f64 {
         self.phi_slab_stat_rel * self.core_margin_mm / self.fill_height_mm
     }
@@ -119,7 +120,8 @@ pub struct Comparison {
     /// from another's: with replicates of every section √2 × the pooled relative standard
     /// deviation of their heights (`statistical_basis` = `replicates`); otherwise √2 × the
     /// largest [`Specimen::height_stat_rel`], φ_slab's standard error between four sub-slabs
-    /// propagated to the height (`sub-slabs`; BENCHMARKS.md compares it with replicates).
+    /// propagated to the height (`sub-slabs`; docs/PACKING.md, "Clones over six seeds", compares
+    /// it with replicates).
     pub statistical_rel: f64,
     /// `replicates` or `sub-slabs`, see `statistical_rel`.
     pub statistical_basis: &'static str,

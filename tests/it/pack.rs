@@ -105,8 +105,8 @@ fn three_b16_clones_stay_inside_fill_to_one_height_and_repeat_on_any_thread_coun
     assert_eq!(cmp["statistical_basis"], "sub-slabs");
     // The wiring: compare reads each report's φ_slab error and core margin and propagates the
     // error to the height (m/H). Whether that estimate is right is a question for replicates,
-    // which this 756-sphere fixture is too small to answer (BENCHMARKS.md checks it on 18
-    // B16 specimens against six seeds' spread).
+    // which this 756-sphere fixture is too small to answer (docs/PACKING.md, "Clones over six
+    // seeds", checks it on 18 B16 specimens against six seeds' spread).
     let worst = cmp["specimens"]
         .as_array()
         .unwrap()
