@@ -39,6 +39,48 @@ const PINNED: [(&str, &str); 10] = [
     ("splitting", "d139c2d4abdacfc790f7910056488b3dec388a255df8a2f400b189403f2a24e2"),
 ];
 
+/// The pinned state hash of the small pour (`bench pour --n 600 --steps 1500`).
+const POUR_STATE: &str = "a3a6abc735a826dfc11feb0da801d1d03d01b999a2057132631c9bbdf41bd6b0";
+
+/// The engine's pins under each `dem::ENGINE_VERSION`: the SHA-256 of the engine stages' pinned
+/// ids (every [`PINNED`] row but the aggregate's, in order, then [`POUR_STATE`]), each followed
+/// by a newline. A commit that moves these pins raises `ENGINE_VERSION` and appends its row
+/// (docs/ARCHITECTURE.md, "Pinned ids"); a row, once landed, is never edited.
+const ENGINE_PINS: [(u64, &str); 2] = [
+    (1, "643d4759db3057b9531dfa17c49f1a639cb4421e0015a40197f5fe9d47d619d7"),
+    (2, "cf993ab9c83bcd67291338b3a64fae836ea3d4b11cc50a34ba9433545ced6f92"),
+];
+
+#[test]
+fn the_engines_pins_belong_to_its_version() {
+    let text: String = PINNED
+        .iter()
+        .filter(|(stage, _)| *stage != "aggregate")
+        .map(|(_, id)| *id)
+        .chain([POUR_STATE])
+        .map(|id| format!("{id}\n"))
+        .collect();
+    let digest = vspec::digest::sha256_hex(text.as_bytes());
+    let version = vspec::dem::ENGINE_VERSION;
+    let &(last, pinned) = ENGINE_PINS.last().unwrap();
+    assert_eq!(
+        last, version,
+        "ENGINE_PINS ends at version {last}, dem::ENGINE_VERSION is {version}: append its row ({version}, \"{digest}\")"
+    );
+    assert_eq!(
+        digest,
+        pinned,
+        "the engine's pinned bits moved: raise dem::ENGINE_VERSION to {} and append ({}, \"{digest}\") to ENGINE_PINS",
+        version + 1,
+        version + 1
+    );
+    // A version may also be raised without moving these pins (bits that only larger worlds
+    // show); its row then repeats the digest.
+    for (k, w) in ENGINE_PINS.windows(2).enumerate() {
+        assert_eq!(w[1].0, w[0].0 + 1, "ENGINE_PINS row {}: versions go up by one", k + 1);
+    }
+}
+
 #[test]
 fn every_stage_of_a_tiny_recipe_keeps_its_pinned_content_id() {
     let dir = tempdir();
@@ -69,9 +111,6 @@ fn a_small_pour_keeps_its_pinned_state_hash() {
     for threads in ["1", "2"] {
         let v =
             vspec_json(dir.path(), &["bench", "pour", "--n", "600", "--steps", "1500", "--threads", threads]);
-        assert_eq!(
-            v["state_sha256"], "a3a6abc735a826dfc11feb0da801d1d03d01b999a2057132631c9bbdf41bd6b0",
-            "{v}"
-        );
+        assert_eq!(v["state_sha256"], POUR_STATE, "{v}");
     }
 }
