@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Memory per particle of a settled bed of a million spheres (BENCHMARKS.md, "Memory and cost
-# against N"), without pouring a million spheres (about two hours here):
+# Memory per particle of a settled bed of a million spheres (BENCHMARKS.md, "Memory per
+# particle"), without pouring a million spheres (about two hours here):
 #
 #     scripts/bench-memory.sh             # about 8 minutes here
 #

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Cost per particle-step against N on the size-ratio-8 workload, one thread (BENCHMARKS.md,
-# "Memory and cost against N").
+# "Cost per particle-step against N").
 #
 #     scripts/bench-scaling.sh [ROUNDS]        # default 7 rounds; about 5 minutes here
 #
