@@ -95,6 +95,12 @@ pub trait NormalLaw: Sync + Send {
     fn has_bond_scale(&self) -> bool {
         false
     }
+    /// Whether the world keeps each listed pair's terms of its radii and masses between steps
+    /// (`src/dem/world/bonds.rs`), where the kernel would take divisions and square roots for
+    /// them at every contact. Default: where the law has a bond scale.
+    fn keeps_terms(&self) -> bool {
+        self.has_bond_scale()
+    }
     /// A short name (`volume`, `hooke`).
     fn name(&self) -> &'static str;
     /// Whether `force` reads `ContactGeom::m_eff` (so that it can be skipped when not).
@@ -205,6 +211,12 @@ impl NormalLaw for VolumeLaw {
 
     fn has_bond_scale(&self) -> bool {
         self.kappa_bond > 0.0
+    }
+
+    /// Always: its radii terms take divisions, and its damping m_eff, with or without bonds
+    /// (a pack's repulsive law too).
+    fn keeps_terms(&self) -> bool {
+        true
     }
 
     fn name(&self) -> &'static str {

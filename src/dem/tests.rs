@@ -219,20 +219,29 @@ fn momentum_is_conserved_in_a_free_colliding_cloud() {
 /// between steps unless `fresh_bonds` (the law set again before every run, so that they are
 /// always recomputed); otherwise the spring-only Hooke law (fixed at compile time).
 fn dense_state(threads: &[usize], batch: u64, volume: bool) -> (Vec<u64>, u64, Vec<Vec3>) {
-    dense_state_with(threads, batch, volume, false, false, false)
+    dense_state_with(threads, batch, Dense { volume, ..Dense::default() })
 }
 
-/// [`dense_state`], `prefetch`: with the partners' positions prefetched (as in large worlds);
-/// `viscous` (with `volume`): a tangential law without a spring (viscous damping with its
-/// Coulomb limit) and bonds (κ > 0) on every contact that forms.
-fn dense_state_with(
-    threads: &[usize],
-    batch: u64,
+/// The variants of [`dense_state_with`].
+#[derive(Clone, Copy, Default)]
+struct Dense {
+    /// The volume law (else the spring-only Hooke law).
     volume: bool,
+    /// The volume law set again before every run, so that its kept terms are always recomputed.
     fresh_bonds: bool,
+    /// With the partners' positions prefetched (as in large worlds).
     prefetch: bool,
+    /// With `volume`: a tangential law without a spring (viscous damping with its Coulomb
+    /// limit) and bonds (κ > 0) on every contact that forms.
     viscous: bool,
-) -> (Vec<u64>, u64, Vec<Vec3>) {
+    /// With `volume`: no bond scale (a pack's repulsive law), whose radii terms and m_eff are
+    /// kept all the same.
+    unbonded: bool,
+}
+
+/// [`dense_state`] with the variants `v`.
+fn dense_state_with(threads: &[usize], batch: u64, v: Dense) -> (Vec<u64>, u64, Vec<Vec3>) {
+    let Dense { volume, fresh_bonds, prefetch, viscous, unbonded } = v;
     let pools: Vec<_> =
         threads.iter().map(|&t| rayon::ThreadPoolBuilder::new().num_threads(t).build().unwrap()).collect();
     let run = |w: &mut (dyn FnMut() -> crate::Result<()> + Send), k: usize| {
@@ -249,8 +258,8 @@ fn dense_state_with(
         };
         if volume {
             let low: Vec<bool> = bodies.iter().map(|b| b.x[2] < 4.9).collect();
-            let law =
-                VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, zeta_n: 0.05, kappa_bond: 1e-3 };
+            let kappa_bond = if unbonded { 0.0 } else { 1e-3 };
+            let law = VolumeLaw { k_mpa: 20.0, gamma_n_per_ms: 0.5, s_max: 0.1, zeta_n: 0.05, kappa_bond };
             let spring = if viscous { 0.0 } else { 1.0 };
             let tang = Tangential {
                 kt_n_per_mm: spring,
@@ -305,26 +314,59 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
         assert_eq!(one, dense_state(&[2, 1], 5, volume), "1 and 2 threads by turns (volume law: {volume})");
     }
     // The bond terms kept between steps are the numbers the kernel computes.
+    let fresh = Dense { volume: true, fresh_bonds: true, ..Dense::default() };
     let kept = dense_state(&[1], 1, true);
-    assert_eq!(kept, dense_state_with(&[1], 1, true, true, false, false), "bond terms recomputed every step");
-    assert_eq!(
-        kept,
-        dense_state_with(&[2], 1, true, true, false, false),
-        "recomputed every step on 2 threads"
-    );
+    assert_eq!(kept, dense_state_with(&[1], 1, fresh), "bond terms recomputed every step");
+    assert_eq!(kept, dense_state_with(&[2], 1, fresh), "recomputed every step on 2 threads");
     // Prefetching the partners (large worlds) changes no bit, on either force pass.
     for volume in [false, true] {
         let one = dense_state(&[1], 1, volume);
-        assert_eq!(one, dense_state_with(&[1], 1000, volume, false, true, false), "prefetched, 1 thread");
-        assert_eq!(one, dense_state_with(&[2], 1000, volume, false, true, false), "prefetched, 2 threads");
+        assert_eq!(
+            one,
+            dense_state_with(&[1], 1000, Dense { volume, prefetch: true, ..Dense::default() }),
+            "prefetched, 1 thread"
+        );
+        assert_eq!(
+            one,
+            dense_state_with(&[2], 1000, Dense { volume, prefetch: true, ..Dense::default() }),
+            "prefetched, 2 threads"
+        );
     }
     // Both passes take these laws' pairs two at a time (src/dem/lanes.rs; its tests hold the
     // lanes to the scalar kernel), the one-thread pass summing them at once, the parallel one
     // through its slots and gather: also without a spring, and with bonds whose cohesion lifts
     // the Coulomb limit.
-    let viscous = dense_state_with(&[1], 1, true, false, false, true);
+    let viscous_law = Dense { volume: true, viscous: true, ..Dense::default() };
+    let viscous = dense_state_with(&[1], 1, viscous_law);
     assert_ne!(viscous, dense_state(&[1], 1, true), "the viscous law must differ from the spring's");
-    assert_eq!(viscous, dense_state_with(&[2], 1, true, false, false, true), "viscous and bonded, 2 threads");
+    assert_eq!(viscous, dense_state_with(&[2], 1, viscous_law), "viscous and bonded, 2 threads");
+    // A volume law without a bond scale (a pack's) keeps its radii terms and m_eff as well, and
+    // the lanes take its pairs: the bits of the kernel computing them at every contact.
+    let unbonded = Dense { volume: true, unbonded: true, ..Dense::default() };
+    let kept = dense_state_with(&[1], 1, unbonded);
+    assert_ne!(kept, dense_state(&[1], 1, true), "the law without a bond scale must differ");
+    let fresh = Dense { fresh_bonds: true, ..unbonded };
+    assert_eq!(kept, dense_state_with(&[1], 1, fresh), "no bond scale, terms recomputed every step");
+    assert_eq!(kept, dense_state_with(&[2], 1, fresh), "no bond scale, recomputed, 2 threads");
+    assert_eq!(kept, dense_state_with(&[2], 1, unbonded), "no bond scale, 2 threads");
+}
+
+/// Each listed pair's radii terms and m_eff are kept between steps under the volume law, with
+/// or without a bond scale (a pack's law), and not under the Hooke law, which reads none.
+#[test]
+fn the_volume_law_keeps_its_pairs_terms_with_or_without_bonds() {
+    let pair = || vec![body([0.0; 3], 1.0, [0.0; 3]), body([1.95, 0.0, 0.0], 1.0, [0.0; 3])];
+    let tang = Tangential { kt_n_per_mm: 1.0, mu: 0.1, gamma_t_per_ms: 2.0, ..Default::default() };
+    for kappa_bond in [0.0, 1e-3] {
+        let law = VolumeLaw { k_mpa: 50.0, gamma_n_per_ms: 5.0, s_max: 0.05, zeta_n: 0.0, kappa_bond };
+        let mut w = World::new(pair(), &[], law, tang, params(1e-3, [0.0; 3])).unwrap();
+        w.run(20).unwrap();
+        assert!(w.terms_kept(), "volume law, κ_bond = {kappa_bond}");
+    }
+    let hooke = HookeLaw { kn_n_per_mm: 5.0, cn_g_per_ms: 0.3 };
+    let mut w = World::new(pair(), &[], hooke, tang, params(1e-3, [0.0; 3])).unwrap();
+    w.run(20).unwrap();
+    assert!(!w.terms_kept(), "Hooke law");
 }
 
 #[test]

@@ -68,7 +68,7 @@ fn kept<L: NormalLaw>(law: &L, uses_mass: bool, c: &Case) -> Kept {
 /// Force, n × F and spring of a pair.
 type Out = (Vec3, Vec3, Vec3);
 
-/// The lane kernel `lane` on the `R::LANES` pairs `c` (kept terms where the law has a bond scale).
+/// The lane kernel `lane` on the `R::LANES` pairs `c` (kept terms where the law keeps them).
 fn on_lanes<R: Real, L: NormalLaw>(kernel: &Lane, law: &L, uses_mass: bool, c: &[Case]) -> Vec<Out> {
     let f = |g: &dyn Fn(&Case) -> f64| R::from_fn(|l| g(&c[l]));
     let v = |g: &dyn Fn(&Case) -> Vec3| [f(&|c| g(c)[0]), f(&|c| g(c)[1]), f(&|c| g(c)[2])];
@@ -87,7 +87,7 @@ fn on_lanes<R: Real, L: NormalLaw>(kernel: &Lane, law: &L, uses_mass: bool, c: &
         dist: f(&|c| c.dist()),
         inv_dist: f(&|c| 1.0 / c.dist()),
         kappa: f(&|c| c.kappa),
-        kept: [0, 1, 2, 3, 4, 5].map(|k| f(&|c| if law.has_bond_scale() { terms(c)[k] } else { 0.0 })),
+        kept: [0, 1, 2, 3, 4, 5].map(|k| f(&|c| if law.keeps_terms() { terms(c)[k] } else { 0.0 })),
     };
     let mut spring = v(&|c| c.spring);
     let (force, nxf) = match kernel {
@@ -97,11 +97,12 @@ fn on_lanes<R: Real, L: NormalLaw>(kernel: &Lane, law: &L, uses_mass: bool, c: &
     (0..R::LANES).map(|l| (lane(force, l), lane(nxf, l), lane(spring, l))).collect()
 }
 
-/// Every case through `contact::pair_kernel` with modes `M` (as the scalar passes take it) and
-/// through the lane kernel of the same laws, on numbers and two at a time: the same bits.
+/// Every case through `contact::pair_kernel` with modes `M`, computing every term itself (as the
+/// scalar passes take it while no terms are kept), and through the lane kernel of the same laws
+/// (with the kept terms where the law keeps them), on numbers and two at a time: the same bits.
 fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
     let dt = 1.5e-3;
-    let lane = Lane::choose(law, tang, law.has_bond_scale(), dt).expect("a lane kernel for these laws");
+    let lane = Lane::choose(law, tang, law.keeps_terms(), dt).expect("a lane kernel for these laws");
     let uses_mass = M::mass(law, tang);
     let bits = |(f, nxf, s): Out| [f, nxf, s].map(|v| v.map(f64::to_bits));
     let cases = cases(2000);
@@ -109,13 +110,11 @@ fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
         let want: Vec<Out> = pair
             .iter()
             .map(|c| {
-                let k = law.has_bond_scale().then(|| kept(law, uses_mass, c));
                 let bi = Side { xr: &c.xi, vw: &c.vwi, inv_m: c.inv_mi };
                 let bj = Side { xr: &c.xj, vw: &c.vwj, inv_m: c.inv_mj };
                 let (dist, mut spring) = (c.dist(), c.spring);
                 let d = [dist, 1.0 / dist];
-                let (f, nxf) =
-                    pair_kernel::<L, M>(law, tang, bi, bj, d, &mut spring, c.kappa, k.as_ref(), dt);
+                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, d, &mut spring, c.kappa, None, dt);
                 (f, nxf, spring)
             })
             .collect();
@@ -151,6 +150,12 @@ fn the_lane_kernels_give_the_scalar_kernels_bits() {
     let undamped = VolumeLaw { gamma_n_per_ms: 0.0, zeta_n: 0.0, ..volume };
     assert!(SpringOnly::matches(&undamped, &spring));
     lanes_match::<_, SpringOnly>(&undamped, &spring);
+    // A pack's law: no bond scale, friction and viscous damping (docs/PACKING.md), its radii
+    // terms and m_eff kept.
+    let pack = VolumeLaw { kappa_bond: 0.0, ..volume };
+    let friction = Tangential { kt_n_per_mm: 1.0, mu: 0.1, gamma_t_per_ms: 2.0, ..Default::default() };
+    assert!(!pack.has_bond_scale() && pack.keeps_terms());
+    lanes_match::<_, Runtime>(&pack, &friction);
 }
 
 /// The lens volume on lanes and on numbers gives the bits of `geometry::lens_volume_inv`,

@@ -31,8 +31,15 @@ impl BondTerms {
         self.quiet = 0;
     }
 
+    /// Whether the terms are up to date (tests).
+    #[cfg(test)]
+    pub(super) fn kept(&self) -> bool {
+        self.valid
+    }
+
     /// The terms for this step's pair pass (`None`: the kernel computes them), refilled once
-    /// the world has been quiet for [`QUIET_STEPS`] steps. Laws without a bond scale keep none.
+    /// the world has been quiet for [`QUIET_STEPS`] steps. Laws that keep none
+    /// ([`NormalLaw::keeps_terms`]) get none.
     pub(super) fn for_step<L: NormalLaw>(
         &mut self,
         law: &L,
@@ -41,7 +48,7 @@ impl BondTerms {
         xr: &[[f64; 4]],
         mass: &[[f64; 3]],
     ) -> Option<&[Kept]> {
-        if !law.has_bond_scale() {
+        if !law.keeps_terms() {
             return None;
         }
         if !self.valid {

@@ -73,6 +73,12 @@ macro_rules! wall_pass {
 }
 
 impl<L: NormalLaw> World<L> {
+    /// Whether the pairs' terms are kept now (`src/dem/world/bonds.rs`; tests).
+    #[cfg(test)]
+    pub(crate) fn terms_kept(&self) -> bool {
+        self.bonds.kept()
+    }
+
     /// Prefetches the partners' positions in worlds of at least `n` particles (tests compare
     /// both ways on small worlds).
     #[cfg(test)]
