@@ -15,9 +15,10 @@ use crate::dem::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
 use crate::dem::walls::Face;
 
 /// Particles from which the pair passes ask for their partners' positions ahead
-/// ([`prefetch_ahead`]): below it the positions (32 bytes a particle) fit in a core's 1 MiB
-/// cache, and the prefetches only cost time (5 % on a cured 3,497-sphere tension; none on a
-/// 20,537-sphere one; a quarter less time a step on a 1,000,000-sphere pour in free fall).
+/// ([`prefetch_ahead`]): 1 MiB of positions (32 bytes a particle), a core's L2 cache on many
+/// x86-64 hosts (512 KiB on the AMD EPYC of BENCHMARKS.md). Chosen by measurement: below it the
+/// prefetches only cost time (5 % on a cured 3,497-sphere tension; none on a 20,537-sphere one;
+/// a quarter less time a step on a 1,000,000-sphere pour in free fall).
 pub(super) fn prefetch_from() -> usize {
     1 << 15
 }
