@@ -117,6 +117,7 @@ impl<L: NormalLaw> World<L> {
             let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
             let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
             let (xr, mass, vw) = (&self.xr, &self.mass, &self.vw);
+            let (xr, mass, vw) = (&xr[a..b], &mass[a..b], &vw[a..b]);
             for (w, f) in wall_force.iter_mut().zip(at.chunk(a, &mut self.ft[a..b], wh, xr, mass, vw)) {
                 *w = add(*w, f);
             }
@@ -276,26 +277,28 @@ impl<L: NormalLaw> World<L> {
                 } else {
                     self.pair_forces_parallel::<Runtime>();
                 }
-                self.gather_and_walls();
-                self.kick(k)
+                self.gather_walls_and_kick(k)
             }
         };
         self.diag.v_max = v_max2.sqrt();
         moved
     }
 
-    /// Completes every particle's force and torque in `ft` after the parallel pair pass: it
-    /// gathers the pair slots (gravity, then the pairs where i is the partner, then its own row:
-    /// the order in which the serial pass sums). Then it adds the wall contacts of the particles
-    /// in the wall list and records the total force on each wall (summed over fixed chunks of
-    /// particles, then over chunks in order).
-    fn gather_and_walls(&mut self) {
+    /// Completes every particle's force and torque in `ft` after the parallel pair pass and
+    /// kicks it, chunk by chunk in parallel: it gathers the pair slots (gravity, then the pairs
+    /// where i is the partner, then its own row: the order in which the serial pass sums), adds
+    /// the wall contacts of the chunk's particles in the wall list, and kicks (and drifts) them
+    /// as [`World::kick`] does, while the chunk is in cache; nothing outside a chunk reads what
+    /// its kick changes. Records the total force on each wall (summed over fixed chunks of
+    /// particles, then over chunks in order) and returns what [`World::kick`] returns.
+    fn gather_walls_and_kick(&mut self, k: Kick) -> (f64, f64) {
         let g = self.params.gravity;
         let at = wall_pass!(self);
-        let (list, slots, xr, mass, vw) = (&self.list, &self.slots, &self.xr, &self.mass, &self.vw);
+        let (list, slots, mass, x_ref, axial) =
+            (&self.list, &self.slots, &self.mass, &self.x_ref, &self.axial);
         let wall_start = &self.wall_start;
         let walls = self.walls;
-        let n = xr.len();
+        let n = self.xr.len();
         let wall_lens: Vec<usize> = (0..n)
             .step_by(CHUNK)
             .map(|a| (wall_start[(a + CHUNK).min(n)] - wall_start[a]) as usize)
@@ -304,13 +307,17 @@ impl<L: NormalLaw> World<L> {
         let work: Vec<_> = self
             .ft
             .chunks_mut(CHUNK)
+            .zip(self.xr.chunks_mut(CHUNK))
+            .zip(self.vw.chunks_mut(CHUNK))
             .zip(hist_parts)
             .enumerate()
-            .map(|(c, (ft, wh))| (c * CHUNK, ft, wh))
+            .map(|(c, (((ft, xr), vw), wh))| (c * CHUNK, ft, xr, vw, wh))
             .collect();
-        let partials: Vec<Vec<Vec3>> = work
+        type Work<'a> = (usize, &'a mut [[Vec3; 2]], &'a mut [[f64; 4]], &'a mut [[Vec3; 2]], &'a mut [Vec3]);
+        let partials: Vec<(Vec<Vec3>, (f64, f64))> = work
             .into_par_iter()
-            .map(|(a, ft, wh): (usize, &mut [[Vec3; 2]], &mut [Vec3])| {
+            .map(|(a, ft, xr, vw, wh): Work<'_>| {
+                let b = a + ft.len();
                 for (k, ftk) in ft.iter_mut().enumerate() {
                     let i = a + k;
                     let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
@@ -323,17 +330,25 @@ impl<L: NormalLaw> World<L> {
                         tq = add(tq, slot.nxf);
                     }
                     // Torque −r (n × F) for both partners of a pair.
-                    *ftk = [f, scale(tq, -xr[i][3])];
+                    *ftk = [f, scale(tq, -xr[k][3])];
                 }
-                at.chunk(a, ft, wh, xr, mass, vw)
+                let wall = at.chunk(a, ft, wh, xr, &mass[a..b], vw);
+                let axial = if axial.is_empty() { &[][..] } else { &axial[a..b] };
+                let peaks =
+                    k.chunks(KickSlices { xr, vw, ft, mass: &mass[a..b], x_ref: &x_ref[a..b], axial });
+                (wall, peaks)
             })
             .collect();
         self.wall_force = vec![[0.0; 3]; walls];
-        for p in partials {
+        let mut peaks = (0.0, 0.0);
+        for (p, (v2, d2)) in partials {
             for (w, f) in p.into_iter().enumerate() {
                 self.wall_force[w] = add(self.wall_force[w], f);
             }
+            peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
         }
+        self.ft_is_gravity = k.drift;
+        peaks
     }
 
     /// The kick (and drift) of [`Kick::one`] for every particle, in parallel over chunks.
@@ -538,8 +553,8 @@ struct WallPass<'a, L> {
 
 impl<L: NormalLaw> WallPass<'_, L> {
     /// Adds the wall contacts of the particles `a..a + ft.len()` to their forces and torques
-    /// `ft` (`wh`: the springs of their wall-list entries, empty without a spring); returns the
-    /// chunk's force on each wall.
+    /// `ft` (`wh`: the springs of their wall-list entries, empty without a spring; `xr`, `mass`
+    /// and `vw`: the same particles' records); returns the chunk's force on each wall.
     fn chunk(
         &self,
         a: usize,
@@ -557,7 +572,7 @@ impl<L: NormalLaw> WallPass<'_, L> {
         let mut dummy = [0.0; 3];
         for &o in &self.owners[first..last] {
             let i = o as usize;
-            let (p, m, [v, w]) = (xr[i], mass[i][0], vw[i]);
+            let (p, m, [v, w]) = (xr[i - a], mass[i - a][0], vw[i - a]);
             let (x, r) = ([p[0], p[1], p[2]], p[3]);
             let [mut f, mut tq] = ft[i - a];
             for e in start[i] as usize..start[i + 1] as usize {
