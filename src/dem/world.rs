@@ -26,6 +26,7 @@ mod contacts;
 mod rebuild;
 mod snapshots;
 mod step;
+mod wall_pass;
 
 pub use snapshots::Snapshot;
 

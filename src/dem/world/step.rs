@@ -1,18 +1,18 @@
 //! One step and many: the force pass (one thread chunk by chunk, or pair slots in parallel and
-//! a fixed-order gather), the wall contacts and the kick and drift.
+//! a fixed-order gather), the wall contacts (`wall_pass.rs`) and the kick and drift.
 
 use rayon::prelude::*;
 
+use super::wall_pass::WallPass;
 use super::*;
 use crate::Result;
 use crate::dem::contact::{
-    Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, contact_force, end_contacts, pair_kernel,
+    Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, end_contacts, pair_kernel,
 };
 use crate::dem::lanes::{IntoSlots, Lane, Rows, SumInto};
-use crate::dem::law::{ContactGeom, NormalLaw, Tangential};
+use crate::dem::law::NormalLaw;
 use crate::dem::slices::{refill, split_blocks};
-use crate::dem::vec3::{Vec3, add, cross, dot, norm2, scale, sub};
-use crate::dem::walls::Face;
+use crate::dem::vec3::{Vec3, add, norm2, scale, sub};
 
 /// Particles from which the pair passes ask for their partners' positions ahead
 /// ([`prefetch_ahead`]): 1 MiB of positions (32 bytes a particle), a core's L2 cache on many
@@ -535,77 +535,5 @@ impl Kick {
         }
         *vwk = [v, w];
         (v2, d2)
-    }
-}
-
-/// What the wall contacts read besides the particles: the wall law, the faces and the wall list.
-struct WallPass<'a, L> {
-    law: &'a L,
-    tang: &'a Tangential,
-    faces: &'a [Face],
-    face_wall: &'a [usize],
-    walls: usize,
-    start: &'a [u32],
-    face: &'a [u32],
-    owners: &'a [u32],
-    dt: f64,
-}
-
-impl<L: NormalLaw> WallPass<'_, L> {
-    /// Adds the wall contacts of the particles `a..a + ft.len()` to their forces and torques
-    /// `ft` (`wh`: the springs of their wall-list entries, empty without a spring; `xr`, `mass`
-    /// and `vw`: the same particles' records); returns the chunk's force on each wall.
-    fn chunk(
-        &self,
-        a: usize,
-        ft: &mut [[Vec3; 2]],
-        wh: &mut [Vec3],
-        xr: &[[f64; 4]],
-        mass: &[[f64; 3]],
-        vw: &[[Vec3; 2]],
-    ) -> Vec<Vec3> {
-        let (law, tang, faces, start, dt) = (self.law, self.tang, self.faces, self.start, self.dt);
-        let mut wall_sum = vec![[0.0; 3]; self.walls];
-        let wall_base = start[a] as usize;
-        let first = self.owners.partition_point(|&o| (o as usize) < a);
-        let last = self.owners.partition_point(|&o| (o as usize) < a + ft.len());
-        let mut dummy = [0.0; 3];
-        for &o in &self.owners[first..last] {
-            let i = o as usize;
-            let (p, m, [v, w]) = (xr[i - a], mass[i - a][0], vw[i - a]);
-            let (x, r) = ([p[0], p[1], p[2]], p[3]);
-            let [mut f, mut tq] = ft[i - a];
-            for e in start[i] as usize..start[i + 1] as usize {
-                let fi = self.face[e] as usize;
-                let xi = if wh.is_empty() { &mut dummy } else { &mut wh[e - wall_base] };
-                let Some((h, nrm, u)) = faces[fi].contact(x, r) else {
-                    // The contact ended (or never began): no history.
-                    *xi = [0.0; 3];
-                    continue;
-                };
-                let vrel = sub(v, u);
-                let geom = ContactGeom {
-                    h,
-                    dist: r - h,
-                    // Not read: a wall's cap volume takes no 1/D.
-                    inv_dist: f64::NAN,
-                    ri: r,
-                    rj: f64::INFINITY,
-                    m_eff: m,
-                    vn: dot(vrel, nrm),
-                    kappa: 0.0,
-                    kb: 0.0,
-                    c_crit: 0.0,
-                }
-                .with_bond(law);
-                let fw = contact_force::<L, Runtime>(law, tang, &geom, nrm, vrel, scale(w, r), xi, dt, None);
-                f = add(f, fw);
-                tq = add(tq, scale(cross(nrm, fw), -r));
-                let wi = self.face_wall[fi];
-                wall_sum[wi] = sub(wall_sum[wi], fw);
-            }
-            ft[i - a] = [f, tq];
-        }
-        wall_sum
     }
 }
