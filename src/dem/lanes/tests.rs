@@ -98,8 +98,9 @@ fn on_lanes<R: Real, L: NormalLaw>(kernel: &Lane, law: &L, uses_mass: bool, c: &
 }
 
 /// Every case through `contact::pair_kernel` with modes `M`, computing every term itself (as the
-/// scalar passes take it while no terms are kept), and through the lane kernel of the same laws
-/// (with the kept terms where the law keeps them), on numbers and two at a time: the same bits.
+/// scalar passes take it while no terms are kept), through it with the kept terms where the law
+/// keeps them, and through the lane kernel of the same laws (with the kept terms where the law
+/// keeps them), on numbers and two at a time: the same bits.
 fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
     let dt = 1.5e-3;
     let lane = Lane::choose(law, tang, law.keeps_terms(), dt).expect("a lane kernel for these laws");
@@ -114,7 +115,15 @@ fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
                 let bj = Side { xr: &c.xj, vw: &c.vwj, inv_m: c.inv_mj };
                 let (dist, mut spring) = (c.dist(), c.spring);
                 let d = [dist, 1.0 / dist];
+                let mut kept_spring = spring;
                 let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, d, &mut spring, c.kappa, None, dt);
+                // The scalar kernel with the kept terms, where the law keeps them: the same bits.
+                if law.keeps_terms() {
+                    let k = kept(law, uses_mass, c);
+                    let (kf, knxf) =
+                        pair_kernel::<L, M>(law, tang, bi, bj, d, &mut kept_spring, c.kappa, Some(&k), dt);
+                    assert_eq!(bits((kf, knxf, kept_spring)), bits((f, nxf, spring)), "kept terms, {c:?}");
+                }
                 (f, nxf, spring)
             })
             .collect();
