@@ -116,20 +116,12 @@ impl<L: NormalLaw> World<L> {
             let at = wall_pass!(self);
             let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
             let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
-            let (xr, mass, vw) = (&self.xr, &self.mass, &self.vw);
-            let (xr, mass, vw) = (&xr[a..b], &mass[a..b], &vw[a..b]);
-            for (w, f) in wall_force.iter_mut().zip(at.chunk(a, &mut self.ft[a..b], wh, xr, mass, vw)) {
+            let (xr, vw, ft) = (&mut self.xr[a..b], &mut self.vw[a..b], &mut self.ft[a..b]);
+            let (wall, (v2, d2)) =
+                walls_and_kick(&at, &k, a, ft, wh, xr, vw, &self.mass, &self.x_ref, &self.axial);
+            for (w, f) in wall_force.iter_mut().zip(wall) {
                 *w = add(*w, f);
             }
-            let axial = if self.axial.is_empty() { &[][..] } else { &self.axial[a..b] };
-            let (v2, d2) = k.chunks(KickSlices {
-                xr: &mut self.xr[a..b],
-                vw: &mut self.vw[a..b],
-                ft: &mut self.ft[a..b],
-                mass: &self.mass[a..b],
-                x_ref: &self.x_ref[a..b],
-                axial,
-            });
             peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
         }
         self.bonds = bonds;
@@ -317,7 +309,6 @@ impl<L: NormalLaw> World<L> {
         let partials: Vec<(Vec<Vec3>, (f64, f64))> = work
             .into_par_iter()
             .map(|(a, ft, xr, vw, wh): Work<'_>| {
-                let b = a + ft.len();
                 for (k, ftk) in ft.iter_mut().enumerate() {
                     let i = a + k;
                     let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
@@ -332,11 +323,7 @@ impl<L: NormalLaw> World<L> {
                     // Torque −r (n × F) for both partners of a pair.
                     *ftk = [f, scale(tq, -xr[k][3])];
                 }
-                let wall = at.chunk(a, ft, wh, xr, &mass[a..b], vw);
-                let axial = if axial.is_empty() { &[][..] } else { &axial[a..b] };
-                let peaks =
-                    k.chunks(KickSlices { xr, vw, ft, mass: &mass[a..b], x_ref: &x_ref[a..b], axial });
-                (wall, peaks)
+                walls_and_kick(&at, &k, a, ft, wh, xr, vw, mass, x_ref, axial)
             })
             .collect();
         self.wall_force = vec![[0.0; 3]; walls];
@@ -429,6 +416,31 @@ impl<L: NormalLaw> World<L> {
         }
         Ok(())
     }
+}
+
+/// The wall contacts of the chunk of particles from `a` (their forces and torques `ft`, wall
+/// springs `wh`, records `xr` and `vw`), then their kick (and drift) by `k`, as both force
+/// passes take a chunk once its pair forces are complete; `mass`, `x_ref` and `axial` are the
+/// world's whole arrays (`axial` empty when no particle is driven). Returns the chunk's force
+/// on each wall and what [`Kick::chunks`] returns.
+#[allow(clippy::too_many_arguments)]
+fn walls_and_kick<L: NormalLaw>(
+    at: &WallPass<'_, L>,
+    k: &Kick,
+    a: usize,
+    ft: &mut [[Vec3; 2]],
+    wh: &mut [Vec3],
+    xr: &mut [[f64; 4]],
+    vw: &mut [[Vec3; 2]],
+    mass: &[[f64; 3]],
+    x_ref: &[[f32; 3]],
+    axial: &[f64],
+) -> (Vec<Vec3>, (f64, f64)) {
+    let b = a + ft.len();
+    let (mass, x_ref) = (&mass[a..b], &x_ref[a..b]);
+    let wall = at.chunk(a, ft, wh, xr, mass, vw);
+    let axial = if axial.is_empty() { &[][..] } else { &axial[a..b] };
+    (wall, k.chunks(KickSlices { xr, vw, ft, mass, x_ref, axial }))
 }
 
 /// What a particle's kick and drift need besides its own state.
