@@ -388,31 +388,37 @@ pub(crate) trait PairOut {
     fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3);
 }
 
-/// The one-thread pass's sums (`World::pair_rows_serial`): each pair's force is subtracted from
-/// its partner's sum in `acc` and added to the row owner's `[F, Σ n × F]`, n × F to both
-/// torques' sums, as the scalar pass does.
-pub(crate) struct SumInto<'a> {
+/// Where the pair passes put a row's pairs (`src/dem/world/step.rs`, `World::pair_rows`): each
+/// pair's force is subtracted from its partner's sum in `acc` (the particles from `base`) and
+/// added to the row owner's `[F, Σ n × F]`, n × F to both torques' sums, pair after pair. With
+/// `SPLIT` (a segment of the parallel pass, `src/dem/world/segments.rs`), a pair with a deferred
+/// side writes its force to its slot instead, for the gather: a deferred partner's sum is not
+/// touched, and a deferred owner's `owner` is not used.
+pub(crate) struct Sums<'a, const SPLIT: bool> {
     pub(crate) acc: &'a mut [[Vec3; 2]],
+    pub(crate) base: usize,
     pub(crate) owner: [Vec3; 2],
+    /// Whether the row owner is deferred (`SPLIT` only).
+    pub(crate) owner_deferred: bool,
+    /// Whether each particle is deferred (`SPLIT` only; every particle of the world).
+    pub(crate) deferred: &'a [bool],
+    /// The pass's slots, numbered as the rows' (`SPLIT` only).
+    pub(crate) slots: &'a mut [Slot],
 }
 
-impl PairOut for SumInto<'_> {
+impl<const SPLIT: bool> PairOut for Sums<'_, SPLIT> {
     #[inline(always)]
-    fn pair(&mut self, _: usize, j: usize, f: Vec3, nxf: Vec3) {
+    fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3) {
         use crate::dem::vec3::{add, sub};
-        let a = &mut self.acc[j];
-        *a = [sub(a[0], f), add(a[1], nxf)];
+        let later = SPLIT && self.deferred[j];
+        if SPLIT && (later || self.owner_deferred) {
+            self.slots[slot] = Slot { f, nxf };
+        }
+        if !later {
+            let a = &mut self.acc[j - self.base];
+            *a = [sub(a[0], f), add(a[1], nxf)];
+        }
         self.owner = [add(self.owner[0], f), add(self.owner[1], nxf)];
-    }
-}
-
-/// The parallel pass's slots (`World::pair_forces_parallel`), which its gather sums.
-pub(crate) struct IntoSlots<'a>(pub(crate) &'a mut [Slot]);
-
-impl PairOut for IntoSlots<'_> {
-    #[inline(always)]
-    fn pair(&mut self, slot: usize, _: usize, f: Vec3, nxf: Vec3) {
-        self.0[slot] = Slot { f, nxf };
     }
 }
 

@@ -299,7 +299,7 @@ fn dense_state_with(threads: &[usize], batch: u64, v: Dense) -> (Vec<u64>, u64, 
 }
 
 #[test]
-fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs() {
+fn a_thousand_dense_steps_are_bit_identical_on_1_2_and_5_threads_and_in_runs() {
     // `batch` steps per call: 1 is `step()`; longer runs fuse one step's kick with the next
     // one's drift, which must not change a bit.
     for volume in [false, true] {
@@ -312,6 +312,14 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
         // The two force passes handing over between rebuilds (contacts that end on one
         // thread must not leave forces in the slots of the parallel pass).
         assert_eq!(one, dense_state(&[2, 1], 5, volume), "1 and 2 threads by turns (volume law: {volume})");
+        // Five segments (src/dem/world/segments.rs), and their number changing between
+        // rebuilds, which remakes the segments and their deferred particles on the same list.
+        assert_eq!(one, dense_state(&[5], 1, volume), "5 threads (volume law: {volume})");
+        assert_eq!(
+            one,
+            dense_state(&[2, 5, 1], 5, volume),
+            "1, 2 and 5 threads by turns (volume law: {volume})"
+        );
     }
     // The bond terms kept between steps are the numbers the kernel computes.
     let fresh = Dense { volume: true, fresh_bonds: true, ..Dense::default() };
@@ -333,8 +341,8 @@ fn a_thousand_dense_steps_are_bit_identical_on_one_and_two_threads_and_in_runs()
         );
     }
     // Both passes take these laws' pairs two at a time (src/dem/lanes.rs; its tests hold the
-    // lanes to the scalar kernel), the one-thread pass summing them at once, the parallel one
-    // through its slots and gather: also without a spring, and with bonds whose cohesion lifts
+    // lanes to the scalar kernel), summing them at once, and the parallel pass its deferred
+    // particles' through their slots and gather: also without a spring, and with bonds whose cohesion lifts
     // the Coulomb limit.
     let viscous_law = Dense { volume: true, viscous: true, ..Dense::default() };
     let viscous = dense_state_with(&[1], 1, viscous_law);

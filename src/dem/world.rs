@@ -3,9 +3,10 @@
 //!
 //! Each step: (1) half kick and drift of every particle; (2) if some particle moved more than
 //! half the skin since the last build, rebuild the neighbour list, carrying tangential history
-//! and κ over; (3) every listed pair computes its force once: on one thread summed straight
-//! into the two particles' sums, on several in parallel into its own slot, which (4) every
-//! particle then gathers (+ as row owner, − as partner) in the same fixed order; (5) the
+//! and κ over; (3) every listed pair computes its force once, summed straight into the two
+//! particles' sums (on several threads, one segment of rows a thread, `segments.rs`), or, where
+//! a side is deferred (listed by a row of an earlier segment), into its own slot, which (4)
+//! each deferred particle then gathers (+ as row owner, − as partner) in the same fixed order; (5) the
 //! particles in the wall list add their wall contacts; (6) the second half kick. Wall forces
 //! are summed over fixed chunks of particles, then over chunks in order. No atomics, no
 //! thread-dependent reductions. [`World::run`] takes (6) of one step and (1) of the next in one
@@ -24,6 +25,8 @@ use crate::{Error, Result};
 mod bonds;
 mod contacts;
 mod rebuild;
+mod row_pass;
+mod segments;
 mod snapshots;
 mod step;
 mod wall_pass;
@@ -197,8 +200,11 @@ pub struct World<L: NormalLaw> {
     bonds: bonds::BondTerms,
     /// Particles from which the pair passes prefetch their partners' positions (see
     /// `step::prefetch_ahead`); a field so that tests can compare both ways.
-    #[serde(skip, default = "step::prefetch_from")]
+    #[serde(skip, default = "row_pass::prefetch_from")]
     prefetch_from: usize,
+    /// The parallel pass's segments of the current list (`segments`).
+    #[serde(skip)]
+    segments: segments::Segments,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -258,7 +264,8 @@ impl<L: NormalLaw> World<L> {
             carry: Default::default(),
             recorder: None,
             bonds: Default::default(),
-            prefetch_from: step::prefetch_from(),
+            prefetch_from: row_pass::prefetch_from(),
+            segments: Default::default(),
         };
         drop(bodies);
         let dt_max = world.dt_max();

@@ -112,6 +112,7 @@ impl<L: NormalLaw> World<L> {
         refill(kappa, if self.track_kappa { m } else { 0 }, self.params.kappa_new);
         refill(touch, m, 0);
         self.slots.clear();
+        self.segments.clear();
         if !carried.is_empty() {
             // Each carried pair finds its slot in the short row of its lower internal index.
             let mut at = vec![0u32; n];

@@ -3,57 +3,15 @@
 
 use rayon::prelude::*;
 
+use super::row_pass::{RowState, row_pass};
 use super::wall_pass::WallPass;
 use super::*;
 use crate::Result;
-use crate::dem::contact::{
-    Kept, Modes, RowSorter, Runtime, Side, Slot, SpringOnly, end_contacts, pair_kernel,
-};
-use crate::dem::lanes::{IntoSlots, Lane, Rows, SumInto};
+use crate::dem::contact::{Modes, RowSorter, Runtime, Slot, SpringOnly};
+use crate::dem::lanes::Lane;
 use crate::dem::law::NormalLaw;
 use crate::dem::slices::{refill, split_blocks};
 use crate::dem::vec3::{Vec3, add, norm2, scale, sub};
-
-/// Particles from which the pair passes ask for their partners' positions ahead
-/// ([`prefetch_ahead`]): 1 MiB of positions (32 bytes a particle), a core's L2 cache on many
-/// x86-64 hosts (512 KiB on the AMD EPYC of BENCHMARKS.md). Chosen by measurement: below it the
-/// prefetches only cost time (5 % on a cured 3,497-sphere tension; none on a 20,537-sphere one;
-/// a quarter less time a step on a 1,000,000-sphere pour in free fall).
-pub(super) fn prefetch_from() -> usize {
-    1 << 15
-}
-
-/// Rows per block of [`prefetch_ahead`].
-const PREFETCH_ROWS: usize = 64;
-
-/// Before row `i` of a pass that began at row `first`: asks the cache for the positions of the
-/// partners of the next block of [`PREFETCH_ROWS`] rows (and, at `first`, of its own block), so
-/// that many of a large world's misses are under way at once while the rows before them are
-/// computed. A prefetch changes no number, only what is in cache when.
-#[inline(always)]
-fn prefetch_ahead(list: &NeighbourList, xr: &[[f64; 4]], first: usize, i: usize) {
-    let n = xr.len();
-    let rows = if i == first {
-        i..(i + 2 * PREFETCH_ROWS).min(n)
-    } else if i.is_multiple_of(PREFETCH_ROWS) {
-        (i + PREFETCH_ROWS).min(n)..(i + 2 * PREFETCH_ROWS).min(n)
-    } else {
-        return;
-    };
-    let slots = list.row_start[rows.start] as usize..list.row_start[rows.end] as usize;
-    for &j in &list.partner[slots] {
-        prefetch(&xr[j as usize]);
-    }
-}
-
-/// A hint to bring `x`'s cache line in (none on targets without one).
-#[inline(always)]
-fn prefetch<T>(x: &T) {
-    #[cfg(target_arch = "x86_64")]
-    safe_arch::prefetch_t0(x);
-    #[cfg(not(target_arch = "x86_64"))]
-    let _ = x;
-}
 
 /// The [`WallPass`] of a world, borrowing its fields one by one (so that its particles' arrays
 /// stay free to borrow mutably).
@@ -95,24 +53,28 @@ impl<L: NormalLaw> World<L> {
     /// is the partner, its own row) and the walls' over the same chunks, so both paths give the
     /// same bits. Returns what [`World::kick`] returns.
     fn step_serial<M: Modes>(&mut self, k: Kick) -> (f64, f64) {
-        let g = self.params.gravity;
-        // The drift leaves gravity in `ft` (saving a pass), unless a rebuild reordered since.
-        if !self.ft_is_gravity {
-            for (a, m) in self.ft.iter_mut().zip(&self.mass) {
-                *a = [scale(g, m[0]), [0.0; 3]];
-            }
-        }
+        self.reset_to_gravity();
         // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
         self.slots.clear();
         let n = self.xr.len();
-        let mut rows = RowSorter::default();
+        let mut sorter = RowSorter::default();
         let mut wall_force = vec![[0.0; 3]; self.walls];
         let mut peaks = (0.0, 0.0);
         let mut bonds = std::mem::take(&mut self.bonds);
         let terms = bonds.for_step(&self.law, &self.tang, &self.list, &self.xr, &self.mass);
+        let lanes = Lane::choose(&self.law, &self.tang, terms.is_some(), self.params.dt_ms);
+        let mut broken = 0;
         for a in (0..n).step_by(CHUNK) {
             let b = (a + CHUNK).min(n);
-            self.pair_rows_serial::<M>(a..b, &mut rows, terms);
+            let pass = row_pass!(self, terms, &lanes);
+            let mut at = RowState {
+                first: 0,
+                touch: &mut self.touch,
+                hist: &mut self.hist,
+                kappa: &mut self.kappa,
+                slots: &mut [],
+            };
+            broken += pass.rows::<M, false>(a..b, &mut sorter, &mut at, &mut self.ft, 0, &[]);
             let at = wall_pass!(self);
             let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
             let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
@@ -125,128 +87,63 @@ impl<L: NormalLaw> World<L> {
             peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
         }
         self.bonds = bonds;
+        self.diag.broken += broken;
         self.wall_force = wall_force;
         self.ft_is_gravity = k.drift;
         peaks
     }
 
-    /// The pair rows `rows_of` on one thread, summed into `ft` (see [`World::step_serial`]);
-    /// `terms`: the kept bond terms of every slot, if any.
-    fn pair_rows_serial<M: Modes>(
-        &mut self,
-        rows_of: std::ops::Range<usize>,
-        rows: &mut RowSorter,
-        terms: Option<&[Kept]>,
-    ) {
-        let dt = self.params.dt_ms;
-        let (law, tang, list) = (&self.law, &self.tang, &self.list);
-        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
-        let kappa_new = self.params.kappa_new;
-        let (acc, touch, hist, kappa) = (&mut self.ft, &mut self.touch, &mut self.hist, &mut self.kappa);
-        let mut dummy = [0.0; 3];
-        let mut broken = 0;
-        let ahead = xr.len() >= self.prefetch_from;
-        let first = rows_of.start;
-        let lanes = Lane::choose(law, tang, terms.is_some(), dt);
-        for i in rows_of {
-            if ahead {
-                prefetch_ahead(list, xr, first, i);
+    /// Sets every force to the particle's weight and every torque to 0, unless the drift left
+    /// them so (saving a pass) and no rebuild has reordered since.
+    fn reset_to_gravity(&mut self) {
+        if !self.ft_is_gravity {
+            let g = self.params.gravity;
+            for (a, m) in self.ft.iter_mut().zip(&self.mass) {
+                *a = [scale(g, m[0]), [0.0; 3]];
             }
-            let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
-            let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
-            let (hits, dist, ended) =
-                rows.sort(&xr[i], xr, row.start, &list.partner[row.clone()], &mut touch[row]);
-            broken += end_contacts(ended, None, hist, kappa, kappa_new);
-            let [mut fi, mut ti] = acc[i];
-            // With a lane kernel, every pair goes through it; else one at a time below.
-            if let Some(kernel) = &lanes {
-                let mut rows = Rows { partner: &list.partner, xr, vw, hist, kappa, kappa_new, terms };
-                let mut out = SumInto { acc, owner: [fi, ti] };
-                kernel.row(&mut rows, i, hits, dist, &mut out);
-                let [fi, ti] = out.owner;
-                acc[i] = [fi, scale(ti, -xr[i][3])];
-                continue;
-            }
-            for (&s, &dist) in hits.iter().zip(dist) {
-                let s = s as usize;
-                let j = list.partner[s] as usize;
-                let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
-                let kap = if kappa.is_empty() { kappa_new } else { kappa[s] };
-                let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                let kept = terms.map(|t| &t[s]);
-                let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, dt);
-                acc[j] = [sub(acc[j][0], f), add(acc[j][1], nxf)];
-                fi = add(fi, f);
-                ti = add(ti, nxf);
-            }
-            // Torque −r (n × F) for both partners of a pair.
-            acc[i] = [fi, scale(ti, -xr[i][3])];
         }
-        self.diag.broken += broken;
     }
 
+    /// The parallel pair pass: one segment of rows a thread (`src/dem/world/segments.rs`), each
+    /// summing into its own particles as the one-thread pass does, the pairs with a deferred
+    /// side into their slots for [`World::gather_walls_and_kick`].
     fn pair_forces_parallel<M: Modes>(&mut self) {
-        let dt = self.params.dt_ms;
         self.list.index_partners();
+        let n = self.xr.len();
+        let count = rayon::current_num_threads();
+        if !self.segments.made_for(count, n) {
+            self.segments.make(&self.list, n, count);
+            // Every slot a gather reads is then written this pass or zero.
+            refill(&mut self.slots, self.list.len(), Slot::default());
+        }
+        if self.slots.len() != self.list.len() {
+            refill(&mut self.slots, self.list.len(), Slot::default());
+        }
+        self.reset_to_gravity();
         let mut bonds = std::mem::take(&mut self.bonds);
         let terms = bonds.for_step(&self.law, &self.tang, &self.list, &self.xr, &self.mass);
-        let (law, tang, list) = (&self.law, &self.tang, &self.list);
-        let (xr, vw, mass) = (&self.xr, &self.vw, &self.mass);
-        if self.slots.len() != list.len() {
-            refill(&mut self.slots, list.len(), Slot::default());
-        }
-        let n = xr.len();
-        let ahead = n >= self.prefetch_from;
-        let blocks: Vec<(usize, usize)> = (0..n).step_by(CHUNK).map(|a| (a, (a + CHUNK).min(n))).collect();
-        let lens: Vec<usize> =
-            blocks.iter().map(|&(a, b)| (list.row_start[b] - list.row_start[a]) as usize).collect();
+        let lanes = Lane::choose(&self.law, &self.tang, terms.is_some(), self.params.dt_ms);
+        let (bounds, deferred) = (&self.segments.bounds, &self.segments.deferred[..]);
+        let row_start = &self.list.row_start;
+        let spans: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+        let particles: Vec<usize> = spans.iter().map(|&(a, b)| b - a).collect();
+        let lens: Vec<usize> = spans.iter().map(|&(a, b)| (row_start[b] - row_start[a]) as usize).collect();
+        let ft_parts = split_blocks(&mut self.ft, &particles);
         let slot_parts = split_blocks(&mut self.slots, &lens);
         let touch_parts = split_blocks(&mut self.touch, &lens);
         let hist_parts = split_blocks(&mut self.hist, &lens);
         let kappa_parts = split_blocks(&mut self.kappa, &lens);
-        let kappa_new = self.params.kappa_new;
-        let lanes = Lane::choose(law, tang, terms.is_some(), dt);
-        let broken: u64 = blocks
+        let pass = row_pass!(self, terms, &lanes);
+        let broken: u64 = spans
             .into_par_iter()
+            .zip(ft_parts)
             .zip(slot_parts)
             .zip(touch_parts)
             .zip(hist_parts)
             .zip(kappa_parts)
-            .map(|(((((a, b), slots), touch), hist), kappa)| {
-                let base = list.row_start[a] as usize;
-                // The lanes number slots from the block's start, as its springs and κ are.
-                let (partner, block_terms) = (&list.partner[base..], terms.map(|t| &t[base..]));
-                let mut dummy = [0.0; 3];
-                let mut rows = RowSorter::default();
-                let mut broken = 0;
-                for i in a..b {
-                    if ahead {
-                        prefetch_ahead(list, xr, a, i);
-                    }
-                    let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
-                    let row = list.row_start[i] as usize..list.row_start[i + 1] as usize;
-                    let local = row.start - base..row.end - base;
-                    let (hits, dist, ended) =
-                        rows.sort(&xr[i], xr, local.start, &list.partner[row], &mut touch[local]);
-                    broken += end_contacts(ended, Some(slots), hist, kappa, kappa_new);
-                    // With a lane kernel, every pair goes through it; else one at a time below.
-                    if let Some(kernel) = &lanes {
-                        let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new, terms: block_terms };
-                        kernel.row(&mut rows, i, hits, dist, &mut IntoSlots(slots));
-                        continue;
-                    }
-                    for (&k, &dist) in hits.iter().zip(dist) {
-                        let k = k as usize;
-                        let j = list.partner[k + base] as usize;
-                        let xi = if M::spring(tang) { &mut hist[k] } else { &mut dummy };
-                        let kap = if kappa.is_empty() { kappa_new } else { kappa[k] };
-                        let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
-                        let kept = terms.map(|t| &t[k + base]);
-                        let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, dt);
-                        slots[k] = Slot { f, nxf };
-                    }
-                }
-                broken
+            .map(|((((((a, b), ft), slots), touch), hist), kappa)| {
+                let mut at = RowState { first: row_start[a] as usize, touch, hist, kappa, slots };
+                pass.rows::<M, true>(a..b, &mut RowSorter::default(), &mut at, ft, a, deferred)
             })
             .sum();
         self.bonds = bonds;
@@ -277,8 +174,9 @@ impl<L: NormalLaw> World<L> {
     }
 
     /// Completes every particle's force and torque in `ft` after the parallel pair pass and
-    /// kicks it, chunk by chunk in parallel: it gathers the pair slots (gravity, then the pairs
-    /// where i is the partner, then its own row: the order in which the serial pass sums), adds
+    /// kicks it, chunk by chunk in parallel: each deferred particle gathers its pair slots
+    /// (gravity, then the pairs where it is the partner, then its own row: the order in which
+    /// the serial pass sums; the others' sums are complete), adds
     /// the wall contacts of the chunk's particles in the wall list, and kicks (and drifts) them
     /// as [`World::kick`] does, while the chunk is in cache; nothing outside a chunk reads what
     /// its kick changes. Records the total force on each wall (summed over fixed chunks of
@@ -288,6 +186,7 @@ impl<L: NormalLaw> World<L> {
         let at = wall_pass!(self);
         let (list, slots, mass, x_ref, axial) =
             (&self.list, &self.slots, &self.mass, &self.x_ref, &self.axial);
+        let deferred = &self.segments.deferred;
         let wall_start = &self.wall_start;
         let walls = self.walls;
         let n = self.xr.len();
@@ -311,6 +210,9 @@ impl<L: NormalLaw> World<L> {
             .map(|(a, ft, xr, vw, wh): Work<'_>| {
                 for (k, ftk) in ft.iter_mut().enumerate() {
                     let i = a + k;
+                    if !deferred[i] {
+                        continue;
+                    }
                     let (mut f, mut tq) = (scale(g, mass[i][0]), [0.0; 3]);
                     for &s in &list.lo_slot[list.lo_start[i] as usize..list.lo_start[i + 1] as usize] {
                         f = sub(f, slots[s as usize].f);

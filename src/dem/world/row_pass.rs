@@ -1,0 +1,168 @@
+//! The rows of a pair pass: each listed pair's contact test, the force of each touching pair
+//! (two at a time in lanes where the laws have a lane kernel, `src/dem/lanes.rs`) and where it
+//! goes — the one-thread pass's sums, or a parallel segment's (`src/dem/world/segments.rs`).
+
+use std::ops::Range;
+
+use crate::dem::contact::{Kept, Modes, RowSorter, Side, Slot, end_contacts, pair_kernel};
+use crate::dem::lanes::{Lane, PairOut, Rows, Sums};
+use crate::dem::law::{NormalLaw, Tangential};
+use crate::dem::neighbours::NeighbourList;
+use crate::dem::vec3::{Vec3, scale};
+
+/// Particles from which the pair passes ask for their partners' positions ahead
+/// ([`prefetch_ahead`]): 1 MiB of positions (32 bytes a particle), a core's L2 cache on many
+/// x86-64 hosts (512 KiB on the AMD EPYC of BENCHMARKS.md). Chosen by measurement: below it the
+/// prefetches only cost time (5 % on a cured 3,497-sphere tension; none on a 20,537-sphere one;
+/// a quarter less time a step on a 1,000,000-sphere pour in free fall).
+pub(super) fn prefetch_from() -> usize {
+    1 << 15
+}
+
+/// Rows per block of [`prefetch_ahead`].
+const PREFETCH_ROWS: usize = 64;
+
+/// Before row `i` of a pass that began at row `first`: asks the cache for the positions of the
+/// partners of the next block of [`PREFETCH_ROWS`] rows (and, at `first`, of its own block), so
+/// that many of a large world's misses are under way at once while the rows before them are
+/// computed. A prefetch changes no number, only what is in cache when.
+#[inline(always)]
+pub(super) fn prefetch_ahead(list: &NeighbourList, xr: &[[f64; 4]], first: usize, i: usize) {
+    let n = xr.len();
+    let rows = if i == first {
+        i..(i + 2 * PREFETCH_ROWS).min(n)
+    } else if i.is_multiple_of(PREFETCH_ROWS) {
+        (i + PREFETCH_ROWS).min(n)..(i + 2 * PREFETCH_ROWS).min(n)
+    } else {
+        return;
+    };
+    let slots = list.row_start[rows.start] as usize..list.row_start[rows.end] as usize;
+    for &j in &list.partner[slots] {
+        prefetch(&xr[j as usize]);
+    }
+}
+
+/// A hint to bring `x`'s cache line in (none on targets without one).
+#[inline(always)]
+fn prefetch<T>(x: &T) {
+    #[cfg(target_arch = "x86_64")]
+    safe_arch::prefetch_t0(x);
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = x;
+}
+
+/// What every row of a pair pass reads: the laws, the list, the particles' positions,
+/// velocities and masses, the kept bond terms of every slot (if any) and the lane kernel (if
+/// any).
+pub(super) struct RowPass<'a, L> {
+    pub(super) law: &'a L,
+    pub(super) tang: &'a Tangential,
+    pub(super) list: &'a NeighbourList,
+    pub(super) xr: &'a [[f64; 4]],
+    pub(super) vw: &'a [[Vec3; 2]],
+    pub(super) mass: &'a [[f64; 3]],
+    pub(super) terms: Option<&'a [Kept]>,
+    pub(super) lanes: &'a Option<Lane>,
+    /// κ of a contact that forms anew; Δt, ms.
+    pub(super) kappa_new: f64,
+    pub(super) dt: f64,
+    /// Whether to prefetch the partners' positions ([`prefetch_ahead`]).
+    pub(super) ahead: bool,
+}
+
+/// The [`RowPass`] of a world with the kept `terms` and lane kernel `lanes`, borrowing its
+/// fields one by one (so that its other arrays stay free to borrow mutably).
+macro_rules! row_pass {
+    ($w:expr, $terms:expr, $lanes:expr) => {
+        $crate::dem::world::row_pass::RowPass {
+            law: &$w.law,
+            tang: &$w.tang,
+            list: &$w.list,
+            xr: &$w.xr,
+            vw: &$w.vw,
+            mass: &$w.mass,
+            terms: $terms,
+            lanes: $lanes,
+            kappa_new: $w.params.kappa_new,
+            dt: $w.params.dt_ms,
+            ahead: $w.xr.len() >= $w.prefetch_from,
+        }
+    };
+}
+pub(super) use row_pass;
+
+/// The per-slot arrays of a run of rows, numbered from slot `first`: contact flags, springs
+/// (empty without), κ (empty without) and the parallel pass's slots (empty on one thread).
+pub(super) struct RowState<'a> {
+    pub(super) first: usize,
+    pub(super) touch: &'a mut [u8],
+    pub(super) hist: &'a mut [Vec3],
+    pub(super) kappa: &'a mut [f64],
+    pub(super) slots: &'a mut [Slot],
+}
+
+impl<L: NormalLaw> RowPass<'_, L> {
+    /// The rows `rows_of`, their forces summed into `acc` (the particles from `base`) by
+    /// [`Sums`]: on one thread (`SPLIT` false) every pair; in a segment of the parallel pass
+    /// the pairs without a `deferred` side, the others into their slots. Returns how many bonds
+    /// broke.
+    pub(super) fn rows<M: Modes, const SPLIT: bool>(
+        &self,
+        rows_of: Range<usize>,
+        sorter: &mut RowSorter,
+        at: &mut RowState<'_>,
+        acc: &mut [[Vec3; 2]],
+        base: usize,
+        deferred: &[bool],
+    ) -> u64 {
+        let (law, tang, list, xr, vw, mass) = (self.law, self.tang, self.list, self.xr, self.vw, self.mass);
+        let RowState { first, touch, hist, kappa, slots } = at;
+        let first = *first;
+        let (partner, terms) = (&list.partner[first..], self.terms.map(|t| &t[first..]));
+        let mut dummy = [0.0; 3];
+        let mut broken = 0;
+        for i in rows_of.clone() {
+            if self.ahead {
+                prefetch_ahead(list, xr, rows_of.start, i);
+            }
+            let row = list.row_start[i] as usize - first..list.row_start[i + 1] as usize - first;
+            let (hits, dist, ended) =
+                sorter.sort(&xr[i], xr, row.start, &partner[row.clone()], &mut touch[row]);
+            let ended_slots = if SPLIT { Some(&mut slots[..]) } else { None };
+            broken += end_contacts(ended, ended_slots, hist, kappa, self.kappa_new);
+            let owner_deferred = SPLIT && deferred[i];
+            let owner = acc[i - base];
+            let mut out = Sums::<SPLIT> {
+                acc: &mut *acc,
+                base,
+                owner,
+                owner_deferred,
+                deferred,
+                slots: &mut slots[..],
+            };
+            if let Some(kernel) = self.lanes {
+                // With a lane kernel, every pair goes through it; else one at a time below.
+                let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new: self.kappa_new, terms };
+                kernel.row(&mut rows, i, hits, dist, &mut out);
+            } else {
+                let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
+                for (&s, &dist) in hits.iter().zip(dist) {
+                    let s = s as usize;
+                    let j = partner[s] as usize;
+                    let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
+                    let kap = if kappa.is_empty() { self.kappa_new } else { kappa[s] };
+                    let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
+                    let kept = terms.map(|t| &t[s]);
+                    let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, self.dt);
+                    out.pair(s, j, f, nxf);
+                }
+            }
+            if !owner_deferred {
+                // Torque −r (n × F) for both partners of a pair.
+                let [fi, ti] = out.owner;
+                acc[i - base] = [fi, scale(ti, -xr[i][3])];
+            }
+        }
+        broken
+    }
+}
