@@ -126,11 +126,19 @@ impl<L: NormalLaw> RowPass<'_, L> {
                 prefetch_ahead(list, xr, rows_of.start, i);
             }
             let row = list.row_start[i] as usize - first..list.row_start[i + 1] as usize - first;
+            let owner_deferred = SPLIT && deferred[i];
+            if row.is_empty() {
+                // No pair: only the torque's −r (of the pairs where i is the partner).
+                if !owner_deferred {
+                    let [fi, ti] = acc[i - base];
+                    acc[i - base] = [fi, scale(ti, -xr[i][3])];
+                }
+                continue;
+            }
             let (hits, dist, ended) =
                 sorter.sort(&xr[i], xr, row.start, &partner[row.clone()], &mut touch[row]);
             let ended_slots = if SPLIT { Some(&mut slots[..]) } else { None };
             broken += end_contacts(ended, ended_slots, hist, kappa, self.kappa_new);
-            let owner_deferred = SPLIT && deferred[i];
             let owner = acc[i - base];
             let mut out = Sums::<SPLIT> {
                 acc: &mut *acc,
@@ -140,7 +148,9 @@ impl<L: NormalLaw> RowPass<'_, L> {
                 deferred,
                 slots: &mut slots[..],
             };
-            if let Some(kernel) = self.lanes {
+            if hits.is_empty() {
+                // Nothing touches: the sums are as they were.
+            } else if let Some(kernel) = self.lanes {
                 // With a lane kernel, every pair goes through it; else one at a time below.
                 let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new: self.kappa_new, terms };
                 kernel.row(&mut rows, i, hits, dist, &mut out);
