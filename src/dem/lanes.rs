@@ -388,7 +388,7 @@ pub(crate) trait PairOut {
     fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3);
 }
 
-/// Where the pair passes put a row's pairs (`src/dem/world/step.rs`, `World::pair_rows`): each
+/// Where the pair passes put a row's pairs (`src/dem/world/row_pass.rs`, `RowPass::rows`): each
 /// pair's force is subtracted from its partner's sum in `acc` (the particles from `base`) and
 /// added to the row owner's `[F, Σ n × F]`, n × F to both torques' sums, pair after pair. With
 /// `SPLIT` (a segment of the parallel pass, `src/dem/world/segments.rs`), a pair with a deferred
@@ -422,7 +422,7 @@ impl<const SPLIT: bool> PairOut for Sums<'_, SPLIT> {
     }
 }
 
-/// The arrays a row of a pair pass reads and writes (see `World::pair_rows_serial`): the
+/// The arrays a row of a pair pass reads and writes (see `RowPass::rows`): the
 /// partners, springs, κ and kept terms by slot (numbered from the start of the slices).
 pub(crate) struct Rows<'a> {
     pub(crate) partner: &'a [u32],

@@ -341,9 +341,9 @@ fn a_thousand_dense_steps_are_bit_identical_on_1_2_and_5_threads_and_in_runs() {
         );
     }
     // Both passes take these laws' pairs two at a time (src/dem/lanes.rs; its tests hold the
-    // lanes to the scalar kernel), summing them at once, and the parallel pass its deferred
-    // particles' through their slots and gather: also without a spring, and with bonds whose cohesion lifts
-    // the Coulomb limit.
+    // lanes to the scalar kernel) and sum them at once, the parallel pass those of its deferred
+    // particles through their slots and gather: also without a spring, and with bonds whose
+    // cohesion lifts the Coulomb limit.
     let viscous_law = Dense { volume: true, viscous: true, ..Dense::default() };
     let viscous = dense_state_with(&[1], 1, viscous_law);
     assert_ne!(viscous, dense_state(&[1], 1, true), "the viscous law must differ from the spring's");

@@ -199,7 +199,7 @@ pub struct World<L: NormalLaw> {
     #[serde(skip)]
     bonds: bonds::BondTerms,
     /// Particles from which the pair passes prefetch their partners' positions (see
-    /// `step::prefetch_ahead`); a field so that tests can compare both ways.
+    /// `row_pass::prefetch_ahead`); a field so that tests can compare both ways.
     #[serde(skip, default = "row_pass::prefetch_from")]
     prefetch_from: usize,
     /// The parallel pass's segments of the current list (`segments`).

@@ -1,5 +1,6 @@
-//! One step and many: the force pass (one thread chunk by chunk, or pair slots in parallel and
-//! a fixed-order gather), the wall contacts (`wall_pass.rs`) and the kick and drift.
+//! One step and many: the force pass (one thread chunk by chunk, or one segment of rows a thread
+//! and a fixed-order gather of the deferred particles, `segments.rs`; the rows themselves in
+//! `row_pass.rs`), the wall contacts (`wall_pass.rs`) and the kick and drift.
 
 use rayon::prelude::*;
 
@@ -53,7 +54,10 @@ impl<L: NormalLaw> World<L> {
     /// is the partner, its own row) and the walls' over the same chunks, so both paths give the
     /// same bits. Returns what [`World::kick`] returns.
     fn step_serial<M: Modes>(&mut self, k: Kick) -> (f64, f64) {
-        self.reset_to_gravity();
+        // The drift leaves the weights in `ft` (saving a pass), unless a rebuild reordered since.
+        if !self.ft_is_gravity {
+            set_weights(&mut self.ft, &self.mass, self.params.gravity);
+        }
         // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
         self.slots.clear();
         let n = self.xr.len();
@@ -93,17 +97,6 @@ impl<L: NormalLaw> World<L> {
         peaks
     }
 
-    /// Sets every force to the particle's weight and every torque to 0, unless the drift left
-    /// them so (saving a pass) and no rebuild has reordered since.
-    fn reset_to_gravity(&mut self) {
-        if !self.ft_is_gravity {
-            let g = self.params.gravity;
-            for (a, m) in self.ft.iter_mut().zip(&self.mass) {
-                *a = [scale(g, m[0]), [0.0; 3]];
-            }
-        }
-    }
-
     /// The parallel pair pass: one segment of rows a thread (`src/dem/world/segments.rs`), each
     /// summing into its own particles as the one-thread pass does, the pairs with a deferred
     /// side into their slots for [`World::gather_walls_and_kick`].
@@ -111,15 +104,17 @@ impl<L: NormalLaw> World<L> {
         self.list.index_partners();
         let n = self.xr.len();
         let count = rayon::current_num_threads();
-        if !self.segments.made_for(count, n) {
+        let remade = !self.segments.made_for(count, n);
+        if remade {
             self.segments.make(&self.list, n, count);
-            // Every slot a gather reads is then written this pass or zero.
+        }
+        // New segments, a new list or a one-thread step since: every slot a gather reads is
+        // then written this pass or zero.
+        if remade || self.slots.len() != self.list.len() {
             refill(&mut self.slots, self.list.len(), Slot::default());
         }
-        if self.slots.len() != self.list.len() {
-            refill(&mut self.slots, self.list.len(), Slot::default());
-        }
-        self.reset_to_gravity();
+        // Each segment sets its particles' forces to their weights where the drift has not.
+        let (reset, g, mass) = (!self.ft_is_gravity, self.params.gravity, &self.mass);
         let mut bonds = std::mem::take(&mut self.bonds);
         let terms = bonds.for_step(&self.law, &self.tang, &self.list, &self.xr, &self.mass);
         let lanes = Lane::choose(&self.law, &self.tang, terms.is_some(), self.params.dt_ms);
@@ -142,6 +137,9 @@ impl<L: NormalLaw> World<L> {
             .zip(hist_parts)
             .zip(kappa_parts)
             .map(|((((((a, b), ft), slots), touch), hist), kappa)| {
+                if reset {
+                    set_weights(ft, &mass[a..b], g);
+                }
                 let mut at = RowState { first: row_start[a] as usize, touch, hist, kappa, slots };
                 pass.rows::<M, true>(a..b, &mut RowSorter::default(), &mut at, ft, a, deferred)
             })
@@ -317,6 +315,14 @@ impl<L: NormalLaw> World<L> {
             self.snapshot_if_due(steps);
         }
         Ok(())
+    }
+}
+
+/// Sets each force in `ft` to its particle's weight under gravity `g` and each torque to 0
+/// (`mass`: the same particles'), where the pair sums start.
+fn set_weights(ft: &mut [[Vec3; 2]], mass: &[[f64; 3]], g: Vec3) {
+    for (a, m) in ft.iter_mut().zip(mass) {
+        *a = [scale(g, m[0]), [0.0; 3]];
     }
 }
 
