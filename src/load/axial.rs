@@ -59,6 +59,7 @@ struct AxialSpec {
     mu_plate: Option<f64>,
     max_strain: Option<f64>,
     stop_fraction: Option<f64>,
+    stop_bond_strains_past_peak: Option<f64>,
 }
 
 /// Compression or tension, resolved.
@@ -97,6 +98,12 @@ pub struct Axial {
     /// … or once, past the peak and with bonds breaking, the stress has fallen to this fraction
     /// of the peak. Default 0.7 (compression), 0.5 (tension).
     pub stop_fraction: f64,
+    /// … or once, with bonds breaking since the peak, the platen strain has gone this many bond
+    /// strains (√(2κ/3), as in `transits_per_bond_strain`) past the strain of the peak without
+    /// a higher stress: the end of a flat top, where the stress falls too slowly for
+    /// `stop_fraction` (docs/LOAD_CASES.md, "Where the compression stops"). Default: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stop_bond_strains_past_peak: Option<f64>,
 }
 
 impl Axial {
@@ -114,6 +121,7 @@ impl Axial {
             mu_plate: a.mu_plate.unwrap_or(0.0),
             max_strain,
             stop_fraction: a.stop_fraction.unwrap_or(stop),
+            stop_bond_strains_past_peak: a.stop_bond_strains_past_peak,
         }
     }
 
@@ -130,6 +138,9 @@ impl Axial {
         }
         check("mu_plate", self.mu_plate, "", false)?;
         check_end(self.max_strain, self.stop_fraction)?;
+        if let Some(n) = self.stop_bond_strains_past_peak {
+            check("stop_bond_strains_past_peak", n, "bond strains", true)?;
+        }
         let start = self.start_strain;
         if !(start >= 0.0 && start < self.max_strain) {
             return Err(Error::invalid("start_strain", start, "a strain ≥ 0 below max_strain"));
@@ -152,7 +163,7 @@ impl LoadCase for Axial {
     }
 
     fn fields(&self) -> Vec<(&'static str, Param)> {
-        vec![
+        let mut fields = vec![
             ("transits_per_bond_strain", Param::F64(self.transits_per_bond_strain)),
             ("strain_rate_per_ms", Param::F64(self.strain_rate_per_ms.unwrap_or(f64::NAN))),
             ("platen_speed_mm_per_ms", Param::F64(self.platen_speed_mm_per_ms.unwrap_or(f64::NAN))),
@@ -162,7 +173,12 @@ impl LoadCase for Axial {
             ("mu_plate", Param::F64(self.mu_plate)),
             ("max_strain", Param::F64(self.max_strain)),
             ("stop_fraction", Param::F64(self.stop_fraction)),
-        ]
+        ];
+        // Only where given, so that the cases without it keep their ids.
+        if let Some(n) = self.stop_bond_strains_past_peak {
+            fields.push(("stop_bond_strains_past_peak", Param::F64(n)));
+        }
+        fields
     }
 
     fn run(
@@ -193,8 +209,9 @@ impl LoadCase for Axial {
                     (None, None) => scale_free_speed(on, a.transits_per_bond_strain),
                 };
                 let end = (a.max_strain, a.stop_fraction);
-                let (series, branch) =
+                let (series, mut branch) =
                     Monotonic::begin(&mut rig, a.settle_peaks, speed, a.start_strain, end)?;
+                branch.past_peak = a.stop_bond_strains_past_peak.map(|n| n * on.cure.bond_strain());
                 (rig, series, branch)
             }
         };

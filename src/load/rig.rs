@@ -256,6 +256,10 @@ pub(super) struct Monotonic {
     /// The platen displacement (from the rig's start) that ends the branch, mm.
     pub(super) max_disp: f64,
     pub(super) stop: f64,
+    /// Or past the peak by this platen strain with no higher stress (and bonds breaking):
+    /// `stop_bond_strains_past_peak` of compression and tension. None: no such end.
+    #[serde(default)]
+    pub(super) past_peak: Option<f64>,
     pub(super) every: u64,
 }
 
@@ -320,7 +324,7 @@ impl Monotonic {
         let peak_k = series.len();
         series.push(rig.sample());
         let max_disp = max_strain * rig.h0;
-        Ok(Self { peak: 0.0, peak_k, step: 0, speed, ramp_steps, max_disp, stop, every })
+        Ok(Self { peak: 0.0, peak_k, step: 0, speed, ramp_steps, max_disp, stop, past_peak: None, every })
     }
 
     /// One step (then `servo`), or without a servo (`None`) and past the ramp the steps up to
@@ -370,13 +374,15 @@ impl Monotonic {
             let fraction = rig.disp / self.max_disp;
             progress(&Progress { fraction, sample: s, peak_mpa: self.peak });
         }
-        // Softening: past the peak, bonds breaking, and the stress down to the stop fraction.
-        if self.peak > 0.0
-            && series.len() - 1 > self.peak_k
-            && s.broken > series[self.peak_k].broken
-            && s.stress_mpa <= self.stop * self.peak
-        {
-            return Ok(Some("stop_fraction"));
+        // Softening: past the peak, bonds breaking, and the stress down to the stop fraction, or
+        // the strain gone far enough past the peak's.
+        if self.peak > 0.0 && series.len() - 1 > self.peak_k && s.broken > series[self.peak_k].broken {
+            if s.stress_mpa <= self.stop * self.peak {
+                return Ok(Some("stop_fraction"));
+            }
+            if self.past_peak.is_some_and(|d| s.strain >= series[self.peak_k].strain + d) {
+                return Ok(Some("past_peak"));
+            }
         }
         Ok(if last { Some("max_strain") } else { None })
     }

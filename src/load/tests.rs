@@ -25,6 +25,15 @@ fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
     assert_eq!(t.fields()[0], ("transits_per_bond_strain", Param::F64(300.0)));
     assert_eq!(t.fields()[7], ("max_strain", Param::F64(0.02)));
     assert!(err_of("kind = \"tension\"\nstart_strain = 0.5\n").contains("start_strain"));
+    // The end past the peak is a field only where given, so that the cases without it keep
+    // their ids; it must be a positive number of bond strains.
+    assert!(c.fields().iter().all(|(name, _)| *name != "stop_bond_strains_past_peak"));
+    let past = Case::parse("kind = \"compression\"\nstop_bond_strains_past_peak = 5\n", p).unwrap();
+    assert_eq!(past.fields().last(), Some(&("stop_bond_strains_past_peak", Param::F64(5.0))));
+    for bad in ["0", "-1", "nan"] {
+        let e = err_of(&format!("kind = \"tension\"\nstop_bond_strains_past_peak = {bad}\n"));
+        assert!(e.contains("stop_bond_strains_past_peak") && e.contains("> 0"), "{e}");
+    }
     let cy = Case::parse("kind = \"cyclic\"\namplitudes = [0.002, 0.004]\n", p).unwrap();
     assert_eq!(cy.fields()[1], ("amplitudes", Param::F64s(vec![0.002, 0.004])));
     assert!(

@@ -8,6 +8,7 @@ mod cure;
 mod gauges;
 mod help;
 mod imports;
+mod load_end;
 mod material;
 mod merge;
 mod pack;
