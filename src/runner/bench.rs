@@ -36,7 +36,7 @@ pub struct CuredBench {
     /// Default C30/37.
     pub material: String,
     /// The load case. Default: the calibration's compression (lubricated platens, 10 transits
-    /// per bond strain, to 90 % of the peak past it).
+    /// per bond strain, to 90 % of the peak past it or 5 bond strains past the peak).
     pub case: Case,
 }
 

@@ -49,7 +49,10 @@ pub struct Calibrated {
 }
 
 /// The load cases of a calibration: direct tension at 150 transits per bond strain, and
-/// compression at 10, stopped at 90 % of the peak on the way down. At a small κ the tensile
+/// compression at 10, stopped at 90 % of the peak on the way down or 5 bond strains past it,
+/// whichever comes first (past its peak the material keeps a long plateau; in nine crushes no
+/// higher stress came more than 3.4 bond strains after a running peak, docs/LOAD_CASES.md,
+/// "Where the compression stops"). At a small κ the tensile
 /// peak comes at about 0.7 bond strains (100 transits) and the compressive one at many (7.5 on
 /// the default specimen at C30/37): the tension defaults would take 200 transits to the peak, and
 /// compression's 50 per bond strain 375 and far longer to 70 %. The rate study
@@ -57,7 +60,8 @@ pub struct Calibrated {
 /// tensile peak within 0.7 % from 83 and the compressive within 0.7 % from 29.
 pub fn cases() -> Result<(Case, Case)> {
     let tension = "kind = \"tension\"\ntransits_per_bond_strain = 150\n";
-    let compression = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n";
+    let compression = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n\
+                       stop_bond_strains_past_peak = 5\n";
     let source = std::path::Path::new("calibration");
     Ok((Case::parse(tension, source)?, Case::parse(compression, source)?))
 }

@@ -53,7 +53,8 @@ pub struct CuredArgs {
     #[arg(long, default_value = "C30/37")]
     material: String,
     /// Load case: compression or tension (the calibration's: lubricated platens at 10 transits
-    /// per bond strain to 90 % of the peak; lubricated grips at 150 to 50 %), or a case file
+    /// per bond strain to 90 % of the peak or 5 bond strains past it; lubricated grips at 150 to
+    /// 50 %), or a case file
     #[arg(long, default_value = "compression")]
     case: String,
     /// Worker threads of the whole run (the results are the same for any number)
