@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use crate::{tempdir, vspec, vspec_json};
+use crate::{tempdir, tiny_cured, vspec, vspec_json};
 
 /// The series of stored result `id`: (platen strain, stress MPa, bonds broken) per sample.
 fn series(dir: &Path, id: &str) -> Vec<(f64, f64, u64)> {
@@ -27,16 +27,8 @@ fn series(dir: &Path, id: &str) -> Vec<(f64, f64, u64)> {
 fn a_compression_ends_past_its_peak_by_the_given_bond_strains_and_keeps_its_history() {
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
-    let packed = vspec_json(
-        d,
-        &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30", "--seed", "3"],
-    );
-    let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap()]);
-    let cured = cured["id"].as_str().unwrap();
+    let [_, _, cured] = tiny_cured(d);
+    let cured = cured.as_str();
     // The cure's default κ, 1e-4: one bond strain is √(2κ/3).
     let bond_strain = (2.0 * 1e-4 / 3.0f64).sqrt();
     let base = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.5\n";

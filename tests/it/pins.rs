@@ -85,16 +85,8 @@ fn the_engines_pins_belong_to_its_version() {
 fn every_stage_of_a_tiny_recipe_keeps_its_pinned_content_id() {
     let dir = tempdir();
     let d = dir.path();
-    let mut got = Vec::new();
-    let agg = id_of(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
-    got.push(("aggregate", agg.clone()));
-    let packed = id_of(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30", "--seed", "3"]);
-    got.push(("packed", packed.clone()));
-    let cured = id_of(d, &["cure", &packed]);
-    got.push(("cured", cured.clone()));
+    let [agg, packed, cured] = crate::tiny_cured(d);
+    let mut got = vec![("aggregate", agg), ("packed", packed), ("cured", cured.clone())];
     for (kind, toml) in CASES {
         let file = d.join(format!("{kind}.toml"));
         std::fs::write(&file, toml).unwrap();
