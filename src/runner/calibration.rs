@@ -52,10 +52,10 @@ pub struct Calibrated {
 /// compression at 10, stopped at 90 % of the peak on the way down or 5 bond strains past it,
 /// whichever comes first (past its peak the material keeps a long plateau, and the end finds
 /// the peak of the run to 90 % to within 0.4 %, docs/LOAD_CASES.md, "Where the compression
-/// stops"). At a small κ the tensile
-/// peak comes at about 0.7 bond strains (100 transits) and the compressive one at many (7.5 on
-/// the default specimen at C30/37): the tension defaults would take 200 transits to the peak, and
-/// compression's 50 per bond strain 375 and far longer to 70 %. The rate study
+/// stops"). At a small κ the tensile peak comes at about 0.7 bond strains (100 transits) and the
+/// compressive one at many (7.5 on the default specimen at C30/37): the tension defaults would
+/// take 200 transits to the peak, and compression's 50 per bond strain 375 and far longer to
+/// 70 %. The rate study
 /// (docs/LOAD_CASES.md, "Loading rate") has E unchanged from 42 transits to the peak, the
 /// tensile peak within 0.7 % from 83 and the compressive within 0.7 % from 29.
 pub fn cases() -> Result<(Case, Case)> {
