@@ -15,7 +15,11 @@
 //!    come to rest on the pack, which then raises the slab).
 //! 4. When every particle is in, the pour runs until it has settled: kinetic energy per
 //!    particle ≤ `settle_ke_per_particle_mj` (translation: the spin of frictionless spheres
-//!    does not move them) and every speed ≤ `settle_v_max_mm_per_ms`.
+//!    does not move them) and every speed ≤ `settle_v_max_mm_per_ms` but for at most
+//!    `settle_moving_fraction` of the particles, all inside the bed (below the top of the
+//!    particles at rest): the last to move are fines falling through the coarse skeleton's voids
+//!    and rattlers, which keep a bed that has come to rest waiting, while a grain thrown up above
+//!    the bed must come down first (docs/PACKING.md, "When the pour has settled").
 //!
 //! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping and the
 //! viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
@@ -92,8 +96,15 @@ pub struct PackParams {
     /// Settled when the translational kinetic energy per particle is at most this, mJ.
     /// Default 1e-6.
     pub settle_ke_per_particle_mj: f64,
-    /// … and every speed at most this, mm/ms. Default 0.02.
+    /// … and every speed at most this, mm/ms, but for `settle_moving_fraction` of the
+    /// particles. Default 0.02.
     pub settle_v_max_mm_per_ms: f64,
+    /// The fraction of the particles that may still be faster than `settle_v_max_mm_per_ms` when
+    /// the pour is settled, if all of them are inside the bed, below the top of the particles at
+    /// rest (0: every one at rest). Default 0.01. Absent from stored packs made
+    /// before it existed, which waited for every particle: 0.
+    #[serde(default)]
+    pub settle_moving_fraction: f64,
     /// Give up (an error) after this much simulated time, ms. Default 5000.
     pub max_ms: f64,
     /// Seed of the insertion order and the placements.
@@ -120,6 +131,7 @@ impl Default for PackParams {
             phi_estimate: 0.5,
             settle_ke_per_particle_mj: 1e-6,
             settle_v_max_mm_per_ms: 0.02,
+            settle_moving_fraction: 0.01,
             max_ms: 5000.0,
             seed: 1,
         }
@@ -174,6 +186,14 @@ impl PackParams {
                 "a fraction < 0.5 (random placement reaches about 0.3)",
             ));
         }
+        let f = self.settle_moving_fraction;
+        if !(f.is_finite() && (0.0..0.5).contains(&f)) {
+            return Err(Error::invalid(
+                "settle-moving-fraction",
+                f,
+                "a fraction ≥ 0 and < 0.5 (most particles at rest)",
+            ));
+        }
         if self.phi_estimate >= 1.0 {
             return Err(Error::invalid("phi-estimate", self.phi_estimate, "a solid fraction < 1"));
         }
@@ -200,6 +220,10 @@ pub struct PackReport {
     pub max_overlap_rel: f64,
     /// Simulated time, ms.
     pub settle_ms: f64,
+    /// Particles still faster than `settle_v_max_mm_per_ms` when the pour was declared settled
+    /// (at most `settle_moving_fraction` of them).
+    #[serde(default)]
+    pub moving_at_end: usize,
     /// Steps taken.
     pub steps: u64,
     /// Layers inserted.
@@ -317,6 +341,38 @@ fn translational_ke(view: &Internal<'_>) -> f64 {
         .zip(view.mass)
         .map(|([v, _], m)| 0.5 * m[0] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
         .sum()
+}
+
+/// The particles still moving at the end of a pour: those faster than a speed.
+struct Moving {
+    /// How many.
+    count: usize,
+    /// The highest centre among them, mm.
+    z_max: f64,
+    /// The highest top (z + r) of the particles at rest, mm.
+    top_at_rest: f64,
+}
+
+impl Moving {
+    /// The particles faster than `v_max`, mm/ms.
+    fn of(view: &Internal<'_>, v_max: f64) -> Self {
+        let mut m = Moving { count: 0, z_max: f64::NEG_INFINITY, top_at_rest: f64::NEG_INFINITY };
+        for (p, [v, _]) in view.xr.iter().zip(view.vw) {
+            if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > v_max * v_max {
+                m.count += 1;
+                m.z_max = m.z_max.max(p[2]);
+            } else {
+                m.top_at_rest = m.top_at_rest.max(p[2] + p[3]);
+            }
+        }
+        m
+    }
+
+    /// Whether all of them are inside the bed, below the top of the particles at rest: fines on
+    /// their way down through the voids, not a grain thrown up into the air above it.
+    fn inside_bed(&self) -> bool {
+        self.z_max <= self.top_at_rest
+    }
 }
 
 /// The largest top (z + r) and speed of the particles with world ids ≥ `first`.
@@ -531,7 +587,12 @@ pub fn pack_with(
                 world.add_bodies(&bodies_of(&placed))?;
                 layers += 1;
             }
-        } else if ke <= p.settle_ke_per_particle_mj && v_max <= p.settle_v_max_mm_per_ms {
+        } else if ke <= p.settle_ke_per_particle_mj
+            && (v_max <= p.settle_v_max_mm_per_ms || {
+                let m = Moving::of(&world.internal(), p.settle_v_max_mm_per_ms);
+                m.count as f64 <= p.settle_moving_fraction * world.len() as f64 && m.inside_bed()
+            })
+        {
             break;
         }
         if steps >= max_steps {
@@ -545,6 +606,7 @@ pub fn pack_with(
     }
     let wall_s = spent + start.elapsed().as_secs_f64();
     let steps = world.diagnostics().steps;
+    let moving_at_end = Moving::of(&world.internal(), p.settle_v_max_mm_per_ms).count;
 
     // Back to aggregate order.
     let bodies = world.bodies();
@@ -575,6 +637,7 @@ pub fn pack_with(
         coordination: 2.0 * contacts as f64 / n as f64,
         max_overlap_rel,
         settle_ms: steps as f64 * dt,
+        moving_at_end,
         steps,
         layers,
         dt_ms: dt,

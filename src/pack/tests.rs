@@ -211,3 +211,50 @@ fn a_dense_fill_just_below_5_dmax_is_measured_with_the_short_margin() {
     assert_eq!(m.core_margin_mm, 4.0);
     assert!((m.fill_height_mm - 18.5).abs() < 0.05 * 18.5, "H {}", m.fill_height_mm);
 }
+
+#[test]
+fn a_pour_settled_with_its_last_movers_has_the_bed_of_one_that_waits_for_them() {
+    // 1,500 spheres of 2–8 mm (fines fall through the voids of the coarse ones) in a 40 mm
+    // square. The default stops once the kinetic energy is down and at most 1 % still move; the
+    // protocol that waits for every particle (fraction 0) must find the same bed later.
+    let d: Vec<f64> = (0..1500).map(|k| 2.0 + 6.0 * (((k * 37) % 100) as f64 / 100.0).powi(3)).collect();
+    let m: Vec<f64> = d.iter().map(|&d| 2.65e-3 * ball_volume(d)).collect();
+    let f = Formwork::parse("box:40x40").unwrap();
+    let p = PackParams { seed: 2, ..Default::default() };
+    let soon = pack(&d, &m, &f, &p, &mut |_| {}).unwrap().report;
+    let all = pack(&d, &m, &f, &PackParams { settle_moving_fraction: 0.0, ..p }, &mut |_| {}).unwrap().report;
+    assert_eq!(all.moving_at_end, 0);
+    assert!(soon.moving_at_end as f64 <= 0.01 * 1500.0, "{} still moving", soon.moving_at_end);
+    assert!(soon.steps < all.steps, "it stops sooner: {} against {} steps", soon.steps, all.steps);
+    let (a, b) = (&soon.measures, &all.measures);
+    let rel = |x: f64, y: f64| (x / y - 1.0).abs();
+    assert!(rel(a.fill_height_mm, b.fill_height_mm) < 1e-3, "H {} vs {}", a.fill_height_mm, b.fill_height_mm);
+    assert!((a.phi_slab - b.phi_slab).abs() < 0.002, "φ_slab {} vs {}", a.phi_slab, b.phi_slab);
+    assert!(rel(soon.coordination, all.coordination) < 0.02, "{} vs {}", soon.coordination, all.coordination);
+}
+
+#[test]
+fn a_moving_fraction_outside_0_to_one_half_is_refused_by_name() {
+    for bad in [-0.01, 0.5, f64::NAN] {
+        let e = PackParams { settle_moving_fraction: bad, ..Default::default() }
+            .validate()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("settle-moving-fraction") && !e.contains('\n'), "{e}");
+    }
+    assert!(PackParams { settle_moving_fraction: 0.0, ..Default::default() }.validate().is_ok());
+}
+
+#[test]
+fn a_mover_counts_as_inside_the_bed_only_below_the_top_of_the_grains_at_rest() {
+    // Two grains at rest, tops at 10 and 12 mm, and one moving at 0.5 mm/ms.
+    let at = |z: f64| {
+        let xr = [[0.0, 0.0, 8.0, 2.0], [5.0, 0.0, 9.0, 3.0], [2.0, 2.0, z, 1.0]];
+        let vw = [[[0.0; 3]; 2], [[0.01, 0.0, 0.0], [0.0; 3]], [[0.0, 0.0, -0.5], [0.0; 3]]];
+        let m = Moving::of(&Internal { xr: &xr, vw: &vw, mass: &[[1.0; 3]; 3], id: &[0, 1, 2] }, 0.02);
+        assert_eq!((m.count, m.top_at_rest), (1, 12.0));
+        m.inside_bed()
+    };
+    assert!(at(11.0), "falling through the bed");
+    assert!(!at(40.0), "thrown up above it");
+}

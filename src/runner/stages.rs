@@ -76,7 +76,7 @@ pub fn store_perturbed(store: &mut Runner, parent_id: &str, pct: f64, seed: u64)
 /// The recipe of a pack: the aggregate, the formwork spec and every protocol parameter.
 pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> Recipe {
     let f = RecipeValue::F64;
-    Recipe::new("pack", 1)
+    let recipe = Recipe::new("pack", 1)
         .with("engine", RecipeValue::U64(ENGINE_VERSION))
         .with("aggregate", RecipeValue::Str(aggregate_id.to_string()))
         .with("formwork", RecipeValue::Str(formwork.spec.clone()))
@@ -98,7 +98,14 @@ pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> R
         .with("settle_ke_per_particle_mj", f(p.settle_ke_per_particle_mj))
         .with("settle_v_max_mm_per_ms", f(p.settle_v_max_mm_per_ms))
         .with("max_ms", f(p.max_ms))
-        .with("seed", RecipeValue::U64(p.seed))
+        .with("seed", RecipeValue::U64(p.seed));
+    // Only where some may still move: the packs made before it (every particle at rest) keep
+    // their recipes, and so their ids.
+    if p.settle_moving_fraction > 0.0 {
+        recipe.with("settle_moving_fraction", f(p.settle_moving_fraction))
+    } else {
+        recipe
+    }
 }
 
 /// Packs the stored aggregate `aggregate_id` into `formwork` and stores the `packed` specimen

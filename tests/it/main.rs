@@ -65,13 +65,26 @@ pub fn cube30_packed(dir: &Path) -> (String, String) {
 }
 
 /// The pins' tiny recipe (tests/it/pins.rs): B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203
-/// spheres, seed 3), packed in `cube:30` (seed 3) and cured with the defaults. Returns the
+/// spheres, seed 3), packed in `cube:30` (seed 3) with every particle at rest at the end
+/// (`--settle-moving-fraction 0`, the pour's end before its default let 1 % move, so that the
+/// pins also show that such recipes keep their ids) and cured with the defaults. Returns the
 /// aggregate, packed and cured ids.
 pub fn tiny_cured(dir: &Path) -> [String; 3] {
     let id = |v: serde_json::Value| v["id"].as_str().expect("an id").to_string();
     let fill = ["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"];
     let agg = id(vspec_json(dir, &fill));
-    let packed = id(vspec_json(dir, &["pack", "--aggregate", &agg, "--formwork", "cube:30", "--seed", "3"]));
+    let pack = [
+        "pack",
+        "--aggregate",
+        &agg,
+        "--formwork",
+        "cube:30",
+        "--seed",
+        "3",
+        "--settle-moving-fraction",
+        "0",
+    ];
+    let packed = id(vspec_json(dir, &pack));
     let cured = id(vspec_json(dir, &["cure", &packed]));
     [agg, packed, cured]
 }

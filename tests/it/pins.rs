@@ -2,8 +2,9 @@
 //! pinned. A change that moves one of these changes stored bits; it must update the pin in the
 //! same commit and say why (docs/ARCHITECTURE.md, "Determinism").
 //!
-//! The workload: B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203 spheres), packed in `cube:30`, cured with the
-//! defaults, then one short case of every kind.
+//! The workload: B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203 spheres), packed in `cube:30`
+//! with every particle at rest (`crate::tiny_cured`), cured with the defaults, then one short
+//! case of every kind; and the same pack with the pour's default end.
 
 use std::path::Path;
 
@@ -38,6 +39,9 @@ const PINNED: [(&str, &str); 10] = [
     ("spall", "aa8a687025c51ee0ef40099b1465a32c7236baba2ed43165cf5fb18902165347"),
     ("splitting", "d139c2d4abdacfc790f7910056488b3dec388a255df8a2f400b189403f2a24e2"),
 ];
+
+/// The pinned id of the tiny recipe's pack with the pour's default end (1 % may still move).
+const PACKED_DEFAULT: &str = "e64f23a902e3f65816954694ad4cd91b9565038c0989715cb5cde23581ec01e5";
 
 /// The pinned state hash of the small pour (`bench pour --n 600 --steps 1500`).
 const POUR_STATE: &str = "a3a6abc735a826dfc11feb0da801d1d03d01b999a2057132631c9bbdf41bd6b0";
@@ -95,6 +99,19 @@ fn every_stage_of_a_tiny_recipe_keeps_its_pinned_content_id() {
     let table: Vec<String> = got.iter().map(|(s, id)| format!("(\"{s}\", \"{id}\"),")).collect();
     let want: Vec<(&str, String)> = PINNED.iter().map(|(s, id)| (*s, id.to_string())).collect();
     assert_eq!(got, want, "ids moved; the new table:\n{}", table.join("\n"));
+}
+
+#[test]
+fn the_tiny_pack_with_the_default_end_keeps_its_pinned_content_id() {
+    let dir = tempdir();
+    let d = dir.path();
+    let agg = id_of(
+        d,
+        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
+    );
+    let packed = vspec_json(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30", "--seed", "3"]);
+    assert_eq!(packed["id"], PACKED_DEFAULT, "{packed}");
+    assert!(packed["moving_at_end"].as_u64().unwrap() <= 2, "1 % of 203: {packed}");
 }
 
 #[test]

@@ -51,6 +51,10 @@ pub struct ProtocolArgs {
     /// … and this largest speed, mm/ms [default: 0.02]
     #[arg(long, value_name = "MM_PER_MS")]
     settle_v_max: Option<f64>,
+    /// … but for this fraction of the particles (fines still falling through the voids,
+    /// rattlers; 0: every one) [default: 0.01]
+    #[arg(long, value_name = "FRACTION")]
+    settle_moving_fraction: Option<f64>,
     /// Give up after this much simulated time, ms [default: 5000]
     #[arg(long, value_name = "MS")]
     max_ms: Option<f64>,
@@ -74,6 +78,7 @@ impl ProtocolArgs {
             insert_speed_mm_per_ms: self.insert_speed.unwrap_or(d.insert_speed_mm_per_ms),
             settle_ke_per_particle_mj: self.settle_ke.unwrap_or(d.settle_ke_per_particle_mj),
             settle_v_max_mm_per_ms: self.settle_v_max.unwrap_or(d.settle_v_max_mm_per_ms),
+            settle_moving_fraction: self.settle_moving_fraction.unwrap_or(d.settle_moving_fraction),
             max_ms: self.max_ms.unwrap_or(d.max_ms),
             ..d
         }
@@ -278,8 +283,9 @@ fn print_pack(s: &Stored) -> Result<()> {
         100.0 * r.max_overlap_rel
     );
     println!(
-        "  settled after {:.1} ms simulated ({} steps of {:.4} ms) in {:.1} s wall, {:.3e} particle-steps/s",
-        r.settle_ms, r.steps, r.dt_ms, r.wall_s, r.particle_steps_per_s
+        "  settled after {:.1} ms simulated ({} steps of {:.4} ms; {} particles still moving) in {:.1} s wall, \
+         {:.3e} particle-steps/s",
+        r.settle_ms, r.steps, r.dt_ms, r.moving_at_end, r.wall_s, r.particle_steps_per_s
     );
     Ok(())
 }
