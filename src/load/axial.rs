@@ -54,6 +54,7 @@ struct AxialSpec {
     strain_rate_per_ms: Option<f64>,
     platen_speed_mm_per_ms: Option<f64>,
     start_strain: Option<f64>,
+    start_bond_strains: Option<f64>,
     settle_peaks: Option<u32>,
     loading: Option<Loading>,
     mu_plate: Option<f64>,
@@ -84,6 +85,11 @@ pub struct Axial {
     /// sudden start rings the specimen (its stress oscillates with the period of two axial
     /// transits, which on tall specimens can look like a peak). Default: 2 % of `max_strain`.
     pub start_strain: f64,
+    /// The start in bond strains (√(2κ/3), as in `transits_per_bond_strain`), which then takes
+    /// the place of `start_strain`: free of scale, as the rate is (docs/LOAD_CASES.md, "Loading
+    /// rate"). Default: none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_bond_strains: Option<f64>,
     /// Before loading, the specimen is brought to rest with the platens held: kinetic damping
     /// (every free velocity set to zero at each peak of the kinetic energy) for this many peaks.
     /// A cured specimen still rings from its stripping. Default 20; 0 loads it as it is.
@@ -116,6 +122,7 @@ impl Axial {
             strain_rate_per_ms: a.strain_rate_per_ms,
             platen_speed_mm_per_ms: a.platen_speed_mm_per_ms,
             start_strain: a.start_strain.unwrap_or(0.02 * max_strain),
+            start_bond_strains: a.start_bond_strains,
             settle_peaks: a.settle_peaks.unwrap_or(20),
             loading: a.loading.unwrap_or(Loading::Lubricated),
             mu_plate: a.mu_plate.unwrap_or(0.0),
@@ -144,6 +151,9 @@ impl Axial {
         let start = self.start_strain;
         if !(start >= 0.0 && start < self.max_strain) {
             return Err(Error::invalid("start_strain", start, "a strain ≥ 0 below max_strain"));
+        }
+        if let Some(n) = self.start_bond_strains {
+            check("start_bond_strains", n, "bond strains", false)?;
         }
         Ok(())
     }
@@ -174,9 +184,12 @@ impl LoadCase for Axial {
             ("max_strain", Param::F64(self.max_strain)),
             ("stop_fraction", Param::F64(self.stop_fraction)),
         ];
-        // Only where given, so that the cases without it keep their ids.
+        // Only where given, so that the cases without them keep their ids.
         if let Some(n) = self.stop_bond_strains_past_peak {
             fields.push(("stop_bond_strains_past_peak", Param::F64(n)));
+        }
+        if let Some(n) = self.start_bond_strains {
+            fields.push(("start_bond_strains", Param::F64(n)));
         }
         fields
     }
@@ -209,8 +222,26 @@ impl LoadCase for Axial {
                     (None, None) => scale_free_speed(on, a.transits_per_bond_strain),
                 };
                 let end = (a.max_strain, a.stop_fraction);
+                let start_strain = match a.start_bond_strains {
+                    Some(n) => {
+                        let strain = n * on.cure.bond_strain();
+                        if strain >= a.max_strain {
+                            return Err(Error::invalid(
+                                "start_bond_strains",
+                                n,
+                                format!(
+                                    "a start below max_strain = {} (one bond strain is {:e})",
+                                    a.max_strain,
+                                    on.cure.bond_strain()
+                                ),
+                            ));
+                        }
+                        strain
+                    }
+                    None => a.start_strain,
+                };
                 let (series, mut branch) =
-                    Monotonic::begin(&mut rig, a.settle_peaks, speed, a.start_strain, end)?;
+                    Monotonic::begin(&mut rig, a.settle_peaks, speed, start_strain, end)?;
                 branch.past_peak = a.stop_bond_strains_past_peak.map(|n| n * on.cure.bond_strain());
                 (rig, series, branch)
             }

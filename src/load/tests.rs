@@ -34,6 +34,14 @@ fn cases_parse_with_defaults_and_refuse_unknown_kinds_keys_and_bad_rates() {
         let e = err_of(&format!("kind = \"tension\"\nstop_bond_strains_past_peak = {bad}\n"));
         assert!(e.contains("stop_bond_strains_past_peak") && e.contains("> 0"), "{e}");
     }
+    // So is the start in bond strains, ≥ 0.
+    assert!(c.fields().iter().all(|(name, _)| *name != "start_bond_strains"));
+    let start = Case::parse("kind = \"compression\"\nstart_bond_strains = 1\n", p).unwrap();
+    assert_eq!(start.fields().last(), Some(&("start_bond_strains", Param::F64(1.0))));
+    for bad in ["-1", "nan"] {
+        let e = err_of(&format!("kind = \"compression\"\nstart_bond_strains = {bad}\n"));
+        assert!(e.contains("start_bond_strains") && e.contains("≥ 0"), "{e}");
+    }
     let cy = Case::parse("kind = \"cyclic\"\namplitudes = [0.002, 0.004]\n", p).unwrap();
     assert_eq!(cy.fields()[1], ("amplitudes", Param::F64s(vec![0.002, 0.004])));
     assert!(

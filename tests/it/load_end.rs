@@ -1,6 +1,7 @@
-//! Where a monotonic load case ends: `stop_bond_strains_past_peak` ends a compression once the
-//! platen strain has gone that many bond strains (√(2κ/3)) past the peak's with no higher stress,
-//! and changes nothing before (docs/LOAD_CASES.md, "Where the compression stops").
+//! Where a monotonic load case starts and ends: `stop_bond_strains_past_peak` ends a compression
+//! once the platen strain has gone that many bond strains (√(2κ/3)) past the peak's with no
+//! higher stress, and changes nothing before (docs/LOAD_CASES.md, "Where the compression
+//! stops"); `start_bond_strains` is the platens' start over that many bond strains.
 
 use std::path::Path;
 
@@ -58,4 +59,34 @@ fn a_compression_ends_past_its_peak_by_the_given_bond_strains_and_keeps_its_hist
     assert!(before.0 < e_peak + bond_strain || before.2 == b_peak, "should have ended at {}", before.0);
     assert!(last.2 > b_peak, "bonds broke since the peak");
     assert!(short_s[k + 1..].iter().all(|s| s.1 < s_peak));
+}
+
+#[test]
+fn a_start_in_bond_strains_is_the_start_strain_of_that_many_bond_strains() {
+    let dir = tempdir();
+    let d = dir.path();
+    let [_, _, cured] = tiny_cured(d);
+    // The cure's default κ, 1e-4: one bond strain is √(2κ/3), as the cure computes it.
+    let start = 0.25 * (2.0 * 1e-4 / 3.0f64).sqrt();
+    let base = "kind = \"compression\"\nmax_strain = 0.004\nsettle_peaks = 2\n";
+    let run = |name: &str, extra: String| {
+        let file = d.join(format!("{name}.toml"));
+        std::fs::write(&file, format!("{base}{extra}")).unwrap();
+        vspec_json(d, &["load", &cured, "--case", file.to_str().unwrap()])
+    };
+    let by_bonds = run("bonds", "start_bond_strains = 0.25\n".into());
+    let by_strain = run("strain", format!("start_strain = {start:?}\n"));
+    // Given beside start_strain, the start in bond strains takes its place.
+    let both = run("both", format!("start_bond_strains = 0.25\nstart_strain = {}\n", 1.5 * start));
+    let default = run("default", String::new());
+    // Two recipes, one history: the same content, so the same id.
+    assert_eq!(by_bonds["id"], by_strain["id"], "{by_bonds}\n{by_strain}");
+    assert_eq!(both["id"], by_bonds["id"], "{both}");
+    assert_ne!(by_bonds["id"], default["id"], "the default start is 2 % of max_strain, not {start}");
+    // A start past max_strain is refused by name, and nothing is stored.
+    let file = d.join("far.toml");
+    std::fs::write(&file, format!("{base}start_bond_strains = 100\n")).unwrap();
+    let out = vspec(d, &["load", &cured, "--case", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success() && err.contains("start_bond_strains") && err.lines().count() == 1, "{err}");
 }
