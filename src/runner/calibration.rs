@@ -49,19 +49,21 @@ pub struct Calibrated {
 }
 
 /// The load cases of a calibration: direct tension at 150 transits per bond strain, and
-/// compression at 10, stopped at 90 % of the peak on the way down or 5 bond strains past it,
-/// whichever comes first (past its peak the material keeps a long plateau, and the end finds
-/// the peak of the run to 90 % to within 0.4 %, docs/LOAD_CASES.md, "Where the compression
-/// stops"). At a small κ the tensile peak comes at about 0.7 bond strains (100 transits) and the
-/// compressive one at many (7.5 on the default specimen at C30/37): the tension defaults would
-/// take 200 transits to the peak, and compression's 50 per bond strain 375 and far longer to
-/// 70 %. The rate study
+/// compression at 10, its platens started over one bond strain (the default start, 2 % of
+/// `max_strain`, ends about where the material peaks; one bond strain takes a fifth fewer steps
+/// for the same mean peak and E, docs/LOAD_CASES.md, "How long the start needs to be") and
+/// stopped at 90 % of the peak on the way down or 5 bond strains past it, whichever comes first
+/// (past its peak the material keeps a long plateau, and the end finds the peak of the run to
+/// 90 % to within 0.4 %, docs/LOAD_CASES.md, "Where the compression stops"). At a small κ the
+/// tensile peak comes at about 0.7 bond strains (100 transits) and the compressive one at many
+/// (7.5 on the default specimen at C30/37): the tension defaults would take 200 transits to the
+/// peak, and compression's 50 per bond strain 375 and far longer to 70 %. The rate study
 /// (docs/LOAD_CASES.md, "Loading rate") has E unchanged from 42 transits to the peak, the
 /// tensile peak within 0.7 % from 83 and the compressive within 0.7 % from 29.
 pub fn cases() -> Result<(Case, Case)> {
     let tension = "kind = \"tension\"\ntransits_per_bond_strain = 150\n";
     let compression = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n\
-                       stop_bond_strains_past_peak = 5\n";
+                       stop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n";
     let source = std::path::Path::new("calibration");
     Ok((Case::parse(tension, source)?, Case::parse(compression, source)?))
 }
