@@ -41,7 +41,7 @@ pub struct CureParams {
     /// The final κ of eq 20 (dimensionless, a relative contact volume, > 0). Default 1e-4.
     pub kappa: f64,
     /// Duration of the geometric stiffness ramp from the bonding k to the material k, wave
-    /// transits counted at the current k (ln k rises linearly over the steps). Default 25.
+    /// transits counted at the current k (ln k rises linearly over the steps). Default 12.5.
     pub stiffen_transits: f64,
     /// The stiffness at which the bonds form, MPa: the packing is stiffened to it, unbonded, in
     /// its formwork before the κ ramp (over `prestiffen_transits`). Default: none, which is the
@@ -53,10 +53,10 @@ pub struct CureParams {
     pub prestiffen_transits: f64,
     /// Duration of the linear κ ramp, wave transits (0: abrupt activation). Default 50.
     pub ramp_transits: f64,
-    /// Settling time in the formwork after the κ ramp, wave transits. Default 25.
+    /// Settling time in the formwork after the κ ramp, wave transits. Default 12.5.
     pub hold_transits: f64,
     /// Free-standing time on the base plate after stripping, over which the shape is checked,
-    /// wave transits. Default 50.
+    /// wave transits. Default 25.
     pub relax_transits: f64,
     /// The stiffening time in ms instead of transits (the same geometric ramp). Default: none.
     pub stiffen_ms: Option<f64>,
@@ -96,12 +96,12 @@ impl Default for CureParams {
         Self {
             k_mpa: 1000.0,
             kappa: 1e-4,
-            stiffen_transits: 25.0,
+            stiffen_transits: 12.5,
             bond_k_mpa: None,
             prestiffen_transits: 25.0,
             ramp_transits: 50.0,
-            hold_transits: 25.0,
-            relax_transits: 50.0,
+            hold_transits: 12.5,
+            relax_transits: 25.0,
             stiffen_ms: None,
             ramp_ms: None,
             hold_ms: None,

@@ -142,14 +142,15 @@ pub struct Shipped {
 }
 
 /// The shipped calibrations, each found by `vspec calibrate --target NAME` with its defaults
-/// (2026-12-24, with `dem::ENGINE_VERSION` 2 and the pour's end that lets 1 % of the particles
-/// move, on this project's 2-vCPU machine; docs/MATERIALS.md lists what each gives). A change of
-/// the engine's version or of the default specimen's protocols finds them again.
+/// (2026-12-24, with `dem::ENGINE_VERSION` 2, the pour's end that lets 1 % of the particles
+/// move and the cure with its stiffening, hold and stand halved, on this project's 2-vCPU
+/// machine; docs/MATERIALS.md lists what each gives). A change of the engine's version or of
+/// the default specimen's protocols finds them again.
 pub const SHIPPED: [Shipped; 4] = [
-    Shipped { name: "C20/25", k_mpa: 108489050.18936545, kappa: 7.199874738174672e-08, mu: 0.4 },
-    Shipped { name: "C30/37", k_mpa: 110086102.90631871, kappa: 9.048798377394082e-08, mu: 0.4 },
-    Shipped { name: "C40/50", k_mpa: 107461583.94522387, kappa: 1.0911820941245678e-07, mu: 0.4 },
-    Shipped { name: "C50/60", k_mpa: 103742955.4253809, kappa: 1.3115913014232023e-07, mu: 0.4 },
+    Shipped { name: "C20/25", k_mpa: 118540864.96498325, kappa: 6.430957950412126e-08, mu: 0.4 },
+    Shipped { name: "C30/37", k_mpa: 108654885.46024778, kappa: 9.193665028081118e-08, mu: 0.4 },
+    Shipped { name: "C40/50", k_mpa: 103188512.43309957, kappa: 1.1727328048445204e-07, mu: 0.4 },
+    Shipped { name: "C50/60", k_mpa: 99617750.38803713, kappa: 1.409614540056881e-07, mu: 0.4 },
 ];
 
 /// The shipped calibration of the material `name` (as [`find`] names it), if there is one.

@@ -361,7 +361,7 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     std::fs::write(
         &camp,
         format!(
-            "clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\nstop_bond_strains_past_peak = 5\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"
+            "clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\nstop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"
         ),
     )
     .unwrap();

@@ -66,9 +66,10 @@ pub fn cube30_packed(dir: &Path) -> (String, String) {
 
 /// The pins' tiny recipe (tests/it/pins.rs): B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203
 /// spheres, seed 3), packed in `cube:30` (seed 3) with every particle at rest at the end
-/// (`--settle-moving-fraction 0`, the pour's end before its default let 1 % move, so that the
-/// pins also show that such recipes keep their ids) and cured with the defaults. Returns the
-/// aggregate, packed and cured ids.
+/// (`--settle-moving-fraction 0`, the pour's end before its default let 1 % move) and cured with
+/// the phases of the cure before its stiffening, hold and stand were halved ([`EARLIER_CURE`]),
+/// so that the pins also show that such recipes keep their ids. Returns the aggregate, packed
+/// and cured ids.
 pub fn tiny_cured(dir: &Path) -> [String; 3] {
     let id = |v: serde_json::Value| v["id"].as_str().expect("an id").to_string();
     let fill = ["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"];
@@ -85,9 +86,16 @@ pub fn tiny_cured(dir: &Path) -> [String; 3] {
         "0",
     ];
     let packed = id(vspec_json(dir, &pack));
-    let cured = id(vspec_json(dir, &["cure", &packed]));
+    let mut cure = vec!["cure", packed.as_str()];
+    cure.extend(EARLIER_CURE);
+    let cured = id(vspec_json(dir, &cure));
     [agg, packed, cured]
 }
+
+/// The cure's phases before the stiffening, hold and stand were halved (docs/LOAD_CASES.md, "How
+/// long the cure needs").
+pub const EARLIER_CURE: [&str; 6] =
+    ["--stiffen-transits", "25", "--hold-transits", "25", "--relax-transits", "50"];
 
 /// A fresh temporary directory.
 pub fn tempdir() -> tempfile::TempDir {

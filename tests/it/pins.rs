@@ -3,8 +3,9 @@
 //! same commit and say why (docs/ARCHITECTURE.md, "Determinism").
 //!
 //! The workload: B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203 spheres), packed in `cube:30`
-//! with every particle at rest (`crate::tiny_cured`), cured with the defaults, then one short
-//! case of every kind; and the same pack with the pour's default end.
+//! with every particle at rest and cured with the earlier phases (`crate::tiny_cured`), then one
+//! short case of every kind; and the same pack with the pour's default end, cured with the
+//! default cure.
 
 use std::path::Path;
 
@@ -42,6 +43,9 @@ const PINNED: [(&str, &str); 10] = [
 
 /// The pinned id of the tiny recipe's pack with the pour's default end (1 % may still move).
 const PACKED_DEFAULT: &str = "e64f23a902e3f65816954694ad4cd91b9565038c0989715cb5cde23581ec01e5";
+
+/// The pinned id of that pack cured with the default cure.
+const CURED_DEFAULT: &str = "75cc44c463dc1facf9d5a4ada59e0ec9ba776205b51c84ad6af85bb56d4c80c5";
 
 /// The pinned state hash of the small pour (`bench pour --n 600 --steps 1500`).
 const POUR_STATE: &str = "a3a6abc735a826dfc11feb0da801d1d03d01b999a2057132631c9bbdf41bd6b0";
@@ -102,7 +106,7 @@ fn every_stage_of_a_tiny_recipe_keeps_its_pinned_content_id() {
 }
 
 #[test]
-fn the_tiny_pack_with_the_default_end_keeps_its_pinned_content_id() {
+fn the_tiny_pack_with_the_default_end_and_cure_keeps_its_pinned_content_ids() {
     let dir = tempdir();
     let d = dir.path();
     let agg = id_of(
@@ -112,6 +116,8 @@ fn the_tiny_pack_with_the_default_end_keeps_its_pinned_content_id() {
     let packed = vspec_json(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30", "--seed", "3"]);
     assert_eq!(packed["id"], PACKED_DEFAULT, "{packed}");
     assert!(packed["moving_at_end"].as_u64().unwrap() <= 2, "1 % of 203: {packed}");
+    let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap()]);
+    assert_eq!(cured["id"], CURED_DEFAULT, "{cured}");
 }
 
 #[test]

@@ -25,7 +25,7 @@ pub struct CureArgs {
     /// Duration of the linear κ ramp, wave transits of the packed height [default: 50]
     #[arg(long, value_name = "N")]
     ramp_transits: Option<f64>,
-    /// Duration of the geometric stiffness ramp from the bonding k to the material k, transits at the current k [default: 25]
+    /// Duration of the geometric stiffness ramp from the bonding k to the material k, transits at the current k [default: 12.5]
     #[arg(long, value_name = "N")]
     stiffen_transits: Option<f64>,
     /// Stiffness at which the bonds form, MPa [default: the packing's, or for a small κ the k at which its overlaps come down to √(2κ/3)]
@@ -34,10 +34,10 @@ pub struct CureArgs {
     /// Duration of the stiffening from the packing k to the bonding k, transits at the current k [default: 25]
     #[arg(long, value_name = "N")]
     prestiffen_transits: Option<f64>,
-    /// Settling in the formwork after the κ ramp, transits [default: 25]
+    /// Settling in the formwork after the κ ramp, transits [default: 12.5]
     #[arg(long, value_name = "N")]
     hold_transits: Option<f64>,
-    /// Free standing on the base plate after stripping (the shape check), transits [default: 50]
+    /// Free standing on the base plate after stripping (the shape check), transits [default: 25]
     #[arg(long, value_name = "N")]
     relax_transits: Option<f64>,
     /// The κ ramp in ms instead; 0 switches cohesion on at once (Fig. 7)
