@@ -35,7 +35,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoints, Never};
-use crate::dem::{Body, Internal, Tangential, VolumeLaw, World, WorldParams, stable_dt};
+use crate::dem::{Body, Tangential, VolumeLaw, World, WorldParams, stable_dt};
 use crate::dem::{Cylinder, Wall};
 use crate::geometry::ball_volume;
 use crate::geometry::formwork::{Formwork, Section};
@@ -44,11 +44,13 @@ use crate::{Error, Result};
 
 mod feeder;
 mod measure;
+mod motion;
 
 use feeder::Feeder;
 #[cfg(test)]
 use measure::core_fraction;
 pub use measure::{Measures, measure};
+use motion::{Moving, layer_state, translational_ke};
 
 /// The packing protocol. Every field enters the recipe.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -332,59 +334,6 @@ pub fn check_formwork_for(formwork: &Formwork, d_max: f64, volume: f64) -> Resul
         ));
     }
     Ok(())
-}
-
-/// Translational kinetic energy, mJ (the spin of frictionless spheres does not move them).
-fn translational_ke(view: &Internal<'_>) -> f64 {
-    view.vw
-        .iter()
-        .zip(view.mass)
-        .map(|([v, _], m)| 0.5 * m[0] * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
-        .sum()
-}
-
-/// The particles still moving at the end of a pour: those faster than a speed.
-struct Moving {
-    /// How many.
-    count: usize,
-    /// The highest centre among them, mm.
-    z_max: f64,
-    /// The highest top (z + r) of the particles at rest, mm.
-    top_at_rest: f64,
-}
-
-impl Moving {
-    /// The particles faster than `v_max`, mm/ms.
-    fn of(view: &Internal<'_>, v_max: f64) -> Self {
-        let mut m = Moving { count: 0, z_max: f64::NEG_INFINITY, top_at_rest: f64::NEG_INFINITY };
-        for (p, [v, _]) in view.xr.iter().zip(view.vw) {
-            if v[0] * v[0] + v[1] * v[1] + v[2] * v[2] > v_max * v_max {
-                m.count += 1;
-                m.z_max = m.z_max.max(p[2]);
-            } else {
-                m.top_at_rest = m.top_at_rest.max(p[2] + p[3]);
-            }
-        }
-        m
-    }
-
-    /// Whether all of them are inside the bed, below the top of the particles at rest: fines on
-    /// their way down through the voids, not a grain thrown up into the air above it.
-    fn inside_bed(&self) -> bool {
-        self.z_max <= self.top_at_rest
-    }
-}
-
-/// The largest top (z + r) and speed of the particles with world ids ≥ `first`.
-fn layer_state(view: &Internal<'_>, first: u32) -> (f64, f64) {
-    let (mut top, mut v2): (f64, f64) = (f64::NEG_INFINITY, 0.0);
-    for ((p, [v, _]), &id) in view.xr.iter().zip(view.vw).zip(view.id) {
-        if id >= first {
-            top = top.max(p[2] + p[3]);
-            v2 = v2.max(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
-        }
-    }
-    (top, v2.sqrt())
 }
 
 /// The walls of a formwork: a floor at z = 0 and the sides (a prism, or a cylinder for a

@@ -5,6 +5,7 @@ use std::f64::consts::PI;
 
 use super::*;
 use crate::checkpoint::InMemory;
+use crate::dem::Internal;
 use crate::geometry::formwork::Formwork;
 
 /// A simple cubic lattice of spheres of diameter `a` touching, `nx` × `nx` columns from −nx·a/2,
