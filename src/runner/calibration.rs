@@ -61,12 +61,16 @@ pub struct Calibrated {
 /// (docs/LOAD_CASES.md, "Loading rate") has E unchanged from 42 transits to the peak, the
 /// tensile peak within 0.7 % from 83 and the compressive within 0.7 % from 29.
 pub fn cases() -> Result<(Case, Case)> {
-    let tension = "kind = \"tension\"\ntransits_per_bond_strain = 150\n";
-    let compression = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n\
-                       stop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n";
     let source = std::path::Path::new("calibration");
-    Ok((Case::parse(tension, source)?, Case::parse(compression, source)?))
+    Ok((Case::parse(TENSION, source)?, Case::parse(COMPRESSION, source)?))
 }
+
+/// The case file of the calibration's tension ([`cases`]).
+pub const TENSION: &str = "kind = \"tension\"\ntransits_per_bond_strain = 150\n";
+
+/// The case file of the calibration's compression ([`cases`]).
+pub const COMPRESSION: &str = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n\
+                               stop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n";
 
 /// A number of a stored result's report.
 fn number(rec: &Stored, key: &str) -> Result<f64> {

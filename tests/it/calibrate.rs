@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use serde_json::Value;
+use vspec::runner::calibration;
 
 use crate::{tempdir, vspec_fails, vspec_json};
 
@@ -125,7 +126,7 @@ fn the_shipped_c30_calibration_meets_the_class_on_the_default_specimen() {
     let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap(), "--material", "C30/37"]);
     assert_eq!(cured["params"]["mu"], 0.4, "{cured}");
     let case = d.join("tension.toml");
-    std::fs::write(&case, "kind = \"tension\"\ntransits_per_bond_strain = 150\n").unwrap();
+    std::fs::write(&case, calibration::TENSION).unwrap();
     let t = vspec_json(d, &["load", cured["id"].as_str().unwrap(), "--case", case.to_str().unwrap()]);
     let c30 = vspec_json(d, &["material", "show", "C30/37"]);
     let e = num(&t, &["e_mpa"]) / num(&c30, &["ecm_mpa"]);

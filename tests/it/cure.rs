@@ -5,6 +5,7 @@
 use std::path::Path;
 
 use serde_json::Value;
+use vspec::runner::calibration;
 
 use crate::{tempdir, vspec, vspec_fails, vspec_json};
 
@@ -356,12 +357,13 @@ fn quickstart_runs_the_whole_pipeline_and_a_rerun_finds_everything_stored() {
     // quickstart's (no simulation), the drops are new; a rerun simulates nothing.
     let agg =
         vspec_json(d, &["show", clones["cube"]["packed"].as_str().unwrap()])["meta"]["aggregate"].clone();
-    std::fs::write(d.join("ten.toml"), "kind = \"tension\"\ntransits_per_bond_strain = 150\n").unwrap();
+    std::fs::write(d.join("ten.toml"), calibration::TENSION).unwrap();
+    std::fs::write(d.join("comp.toml"), calibration::COMPRESSION).unwrap();
     let camp = d.join("camp.toml");
     std::fs::write(
         &camp,
         format!(
-            "clones_of = [{agg}]\n[[cases]]\nkind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\nstop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"
+            "clones_of = [{agg}]\n[[cases]]\nfile = \"comp.toml\"\n[[cases]]\nfile = \"ten.toml\"\n[[cases]]\nkind = \"drop\"\n"
         ),
     )
     .unwrap();
