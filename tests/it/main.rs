@@ -72,24 +72,24 @@ pub fn cube30_packed(dir: &Path) -> (String, String) {
 /// and cured ids.
 pub fn tiny_cured(dir: &Path) -> [String; 3] {
     let id = |v: serde_json::Value| v["id"].as_str().expect("an id").to_string();
-    let fill = ["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"];
-    let agg = id(vspec_json(dir, &fill));
-    let pack = [
-        "pack",
-        "--aggregate",
-        &agg,
-        "--formwork",
-        "cube:30",
-        "--seed",
-        "3",
-        "--settle-moving-fraction",
-        "0",
-    ];
-    let packed = id(vspec_json(dir, &pack));
+    let agg = id(vspec_json(dir, &TINY_AGGREGATE));
+    let packed = id(tiny_pack(dir, &agg, &["--settle-moving-fraction", "0"]));
     let mut cure = vec!["cure", packed.as_str()];
     cure.extend(EARLIER_CURE);
     let cured = id(vspec_json(dir, &cure));
     [agg, packed, cured]
+}
+
+/// The tiny recipe's aggregate command: B8 cut 4 mm for a 30 × 30 × 100 mm³ fill, seed 3 (203
+/// spheres).
+pub const TINY_AGGREGATE: [&str; 9] =
+    ["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"];
+
+/// The tiny recipe's pack of the aggregate `agg` into `cube:30` (seed 3) with the `extra`
+/// flags; its JSON.
+pub fn tiny_pack(dir: &Path, agg: &str, extra: &[&str]) -> serde_json::Value {
+    let pack = ["pack", "--aggregate", agg, "--formwork", "cube:30", "--seed", "3"];
+    vspec_json(dir, &[&pack[..], extra].concat())
 }
 
 /// The cure's phases before the stiffening, hold and stand were halved (docs/LOAD_CASES.md, "How

@@ -7,7 +7,7 @@ use std::process::Command;
 
 use serde_json::Value;
 
-use crate::{tempdir, vspec, vspec_json};
+use crate::{TINY_AGGREGATE, tempdir, vspec, vspec_json};
 
 const READ: &str = r#"
 import sys, json, glob
@@ -48,10 +48,7 @@ fn a_load_case_writes_a_paraview_series_that_vtk_reads_back() {
     }
     let dir = tempdir();
     let d = dir.path();
-    let agg = vspec_json(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
+    let agg = vspec_json(d, &TINY_AGGREGATE);
     let packed =
         vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
     let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap(), "--material", "C30/37"]);

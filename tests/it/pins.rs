@@ -9,7 +9,7 @@
 
 use std::path::Path;
 
-use crate::{tempdir, vspec_json};
+use crate::{TINY_AGGREGATE, tempdir, tiny_pack, vspec_json};
 
 /// The id of `vspec ARGS --json` in `dir`.
 fn id_of(dir: &Path, args: &[&str]) -> String {
@@ -109,11 +109,8 @@ fn every_stage_of_a_tiny_recipe_keeps_its_pinned_content_id() {
 fn the_tiny_pack_with_the_default_end_and_cure_keeps_its_pinned_content_ids() {
     let dir = tempdir();
     let d = dir.path();
-    let agg = id_of(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
-    let packed = vspec_json(d, &["pack", "--aggregate", &agg, "--formwork", "cube:30", "--seed", "3"]);
+    let agg = id_of(d, &TINY_AGGREGATE);
+    let packed = tiny_pack(d, &agg, &[]);
     assert_eq!(packed["id"], PACKED_DEFAULT, "{packed}");
     assert!(packed["moving_at_end"].as_u64().unwrap() <= 2, "1 % of 203: {packed}");
     let cured = vspec_json(d, &["cure", packed["id"].as_str().unwrap()]);

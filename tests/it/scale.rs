@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::{tempdir, vspec_json};
+use crate::{TINY_AGGREGATE, tempdir, vspec_json};
 
 fn num(v: &Value, k: &str) -> f64 {
     v[k].as_f64().unwrap_or_else(|| panic!("{k} missing in {v}"))
@@ -16,10 +16,7 @@ fn num(v: &Value, k: &str) -> f64 {
 
 /// The 203-sphere B8 cube (cut 4 mm, `cube:30`, seed 3), packed: its id.
 fn tiny_packed(d: &Path) -> String {
-    let agg = vspec_json(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
+    let agg = vspec_json(d, &TINY_AGGREGATE);
     let packed = vspec_json(
         d,
         &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30", "--seed", "3"],

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
-use crate::{tempdir, vspec, vspec_fails, vspec_json};
+use crate::{TINY_AGGREGATE, tempdir, vspec, vspec_fails, vspec_json};
 
 /// A study of `seeds` × compression and tension on 30 mm cubes of B8 cut 4 mm (about 200
 /// spheres), cured as C30/37.
@@ -52,10 +52,7 @@ fn a_study_gives_the_ids_of_the_commands_by_hand_and_a_rerun_computes_nothing() 
     assert_eq!(ids.len(), 4);
 
     // The first cell (seed 3, compression) by hand, each stage with its own command: the same ids.
-    let agg = vspec_json(
-        d,
-        &["aggregate", "--grading", "B8", "--cut-mm", "4", "--fill", "box:30x30x100", "--seed", "3"],
-    );
+    let agg = vspec_json(d, &TINY_AGGREGATE);
     assert_eq!(agg["already_stored"], true, "the study's aggregate is the command's");
     let packed =
         vspec_json(d, &["pack", "--aggregate", agg["id"].as_str().unwrap(), "--formwork", "cube:30"]);
