@@ -35,7 +35,7 @@ pub struct CuredBench {
     /// The material (a stored material's id, or a name calibrated in the store or shipped).
     /// Default C30/37.
     pub material: String,
-    /// The load case. Default: the calibration's compression (lubricated platens, 10 transits
+    /// The load case. Default: the calibration's compression (lubricated platens, 5 transits
     /// per bond strain, to 90 % of the peak past it or 5 bond strains past the peak).
     pub case: Case,
 }

@@ -49,7 +49,9 @@ pub struct Calibrated {
 }
 
 /// The load cases of a calibration: direct tension at 150 transits per bond strain, and
-/// compression at 10, its platens started over one bond strain (the default start, 2 % of
+/// compression at 5 (eight pours of the B16 cylinder gave a mean peak within 0.4 % of 20's and
+/// E within 1 %, in 0.61 of 10's steps: docs/LOAD_CASES.md, "The calibration's rate"), its
+/// platens started over one bond strain (the default start, 2 % of
 /// `max_strain`, ends about where the material peaks; one bond strain takes a fifth fewer steps
 /// for the same mean peak and E, docs/LOAD_CASES.md, "How long the start needs to be") and
 /// stopped at 90 % of the peak on the way down or 5 bond strains past it, whichever comes first
@@ -69,7 +71,7 @@ pub fn cases() -> Result<(Case, Case)> {
 pub const TENSION: &str = "kind = \"tension\"\ntransits_per_bond_strain = 150\n";
 
 /// The case file of the calibration's compression ([`cases`]).
-pub const COMPRESSION: &str = "kind = \"compression\"\ntransits_per_bond_strain = 10\nstop_fraction = 0.9\n\
+pub const COMPRESSION: &str = "kind = \"compression\"\ntransits_per_bond_strain = 5\nstop_fraction = 0.9\n\
                                stop_bond_strains_past_peak = 5\nstart_bond_strains = 1\n";
 
 /// A number of a stored result's report.

@@ -52,7 +52,7 @@ pub struct CuredArgs {
     /// Material: a stored material's id, or a name calibrated in the store or shipped
     #[arg(long, default_value = "C30/37")]
     material: String,
-    /// Load case: compression or tension (the calibration's: lubricated platens at 10 transits
+    /// Load case: compression or tension (the calibration's: lubricated platens at 5 transits
     /// per bond strain to 90 % of the peak or 5 bond strains past it; lubricated grips at 150 to
     /// 50 %), or a case file
     #[arg(long, default_value = "compression")]
