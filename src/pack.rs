@@ -21,8 +21,9 @@
 //!    and rattlers, which keep a bed that has come to rest waiting, while a grain thrown up above
 //!    the bed must come down first (docs/PACKING.md, "When the pour has settled").
 //!
-//! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping and the
-//! viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
+//! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping (per unit
+//! mass, γ⊥, and scaled with the pair, ζ⊥: docs/PACKING.md, "Damping that scales with the
+//! grain") and the viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
 //! it the pack keeps creeping and compacting for as long as one waits, so that φ would depend
 //! on when settling is declared (`mu = 0` gives the paper's frictionless law). The packing
 //! stiffness is chosen for speed: overlaps under self-weight scale as h/d ≈ √(2F/(π k))/d with
@@ -35,7 +36,8 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoints, Never};
-use crate::dem::{Body, Tangential, VolumeLaw, World, WorldParams, stable_dt};
+use crate::cure::material_dt;
+use crate::dem::{Body, Tangential, VolumeLaw, World, WorldParams};
 use crate::dem::{Cylinder, Wall};
 use crate::geometry::ball_volume;
 use crate::geometry::formwork::{Formwork, Section};
@@ -248,17 +250,8 @@ pub fn pack_with(
         order.swap(i, j);
     }
 
-    let law =
-        VolumeLaw { k_mpa: p.k_mpa, gamma_n_per_ms: p.gamma_n_per_ms, s_max: p.s_max, ..Default::default() };
-    let tang = Tangential {
-        gamma_t_per_ms: p.gamma_t_per_ms,
-        mu: p.mu,
-        kt_n_per_mm: if p.mu > 0.0 { p.kt_n_per_mm } else { 0.0 },
-        ..Default::default()
-    };
-    let dt_stable = stable_dt(&law, &tang, d_mm.iter().zip(m_g).map(|(&d, &m)| (d / 2.0, m)));
-    let dt_damping = 0.25 / (p.gamma_n_per_ms + p.gamma_t_per_ms).max(1e-300);
-    let dt = if p.dt_ms > 0.0 { p.dt_ms } else { dt_stable.min(dt_damping) };
+    let (law, tang) = p.laws();
+    let dt = if p.dt_ms > 0.0 { p.dt_ms } else { material_dt(&law, &tang, d_mm, m_g) };
     let params = WorldParams {
         dt_ms: dt,
         gravity: [0.0, 0.0, -p.gravity_mm_per_ms2],

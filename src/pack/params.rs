@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::dem::{Tangential, VolumeLaw};
 use crate::{Error, Result};
 /// The packing protocol. Every field enters the recipe.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -12,6 +13,14 @@ pub struct PackParams {
     /// Normal damping γ⊥ (force γ⊥ m_eff v⊥), 1/ms. Default 5 (damping ratio about 0.25 for the
     /// smallest particles of a 2 mm cut at 1 % overlap, more for larger ones).
     pub gamma_n_per_ms: f64,
+    /// Normal damping as a fraction ζ⊥ of each contact's critical damping 2√(k_s m_eff), with
+    /// k_s the contact's stiffness dF/dh at the relative overlap `s_max` (k_s = 2π k s_max r for
+    /// equal spheres of radius r): a damping that scales with the pair, so that grains of every
+    /// size rebound alike, where γ⊥ leaves the fines bouncing (docs/PACKING.md, "Damping that
+    /// scales with the grain"). Adds to γ⊥. Default 0: absent from the recipe, as from the
+    /// packs made before it.
+    #[serde(default)]
+    pub zeta_n: f64,
     /// Tangential damping γ∥ of eq 21, 1/ms. Default 2.
     pub gamma_t_per_ms: f64,
     /// Static friction while packing: Coulomb coefficient μ of the tangential spring (0: the
@@ -70,6 +79,7 @@ impl Default for PackParams {
         Self {
             k_mpa: 50.0,
             gamma_n_per_ms: 5.0,
+            zeta_n: 0.0,
             gamma_t_per_ms: 2.0,
             mu: 0.1,
             kt_n_per_mm: 1.0,
@@ -93,6 +103,27 @@ impl Default for PackParams {
 }
 
 impl PackParams {
+    /// The contact laws of the pour: the volume law with κ = 0, its damping γ⊥ plus ζ⊥ of the
+    /// stiffness at `s_max` (a bond scale κ_b = 1.5 s_max², the lens of two equal spheres at that
+    /// relative overlap over a sphere's volume; none without ζ⊥), and the tangential damping
+    /// and friction spring.
+    pub fn laws(&self) -> (VolumeLaw, Tangential) {
+        let law = VolumeLaw {
+            k_mpa: self.k_mpa,
+            gamma_n_per_ms: self.gamma_n_per_ms,
+            s_max: self.s_max,
+            zeta_n: self.zeta_n,
+            kappa_bond: if self.zeta_n > 0.0 { 1.5 * self.s_max * self.s_max } else { 0.0 },
+        };
+        let tang = Tangential {
+            gamma_t_per_ms: self.gamma_t_per_ms,
+            mu: self.mu,
+            kt_n_per_mm: if self.mu > 0.0 { self.kt_n_per_mm } else { 0.0 },
+            ..Default::default()
+        };
+        (law, tang)
+    }
+
     /// Checks every field, naming the first bad one.
     pub fn validate(&self) -> Result<()> {
         let positive = [
@@ -113,6 +144,7 @@ impl PackParams {
         }
         let non_negative = [
             ("gamma-n-per-ms", self.gamma_n_per_ms),
+            ("zeta-n", self.zeta_n),
             ("gamma-t-per-ms", self.gamma_t_per_ms),
             ("dt-ms", self.dt_ms),
             ("mu", self.mu),

@@ -259,3 +259,61 @@ fn a_mover_counts_as_inside_the_bed_only_below_the_top_of_the_grains_at_rest() {
     assert!(at(11.0), "falling through the bed");
     assert!(!at(40.0), "thrown up above it");
 }
+
+/// Two equal spheres of diameter `d` meeting head-on at 1 mm/ms under the pour's laws of `p`, at
+/// the pour's time step: their relative speed after, over before.
+fn restitution(p: &PackParams, d: f64) -> f64 {
+    let (law, tang) = p.laws();
+    let r = d / 2.0;
+    let m = 2.65e-3 * ball_volume(d);
+    let dt = crate::cure::material_dt(&law, &tang, &[d, d], &[m, m]);
+    let body = |x: f64, v: f64| Body { x: [x, 0.0, 0.0], r, m, v: [v, 0.0, 0.0], ..Default::default() };
+    let bodies = vec![body(0.0, 0.5), body(d * 1.001, -0.5)];
+    let params = WorldParams { dt_ms: dt, gravity: [0.0; 3], skin_mm: 0.25 * d, kappa_new: 0.0 };
+    let mut w = World::new(bodies, &[], law, tang, params).unwrap();
+    // Until the contact lets go (an overdamped one creeps apart: at most 20,000 steps, some 100
+    // contact times).
+    for _ in 0..20_000 {
+        w.step().unwrap();
+        if w.bodies()[1].x[0] - w.bodies()[0].x[0] >= d {
+            break;
+        }
+    }
+    let b = w.bodies();
+    b[1].v[0] - b[0].v[0]
+}
+
+#[test]
+fn a_damping_that_scales_with_the_contact_makes_grains_of_every_size_rebound_alike() {
+    // For equal spheres the law's force (k/d)(V_lens/V_min)V_min depends on h/r alone times
+    // r² (V_lens = π h²(6r − h)/12, the law's d = d_i d_j/(d_i + d_j) = r), the mass grows as r³, and so a head-on impact at a
+    // given speed is one problem in the units r, r/v: the same rebound for every size if the
+    // damping c grows as r² as well, which ζ⊥ of a stiffness ∝ r does (c ∝ √(k_s m)), and the
+    // pour's time step as r, which its stable step and damping cap do. A damping per unit mass
+    // (γ⊥: c ∝ r³) is 8 times as strong on a 16 mm grain as on a 2 mm one.
+    let sizes = [2.0, 4.0, 8.0, 16.0];
+    let by_rate: Vec<f64> = sizes.iter().map(|&d| restitution(&PackParams::default(), d)).collect();
+    assert!(by_rate[0] - by_rate[3] > 0.4, "γ⊥ alone: e {by_rate:?}");
+    // Without γ∥, whose rate enters the step's damping cap (a head-on impact has no tangential
+    // motion): at ζ⊥ 0.05, 0.1, 0.2, 0.3 the rebound is 0.749, 0.563, 0.228, 0.004.
+    let scaled = PackParams { gamma_n_per_ms: 0.0, gamma_t_per_ms: 0.0, zeta_n: 0.1, ..Default::default() };
+    let e: Vec<f64> = sizes.iter().map(|&d| restitution(&scaled, d)).collect();
+    let (lo, hi) = e.iter().fold((f64::INFINITY, 0.0_f64), |(a, b), &x| (a.min(x), b.max(x)));
+    assert!(lo > 0.5 && hi < 0.6 && hi - lo < 1e-12, "ζ⊥: e {e:?}");
+}
+
+#[test]
+fn the_scaled_damping_is_checked_and_enters_the_recipe_only_where_given() {
+    for bad in [-0.1, f64::NAN, f64::INFINITY] {
+        let e = PackParams { zeta_n: bad, ..Default::default() }.validate().unwrap_err().to_string();
+        assert!(e.contains("zeta-n") && !e.contains('\n'), "{e}");
+    }
+    let f = Formwork::parse("cube:100").unwrap();
+    let recipe = |p: &PackParams| crate::runner::stages::pack_recipe("agg", &f, p).key();
+    let plain = recipe(&PackParams::default());
+    assert!(!plain.contains("zeta_n"), "{plain}");
+    assert_ne!(recipe(&PackParams { zeta_n: 0.2, ..Default::default() }), plain);
+    // Without ζ⊥ the law has no bond scale and the step is the one before it existed.
+    let (law, _) = PackParams::default().laws();
+    assert_eq!(law.kappa_bond, 0.0);
+}

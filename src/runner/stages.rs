@@ -101,11 +101,13 @@ pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> R
         .with("seed", RecipeValue::U64(p.seed));
     // Only where some may still move: the packs made before it (every particle at rest) keep
     // their recipes, and so their ids.
-    if p.settle_moving_fraction > 0.0 {
+    let recipe = if p.settle_moving_fraction > 0.0 {
         recipe.with("settle_moving_fraction", f(p.settle_moving_fraction))
     } else {
         recipe
-    }
+    };
+    // Only where given, for the same reason.
+    if p.zeta_n > 0.0 { recipe.with("zeta_n", f(p.zeta_n)) } else { recipe }
 }
 
 /// Packs the stored aggregate `aggregate_id` into `formwork` and stores the `packed` specimen

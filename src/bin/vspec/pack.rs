@@ -27,6 +27,10 @@ pub struct ProtocolArgs {
     /// Normal damping γ⊥, 1/ms [default: 5]
     #[arg(long, value_name = "PER_MS")]
     gamma_n: Option<f64>,
+    /// Normal damping as a fraction of each contact's critical damping at the relative overlap
+    /// s_max, added to γ⊥: grains of every size rebound alike [default: 0]
+    #[arg(long, value_name = "ZETA")]
+    zeta_n: Option<f64>,
     /// Tangential damping γ∥ (eq 21), 1/ms [default: 2]
     #[arg(long, value_name = "PER_MS")]
     gamma_t: Option<f64>,
@@ -70,6 +74,7 @@ impl ProtocolArgs {
             seed: self.seed,
             k_mpa: self.k_mpa.unwrap_or(d.k_mpa),
             gamma_n_per_ms: self.gamma_n.unwrap_or(d.gamma_n_per_ms),
+            zeta_n: self.zeta_n.unwrap_or(d.zeta_n),
             gamma_t_per_ms: self.gamma_t.unwrap_or(d.gamma_t_per_ms),
             dt_ms: self.dt_ms.unwrap_or(d.dt_ms),
             mu: self.mu.unwrap_or(d.mu),
