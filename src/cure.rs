@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoints, Never};
 use crate::dem::vec3::Vec3;
-use crate::dem::{NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams, stable_dt};
+use crate::dem::{NormalLaw, Tangential, VolumeLaw, Wall, World, WorldParams, material_dt};
 use crate::geometry::formwork::Formwork;
 use crate::specimen::{RigidFit, State, rigid_fit};
 use crate::{Error, Result};
@@ -236,22 +236,6 @@ impl CureParams {
         let of = |ms: Option<f64>, n: f64| ms.unwrap_or(n * transit_ms);
         [of(self.hold_ms, self.hold_transits), of(self.relax_ms, self.relax_transits)]
     }
-}
-
-/// The time step of `law` and `tang` for diameters `d` and masses `m` (see [`CureParams::dt_ms`]):
-/// the stable step, capped at 0.25 over the largest damping rate c/m_eff of a contact between
-/// equal spheres.
-pub fn material_dt(law: &VolumeLaw, tang: &Tangential, d: &[f64], m: &[f64]) -> f64 {
-    let stable = stable_dt(law, tang, d.iter().zip(m).map(|(&d, &m)| (d / 2.0, m)));
-    let rate = d
-        .iter()
-        .zip(m)
-        .map(|(&d, &m)| {
-            let omega = (2.0 * law.bond_stiffness(d / 2.0, d / 2.0) / m).sqrt();
-            law.gamma_n_per_ms + tang.gamma_t_per_ms + 2.0 * (law.zeta_n + tang.zeta_t) * omega
-        })
-        .fold(0.0, f64::max);
-    stable.min(0.25 / rate.max(1e-300))
 }
 
 /// What curing did.

@@ -36,8 +36,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{Checkpoints, Never};
-use crate::cure::material_dt;
-use crate::dem::{Body, Tangential, VolumeLaw, World, WorldParams};
+use crate::dem::{Body, Tangential, VolumeLaw, World, WorldParams, material_dt};
 use crate::dem::{Cylinder, Wall};
 use crate::geometry::ball_volume;
 use crate::geometry::formwork::{Formwork, Section};

@@ -13,7 +13,8 @@ pub mod world;
 pub use law::{ContactGeom, HookeLaw, LaneLaw, NormalLaw, Tangential, VolumeLaw};
 pub use walls::{Cylinder, Face, Plane, Wall};
 pub use world::{
-    Body, ContactState, DT_SAFETY, Diagnostics, Internal, Snapshot, World, WorldParams, stable_dt,
+    Body, ContactState, DT_SAFETY, Diagnostics, Internal, Snapshot, World, WorldParams, material_dt,
+    stable_dt,
 };
 
 /// The engine's version. Raise it in the commit that changes any bit of what the engine computes

@@ -16,7 +16,7 @@
 use rayon::prelude::*;
 
 use super::contact::Slot;
-use super::law::{ContactGeom, NormalLaw, Tangential};
+use super::law::{ContactGeom, NormalLaw, Tangential, VolumeLaw};
 use super::neighbours::NeighbourList;
 use super::vec3::{Vec3, dot, norm2, sub};
 use super::walls::{Face, Wall};
@@ -525,6 +525,22 @@ pub fn stable_dt<L: NormalLaw>(
         .map(|(r, m)| m / law.max_stiffness(r).max(tang.kt(law.bond_stiffness(r, r))))
         .fold(f64::INFINITY, f64::min);
     DT_SAFETY * worst.sqrt()
+}
+
+/// The time step of the volume law `law` and `tang` for diameters `d` and masses `m` (the
+/// cure's `CureParams::dt_ms` and the pour's): the stable step, capped at 0.25 over the largest
+/// damping rate c/m_eff of a contact between equal spheres.
+pub fn material_dt(law: &VolumeLaw, tang: &Tangential, d: &[f64], m: &[f64]) -> f64 {
+    let stable = stable_dt(law, tang, d.iter().zip(m).map(|(&d, &m)| (d / 2.0, m)));
+    let rate = d
+        .iter()
+        .zip(m)
+        .map(|(&d, &m)| {
+            let omega = (2.0 * law.bond_stiffness(d / 2.0, d / 2.0) / m).sqrt();
+            law.gamma_n_per_ms + tang.gamma_t_per_ms + 2.0 * (law.zeta_n + tang.zeta_t) * omega
+        })
+        .fold(0.0, f64::max);
+    stable.min(0.25 / rate.max(1e-300))
 }
 
 /// Whether two particles (centre and radius) overlap.

@@ -266,7 +266,7 @@ fn restitution(p: &PackParams, d: f64) -> f64 {
     let (law, tang) = p.laws();
     let r = d / 2.0;
     let m = 2.65e-3 * ball_volume(d);
-    let dt = crate::cure::material_dt(&law, &tang, &[d, d], &[m, m]);
+    let dt = material_dt(&law, &tang, &[d, d], &[m, m]);
     let body = |x: f64, v: f64| Body { x: [x, 0.0, 0.0], r, m, v: [v, 0.0, 0.0], ..Default::default() };
     let bodies = vec![body(0.0, 0.5), body(d * 1.001, -0.5)];
     let params = WorldParams { dt_ms: dt, gravity: [0.0; 3], skin_mm: 0.25 * d, kappa_new: 0.0 };
@@ -303,16 +303,11 @@ fn a_damping_that_scales_with_the_contact_makes_grains_of_every_size_rebound_ali
 }
 
 #[test]
-fn the_scaled_damping_is_checked_and_enters_the_recipe_only_where_given() {
+fn the_scaled_damping_is_checked_and_off_by_default() {
     for bad in [-0.1, f64::NAN, f64::INFINITY] {
         let e = PackParams { zeta_n: bad, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("zeta-n") && !e.contains('\n'), "{e}");
     }
-    let f = Formwork::parse("cube:100").unwrap();
-    let recipe = |p: &PackParams| crate::runner::stages::pack_recipe("agg", &f, p).key();
-    let plain = recipe(&PackParams::default());
-    assert!(!plain.contains("zeta_n"), "{plain}");
-    assert_ne!(recipe(&PackParams { zeta_n: 0.2, ..Default::default() }), plain);
     // Without ζ⊥ the law has no bond scale and the step is the one before it existed.
     let (law, _) = PackParams::default().laws();
     assert_eq!(law.kappa_bond, 0.0);

@@ -220,3 +220,18 @@ pub fn store_cured(
         Ok(cured_object(&cured, &meta, summary))
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_pours_scaled_damping_enters_the_recipe_only_where_given() {
+        // So that the packs made before it keep their ids (tests/it/pins.rs).
+        let f = Formwork::parse("cube:100").unwrap();
+        let recipe = |p: &PackParams| pack_recipe("agg", &f, p).key();
+        let plain = recipe(&PackParams::default());
+        assert!(!plain.contains("zeta_n"), "{plain}");
+        assert_ne!(recipe(&PackParams { zeta_n: 0.2, ..Default::default() }), plain);
+    }
+}
