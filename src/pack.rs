@@ -23,8 +23,8 @@
 //!
 //! Contacts follow the paper's volume law with κ = 0 (repulsive only), normal damping (per unit
 //! mass, γ⊥, and scaled with the pair, ζ⊥: docs/PACKING.md, "Damping that scales with the
-//! grain") and the viscous tangential damping of eq 21, plus (by default) a Coulomb friction spring: without
-//! it the pack keeps creeping and compacting for as long as one waits, so that φ would depend
+//! grain") and the viscous tangential damping of eq 21, plus (by default) a Coulomb friction
+//! spring: without it the pack keeps creeping and compacting for as long as one waits, so that φ would depend
 //! on when settling is declared (`mu = 0` gives the paper's frictionless law). The packing
 //! stiffness is chosen for speed: overlaps under self-weight scale as h/d ≈ √(2F/(π k))/d with
 //! F the contact force, and the largest ones sit where a small particle carries a large one

@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::dem::{Tangential, VolumeLaw};
 use crate::{Error, Result};
+
 /// The packing protocol. Every field enters the recipe.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PackParams {
@@ -36,9 +37,11 @@ pub struct PackParams {
     pub wall_mu: f64,
     /// Relative overlap h/d assumed for the stiffness in the time-step bound. Default 0.02.
     pub s_max: f64,
-    /// Time step, ms; 0 means the stable step: the smaller of [`stable_dt`] for the set and
-    /// 0.25/(γ⊥ + γ∥), which keeps the explicit damping stable for a particle with a floor and
-    /// six neighbours (summed damping rate ≈ 4 γ, Verlet needs rate·Δt < 2). Default 0.
+    /// Time step, ms; 0 means the stable step, [`crate::dem::material_dt`] of the set: the
+    /// stable step capped at 0.25 over the largest damping rate of a contact between equal
+    /// spheres (γ⊥ + γ∥ + 2ζ⊥ω; 0.25/(γ⊥ + γ∥) without ζ⊥), which keeps the explicit damping
+    /// stable for a particle with a floor and six neighbours (summed damping rate ≈ 4 times a
+    /// contact's, Verlet needs rate·Δt < 2). Default 0.
     pub dt_ms: f64,
     /// Verlet skin over the smallest diameter. Default 0.25.
     pub skin_dmin: f64,
@@ -137,11 +140,7 @@ impl PackParams {
             ("settle-v-max-mm-per-ms", self.settle_v_max_mm_per_ms),
             ("max-ms", self.max_ms),
         ];
-        for (name, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(Error::invalid(name, v, "a finite number > 0"));
-            }
-        }
+        check_each(&positive, |v| v > 0.0, "a finite number > 0")?;
         let non_negative = [
             ("gamma-n-per-ms", self.gamma_n_per_ms),
             ("zeta-n", self.zeta_n),
@@ -153,11 +152,7 @@ impl PackParams {
             ("gravity-mm-per-ms2", self.gravity_mm_per_ms2),
             ("insert-speed-mm-per-ms", self.insert_speed_mm_per_ms),
         ];
-        for (name, v) in non_negative {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(Error::invalid(name, v, "a finite number ≥ 0"));
-            }
-        }
+        check_each(&non_negative, |v| v >= 0.0, "a finite number ≥ 0")?;
         if self.layer_height_dmax < 1.0 {
             return Err(Error::invalid(
                 "layer-height-dmax",
@@ -187,5 +182,13 @@ impl PackParams {
             return Err(Error::invalid("placement-tries", 0, "at least 1"));
         }
         Ok(())
+    }
+}
+
+/// The first of `fields` (name, value) that is not finite or fails `ok`, as an error naming it.
+fn check_each(fields: &[(&str, f64)], ok: impl Fn(f64) -> bool, expected: &str) -> Result<()> {
+    match fields.iter().find(|&&(_, v)| !(v.is_finite() && ok(v))) {
+        Some(&(name, v)) => Err(Error::invalid(name, v, expected)),
+        None => Ok(()),
     }
 }

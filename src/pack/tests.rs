@@ -286,8 +286,8 @@ fn restitution(p: &PackParams, d: f64) -> f64 {
 #[test]
 fn a_damping_that_scales_with_the_contact_makes_grains_of_every_size_rebound_alike() {
     // For equal spheres the law's force (k/d)(V_lens/V_min)V_min depends on h/r alone times
-    // r² (V_lens = π h²(6r − h)/12, the law's d = d_i d_j/(d_i + d_j) = r), the mass grows as r³, and so a head-on impact at a
-    // given speed is one problem in the units r, r/v: the same rebound for every size if the
+    // r² (V_lens = π h²(6r − h)/12, the law's d = d_i d_j/(d_i + d_j) = r), the mass grows as
+    // r³, and so a head-on impact at a given speed is one problem in the units r, r/v: the same rebound for every size if the
     // damping c grows as r² as well, which ζ⊥ of a stiffness ∝ r does (c ∝ √(k_s m)), and the
     // pour's time step as r, which its stable step and damping cap do. A damping per unit mass
     // (γ⊥: c ∝ r³) is 8 times as strong on a 16 mm grain as on a 2 mm one.
@@ -308,7 +308,7 @@ fn the_scaled_damping_is_checked_and_off_by_default() {
         let e = PackParams { zeta_n: bad, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("zeta-n") && !e.contains('\n'), "{e}");
     }
-    // Without ζ⊥ the law has no bond scale and the step is the one before it existed.
+    // Without ζ⊥ the law has no bond scale, as before ζ⊥ existed (the pins guard the bits).
     let (law, _) = PackParams::default().laws();
     assert_eq!(law.kappa_bond, 0.0);
 }
