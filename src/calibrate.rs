@@ -5,10 +5,10 @@
 //!
 //! The protocols are free of scale (docs/ENGINE.md), so at a fixed κ every stress is
 //! proportional to k and every strain is independent of it: f_ct/E depends on κ alone, and E on
-//! k times a function of κ. The search therefore moves κ to match f_ct/E (a secant step in
-//! log–log, the slope starting at ½ since a bond's strain range is √(2κ/3)) and k to match E
-//! (the measured E/k carried to the new κ with the same kind of slope). Each trial is measured,
-//! and the search stops at the first trial with E within `e_tol` and f_ct within `fct_tol`.
+//! k times a function of κ. One specimen's f_ct/E is a rough function of κ, so the search moves
+//! κ along a line fitted to all trials until a trial's f_ct/E fits the target's, and then keeps
+//! that κ and scales k to the target E ([`next`]). Each trial is measured, and the search stops
+//! at the first trial with E within `e_tol` and f_ct within `fct_tol`.
 
 use serde::{Deserialize, Serialize};
 
@@ -98,29 +98,53 @@ pub const FIRST: (f64, f64) = (1e6, 1e-7);
 /// The slope d ln(f_ct/E)/d ln κ and d ln(E/k)/d ln κ assumed before the trials measure them.
 const PRIOR_SLOPE: f64 = 0.5;
 
-/// The least-squares line y = a + s ln κ through the last (at most four) `trials`, its slope
-/// kept in [0.25, 1] and the prior where their κ lie within 10 % of each other: a single
-/// specimen's strength scatters by a few per cent from one κ to the next, which a secant
-/// through two close trials would turn into a wild step. Returns (a, s).
+/// The weight of the prior slope, as a spread Σ(ln κ − mean)² of trials: the slope's prior
+/// standard deviation (about 0.3) against one specimen's scatter in ln(f_ct/E) (about 0.08),
+/// squared. Trials closer together than that measure a slope less well than the prior knows it.
+const PRIOR_WEIGHT: f64 = 0.07;
+
+/// The least distance in ln κ between two trials' κ, twice over: where the line points within
+/// 1.5 % of a κ already tried, the next trial goes to the nearest of κ e^(±0.03 j), j = 1, 2, …,
+/// that is not. The same κ gives the same specimen and the same miss, and one a per cent away
+/// often nearly so (docs/MATERIALS.md, "The search").
+const KAPPA_STEP: f64 = 0.03;
+
+/// The line y = a + s ln κ through all `trials`: the least-squares slope drawn towards the
+/// prior ½ with [`PRIOR_WEIGHT`] and kept in [0.25, 1.5], the line through their mean. One
+/// specimen's f_ct/E is a rough function of κ, jumping by ±10 % between trials a few per cent
+/// apart (which bonds break first changes), so a line through the last few trials chases those
+/// jumps; all of them average them out. Returns (a, s).
 fn fit(trials: &[Trial], y: fn(&Trial) -> f64) -> (f64, f64) {
     let pts: Vec<(f64, f64)> =
-        trials.iter().rev().take(4).map(|t| (t.kappa.ln(), y(t).ln())).filter(|p| p.1.is_finite()).collect();
+        trials.iter().map(|t| (t.kappa.ln(), y(t).ln())).filter(|p| p.1.is_finite()).collect();
     let n = pts.len().max(1) as f64;
     let (mx, my) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
     let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
     let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let s = if sxx / n < 0.1f64.powi(2) { PRIOR_SLOPE } else { (sxy / sxx).clamp(0.25, 1.0) };
+    let s = ((sxy + PRIOR_WEIGHT * PRIOR_SLOPE) / (sxx + PRIOR_WEIGHT)).clamp(0.25, 1.5);
     (my - s * mx, s)
 }
 
-/// The next (k MPa, κ) after `trials` (at least one), aiming at `t`: κ where the fitted
-/// f_ct/E line meets the target ratio (at most a factor of 100 from the last trial, below 0.1),
-/// and k that gives E there by the fitted E/k line.
+/// The next (k MPa, κ) after `trials` (at least one), aiming at `t`.
+///
+/// Where the last trial's f_ct/E is within `fct_tol` of the target's and no earlier trial had
+/// its κ, the same κ with k scaled by the target's E over the measured one: at a fixed κ every
+/// stress is proportional to k, so that specimen gives the target E and keeps its f_ct/E.
+/// Otherwise κ where the fitted f_ct/E line meets the target ratio (at most a factor of 100
+/// from the last trial, below 0.1, and away from the κ tried: [`KAPPA_STEP`]), and k that gives
+/// E there by the fitted E/k line.
 pub fn next(trials: &[Trial], t: &Target) -> (f64, f64) {
-    let last = trials.last().expect("at least one trial");
+    let (last, earlier) = trials.split_last().expect("at least one trial");
+    let ratio_off = (last.fct_mpa / last.e_mpa / t.ratio() - 1.0).abs();
+    if ratio_off <= t.fct_tol && earlier.iter().all(|p| p.kappa != last.kappa) {
+        return (last.k_mpa * t.e_mpa / last.e_mpa, last.kappa);
+    }
     let (a, s) = fit(trials, |r| r.fct_mpa / r.e_mpa);
     let want = ((t.ratio().ln() - a) / s).clamp(last.kappa.ln() - 100f64.ln(), last.kappa.ln() + 100f64.ln());
-    let kappa = want.exp().min(0.1);
+    let fresh = |x: f64| trials.iter().all(|p| (p.kappa.ln() - x).abs() >= KAPPA_STEP / 2.0);
+    let offsets = (0..20).flat_map(|j| [j as f64, -(j as f64) - 1.0]);
+    let x = offsets.map(|j| want + j * KAPPA_STEP).find(|&x| fresh(x)).unwrap_or(want);
+    let kappa = x.exp().min(0.1);
     let (b, q) = fit(trials, |r| r.e_mpa / r.k_mpa);
     (t.e_mpa / (b + q * kappa.ln()).exp(), kappa)
 }
@@ -164,6 +188,50 @@ mod tests {
             let (k, kappa) = next(&trials, &t);
             trials.push(noisy(k, kappa, trials.len()));
         }
+    }
+
+    /// A number in [−1, 1) fixed by `salt` and the 2 % cell of κ that holds `kappa`.
+    fn rough(salt: u64, kappa: f64) -> f64 {
+        let mut z = ((kappa.ln() / 0.02).floor() as i64 as u64) ^ salt.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    #[test]
+    fn a_rough_specimen_is_met_by_scaling_k_at_a_kappa_whose_ratio_fits() {
+        // One specimen's f_ct/E jumps by up to ±10 % from one 2 % step of κ to the next, and E/k
+        // by ±3 % (measured on the 2,192-sphere calibration cylinder, docs/MATERIALS.md); stresses
+        // stay proportional to k. A search that chases the jumps misses E or f_ct trial after
+        // trial; one that averages them and then scales k meets every class within the default
+        // eight trials, on each of 50 such specimens.
+        // Near the first trial as measured there: E/k 3.2e-4 and f_ct/E 9e-5 at κ 1e-7, the
+        // slopes of f_ct/E 0.5, 0.75 or 1 (the cylinder's pours gave 0.5 … 0.95).
+        let rough_model = |salt: u64, k: f64, kappa: f64| {
+            let x = kappa / 1e-7;
+            let p = 0.5 + 0.25 * (salt % 3) as f64;
+            let e = k * 3.2e-4 * x.powf(0.6) * (1.0 + 0.03 * rough(salt ^ 1, kappa));
+            Trial {
+                k_mpa: k,
+                kappa,
+                e_mpa: e,
+                fct_mpa: e * 9e-5 * x.powf(p) * (1.0 + 0.1 * rough(salt, kappa)),
+            }
+        };
+        let mut most = 0;
+        for name in ["C20/25", "C30/37", "C40/50", "C50/60"] {
+            let t = Target::of(&crate::material::find(name).unwrap()).unwrap();
+            for salt in 0..50 {
+                let mut trials = vec![rough_model(salt, FIRST.0, FIRST.1)];
+                while !trials.last().unwrap().meets(&t) {
+                    assert!(trials.len() < 8, "{name}, specimen {salt}: {trials:?}");
+                    let (k, kappa) = next(&trials, &t);
+                    trials.push(rough_model(salt, k, kappa));
+                }
+                most = most.max(trials.len());
+            }
+        }
+        assert!(most >= 3, "the roughness never mattered: at most {most} trials");
     }
 
     #[test]

@@ -148,7 +148,7 @@ pub struct Shipped {
 /// the default specimen's protocols finds them again.
 pub const SHIPPED: [Shipped; 4] = [
     Shipped { name: "C20/25", k_mpa: 118540864.96498325, kappa: 6.430957950412126e-08, mu: 0.4 },
-    Shipped { name: "C30/37", k_mpa: 108654885.46024778, kappa: 9.193665028081118e-08, mu: 0.4 },
+    Shipped { name: "C30/37", k_mpa: 104182217.3366564, kappa: 1e-7, mu: 0.4 },
     Shipped { name: "C40/50", k_mpa: 103188512.43309957, kappa: 1.1727328048445204e-07, mu: 0.4 },
     Shipped { name: "C50/60", k_mpa: 99617750.38803713, kappa: 1.409614540056881e-07, mu: 0.4 },
 ];
