@@ -147,10 +147,10 @@ pub struct Shipped {
 /// machine; docs/MATERIALS.md lists what each gives). A change of the engine's version or of
 /// the default specimen's protocols finds them again.
 pub const SHIPPED: [Shipped; 4] = [
-    Shipped { name: "C20/25", k_mpa: 118540864.96498325, kappa: 6.430957950412126e-08, mu: 0.4 },
-    Shipped { name: "C30/37", k_mpa: 104182217.3366564, kappa: 1e-7, mu: 0.4 },
-    Shipped { name: "C40/50", k_mpa: 103188512.43309957, kappa: 1.1727328048445204e-07, mu: 0.4 },
-    Shipped { name: "C50/60", k_mpa: 99617750.38803713, kappa: 1.409614540056881e-07, mu: 0.4 },
+    Shipped { name: "C20/25", k_mpa: 113459136.44921476, kappa: 7.290932853642094e-08, mu: 0.4 },
+    Shipped { name: "C30/37", k_mpa: 101875295.99732034, kappa: 1e-7, mu: 0.4 },
+    Shipped { name: "C40/50", k_mpa: 99411537.08660759, kappa: 1.2551591569255288e-07, mu: 0.4 },
+    Shipped { name: "C50/60", k_mpa: 88672664.73996133, kappa: 1.6040953018529495e-07, mu: 0.4 },
 ];
 
 /// The shipped calibration of the material `name` (as [`find`] names it), if there is one.

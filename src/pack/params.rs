@@ -11,15 +11,16 @@ use crate::{Error, Result};
 pub struct PackParams {
     /// Force scale k of the volume law while packing, MPa. Default 50.
     pub k_mpa: f64,
-    /// Normal damping γ⊥ (force γ⊥ m_eff v⊥), 1/ms. Default 5 (damping ratio about 0.25 for the
-    /// smallest particles of a 2 mm cut at 1 % overlap, more for larger ones).
+    /// Normal damping γ⊥ (force γ⊥ m_eff v⊥), 1/ms, on top of `zeta_n`. Default 0. A rate per
+    /// unit mass damps a pair less the smaller it is (5 /ms, the default before `zeta_n`, leaves
+    /// equal 2 mm spheres a restitution of 0.65 and 16 mm ones none).
     pub gamma_n_per_ms: f64,
     /// Normal damping as a fraction ζ⊥ of each contact's critical damping 2√(k_s m_eff), with
     /// k_s the contact's stiffness dF/dh at the relative overlap `s_max` (k_s = 2π k s_max r for
     /// equal spheres of radius r): a damping that scales with the pair, so that grains of every
     /// size rebound alike, where γ⊥ leaves the fines bouncing (docs/PACKING.md, "Damping that
-    /// scales with the grain"). Adds to γ⊥. Default 0: absent from the recipe, as from the
-    /// packs made before it.
+    /// scales with the grain"). Adds to γ⊥. Default 0.2 (restitution 0.23 at every size); 0
+    /// leaves it out of the recipe, and with γ⊥ 5 gives the packs made before it.
     #[serde(default)]
     pub zeta_n: f64,
     /// Tangential damping γ∥ of eq 21, 1/ms. Default 2.
@@ -81,8 +82,8 @@ impl Default for PackParams {
     fn default() -> Self {
         Self {
             k_mpa: 50.0,
-            gamma_n_per_ms: 5.0,
-            zeta_n: 0.0,
+            gamma_n_per_ms: 0.0,
+            zeta_n: 0.2,
             gamma_t_per_ms: 2.0,
             mu: 0.1,
             kt_n_per_mm: 1.0,

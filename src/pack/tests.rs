@@ -292,7 +292,8 @@ fn a_damping_that_scales_with_the_contact_makes_grains_of_every_size_rebound_ali
     // pour's time step as r, which its stable step and damping cap do. A damping per unit mass
     // (γ⊥: c ∝ r³) is 8 times as strong on a 16 mm grain as on a 2 mm one.
     let sizes = [2.0, 4.0, 8.0, 16.0];
-    let by_rate: Vec<f64> = sizes.iter().map(|&d| restitution(&PackParams::default(), d)).collect();
+    let by_rate = PackParams { gamma_n_per_ms: 5.0, zeta_n: 0.0, ..Default::default() };
+    let by_rate: Vec<f64> = sizes.iter().map(|&d| restitution(&by_rate, d)).collect();
     assert!(by_rate[0] - by_rate[3] > 0.4, "γ⊥ alone: e {by_rate:?}");
     // Without γ∥, whose rate enters the step's damping cap (a head-on impact has no tangential
     // motion): at ζ⊥ 0.05, 0.1, 0.2, 0.3 the rebound is 0.749, 0.563, 0.228, 0.004.
@@ -303,12 +304,15 @@ fn a_damping_that_scales_with_the_contact_makes_grains_of_every_size_rebound_ali
 }
 
 #[test]
-fn the_scaled_damping_is_checked_and_off_by_default() {
+fn the_scaled_damping_is_checked_and_without_it_the_law_has_no_bond_scale() {
     for bad in [-0.1, f64::NAN, f64::INFINITY] {
         let e = PackParams { zeta_n: bad, ..Default::default() }.validate().unwrap_err().to_string();
         assert!(e.contains("zeta-n") && !e.contains('\n'), "{e}");
     }
-    // Without ζ⊥ the law has no bond scale, as before ζ⊥ existed (the pins guard the bits).
-    let (law, _) = PackParams::default().laws();
+    // Without ζ⊥ the law has no bond scale, as before ζ⊥ existed; with it the bond scale is
+    // the lens of two equal spheres at s_max over a sphere's volume, 1.5 s_max².
+    let (law, _) = PackParams { zeta_n: 0.0, ..Default::default() }.laws();
     assert_eq!(law.kappa_bond, 0.0);
+    let p = PackParams::default();
+    assert_eq!(p.laws().0.kappa_bond, 1.5 * p.s_max * p.s_max);
 }

@@ -106,7 +106,8 @@ pub fn pack_recipe(aggregate_id: &str, formwork: &Formwork, p: &PackParams) -> R
     } else {
         recipe
     };
-    // Only where given, for the same reason.
+    // Only where above 0, for the same reason: `--gamma-n 5 --zeta-n 0` gives the packs made
+    // before it was the default.
     if p.zeta_n > 0.0 { recipe.with("zeta_n", f(p.zeta_n)) } else { recipe }
 }
 
@@ -226,12 +227,12 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_pours_scaled_damping_enters_the_recipe_only_where_given() {
-        // So that the packs made before it keep their ids (tests/it/pins.rs).
+    fn the_pours_scaled_damping_enters_the_recipe_only_where_above_zero() {
+        // So that the packs made before it keep their ids with their γ⊥ and no ζ⊥.
         let f = Formwork::parse("cube:100").unwrap();
-        let recipe = |p: &PackParams| pack_recipe("agg", &f, p).key();
-        let plain = recipe(&PackParams::default());
-        assert!(!plain.contains("zeta_n"), "{plain}");
-        assert_ne!(recipe(&PackParams { zeta_n: 0.2, ..Default::default() }), plain);
+        let recipe = |p: &PackParams| pack_recipe("agg", &f, p).to_json().to_string();
+        let before = recipe(&PackParams { gamma_n_per_ms: 5.0, zeta_n: 0.0, ..Default::default() });
+        assert!(before.contains("gamma_n_per_ms") && !before.contains("zeta_n"), "{before}");
+        assert!(recipe(&PackParams::default()).contains("\"zeta_n\""));
     }
 }

@@ -73,7 +73,8 @@ pub fn cube30_packed(dir: &Path) -> (String, String) {
 pub fn tiny_cured(dir: &Path) -> [String; 3] {
     let id = |v: serde_json::Value| v["id"].as_str().expect("an id").to_string();
     let agg = id(vspec_json(dir, &TINY_AGGREGATE));
-    let packed = id(tiny_pack(dir, &agg, &["--settle-moving-fraction", "0"]));
+    let packed =
+        id(tiny_pack(dir, &agg, &[&["--settle-moving-fraction", "0"][..], &EARLIER_DAMPING].concat()));
     let mut cure = vec!["cure", packed.as_str()];
     cure.extend(EARLIER_CURE);
     let cured = id(vspec_json(dir, &cure));
@@ -91,6 +92,10 @@ pub fn tiny_pack(dir: &Path, agg: &str, extra: &[&str]) -> serde_json::Value {
     let pack = ["pack", "--aggregate", agg, "--formwork", "cube:30", "--seed", "3"];
     vspec_json(dir, &[&pack[..], extra].concat())
 }
+
+/// The pour's damping before the scaled damping became its default (docs/PACKING.md, "Damping
+/// that scales with the grain").
+pub const EARLIER_DAMPING: [&str; 4] = ["--gamma-n", "5", "--zeta-n", "0"];
 
 /// The cure's phases before the stiffening, hold and stand were halved (docs/LOAD_CASES.md, "How
 /// long the cure needs").

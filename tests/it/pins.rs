@@ -3,9 +3,9 @@
 //! same commit and say why (docs/ARCHITECTURE.md, "Determinism").
 //!
 //! The workload: B8 cut 4 mm for a 30 × 30 × 100 mm³ fill (203 spheres), packed in `cube:30`
-//! with every particle at rest and cured with the earlier phases (`crate::tiny_cured`), then one
-//! short case of every kind; and the same pack with the pour's default end, cured with the
-//! default cure.
+//! with every particle at rest and the earlier damping, cured with the earlier phases
+//! (`crate::tiny_cured`), then one short case of every kind; and the same pack with the pour's
+//! defaults, cured with the default cure.
 
 use std::path::Path;
 
@@ -41,11 +41,12 @@ const PINNED: [(&str, &str); 10] = [
     ("splitting", "d139c2d4abdacfc790f7910056488b3dec388a255df8a2f400b189403f2a24e2"),
 ];
 
-/// The pinned id of the tiny recipe's pack with the pour's default end (1 % may still move).
-const PACKED_DEFAULT: &str = "e64f23a902e3f65816954694ad4cd91b9565038c0989715cb5cde23581ec01e5";
+/// The pinned id of the tiny recipe's pack with the pour's defaults (1 % may still move, the
+/// scaled damping).
+const PACKED_DEFAULT: &str = "c6ac81de506d9b56cc213cfe94f01936020dbb07ee9ffa76237ca228c374c3cf";
 
 /// The pinned id of that pack cured with the default cure.
-const CURED_DEFAULT: &str = "75cc44c463dc1facf9d5a4ada59e0ec9ba776205b51c84ad6af85bb56d4c80c5";
+const CURED_DEFAULT: &str = "8eafc032d59b6c17d8d44e8a89441454f2814ce8eea1bc7566623d3c137fd815";
 
 /// The pinned state hash of the small pour (`bench pour --n 600 --steps 1500`).
 const POUR_STATE: &str = "a3a6abc735a826dfc11feb0da801d1d03d01b999a2057132631c9bbdf41bd6b0";

@@ -24,11 +24,11 @@ pub struct ProtocolArgs {
     /// Packing force scale k of the volume law, MPa [default: 50]
     #[arg(long, value_name = "MPA")]
     k_mpa: Option<f64>,
-    /// Normal damping γ⊥, 1/ms [default: 5]
+    /// Normal damping γ⊥ per unit mass, 1/ms, added to the scaled damping --zeta-n [default: 0]
     #[arg(long, value_name = "PER_MS")]
     gamma_n: Option<f64>,
     /// Normal damping as a fraction of each contact's critical damping at the relative overlap
-    /// s_max, added to γ⊥: grains of every size rebound alike [default: 0]
+    /// s_max, added to γ⊥: grains of every size rebound alike [default: 0.2]
     #[arg(long, value_name = "ZETA")]
     zeta_n: Option<f64>,
     /// Tangential damping γ∥ (eq 21), 1/ms [default: 2]
