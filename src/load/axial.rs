@@ -12,7 +12,7 @@ use super::gauge::moduli;
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Param, Peak, Progress, Report, Sample, Specimen, broken_between, check_end,
-    finite, marks, read_table, scale_free_speed,
+    finite, marks, read_table, scale_free_speed, transit_ms,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -240,8 +240,9 @@ impl LoadCase for Axial {
                     }
                     None => a.start_strain,
                 };
+                let transit = transit_ms(on, rig.h0);
                 let (series, mut branch) =
-                    Monotonic::begin(&mut rig, a.settle_peaks, speed, start_strain, end)?;
+                    Monotonic::begin(&mut rig, (a.settle_peaks, transit), speed, start_strain, end)?;
                 branch.past_peak = a.stop_bond_strains_past_peak.map(|n| n * on.cure.bond_strain());
                 (rig, series, branch)
             }

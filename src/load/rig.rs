@@ -115,22 +115,21 @@ impl Rig {
     }
 
     /// Kinetic damping with the platens held: steps until the kinetic energy has peaked
-    /// `peaks` times (at most `max_steps`), stopping every free particle at each peak. The
-    /// load's clock and displacement do not run.
-    pub(super) fn settle(&mut self, peaks: u32, max_steps: u64) -> Result<()> {
-        let (mut prev, mut rising, mut seen) = (self.world.kinetic_energy(), false, 0);
+    /// `peaks` times (at most `max_steps`), stopping every free particle at each peak. A rise
+    /// that lasts `rise_steps` counts as a peak too: a vibration's kinetic energy rises for at
+    /// most a quarter of its period, a wave transit for the slowest mode between held platens,
+    /// while a loose grain falling in its pore gains energy for as long as it falls (on the
+    /// 150 mm cube one did for the rest of 200,000 steps once the bonds had come to rest,
+    /// docs/LOAD_CASES.md, "Coming to rest"). The load's clock and displacement do not run.
+    pub(super) fn settle(&mut self, peaks: u32, max_steps: u64, rise_steps: u64) -> Result<()> {
+        let mut peak = Peaks::new(self.world.kinetic_energy(), rise_steps);
         for _ in 0..max_steps {
-            if seen >= peaks {
+            if peak.seen >= peaks {
                 break;
             }
             self.world.step()?;
-            let ke = self.world.kinetic_energy();
-            if rising && ke < prev {
+            if peak.after(self.world.kinetic_energy()) {
                 self.world.stop_free_particles();
-                seen += 1;
-                (prev, rising) = (0.0, false);
-            } else {
-                (prev, rising) = (ke, ke > prev);
             }
         }
         Ok(())
@@ -267,20 +266,53 @@ pub(super) struct Monotonic {
 pub(super) type Servo<'a> = &'a mut dyn FnMut(&mut Rig) -> Result<()>;
 
 /// A monotonic branch reports its progress at least every this many steps.
+/// The peaks of a kinetic energy that is zeroed at each one ([`Rig::settle`]).
+#[derive(Debug)]
+pub(super) struct Peaks {
+    prev: f64,
+    rising: bool,
+    /// Steps the energy has risen for in a row.
+    risen: u64,
+    /// A rise this long is a peak.
+    rise_steps: u64,
+    /// Peaks so far.
+    pub seen: u32,
+}
+
+impl Peaks {
+    pub(super) fn new(ke: f64, rise_steps: u64) -> Self {
+        Self { prev: ke, rising: false, risen: 0, rise_steps, seen: 0 }
+    }
+
+    /// Takes the energy after a step; whether that step ended a peak, the energy to be zeroed.
+    pub(super) fn after(&mut self, ke: f64) -> bool {
+        self.risen = if self.rising { self.risen + 1 } else { 0 };
+        if self.rising && (ke < self.prev || self.risen >= self.rise_steps) {
+            self.seen += 1;
+            (self.prev, self.rising) = (0.0, false);
+            true
+        } else {
+            (self.prev, self.rising) = (ke, ke > self.prev);
+            false
+        }
+    }
+}
+
 const PROGRESS_STEPS: u64 = 2000;
 
 impl Monotonic {
-    /// Brings `rig` to rest (`settle_peaks` of kinetic damping, see [`Rig::settle`]) and starts the
-    /// branch at `speed` as [`Monotonic::start`] does, sampling about 2,000 times up to
-    /// `max_strain`: the history and the branch.
+    /// Brings `rig` to rest (`settle_peaks` of kinetic damping, see [`Rig::settle`], a rise of
+    /// two wave transits `transit_ms` counted as a peak) and starts the branch at `speed` as
+    /// [`Monotonic::start`] does, sampling about 2,000 times up to `max_strain`: the history and
+    /// the branch.
     pub(super) fn begin(
         rig: &mut Rig,
-        settle_peaks: u32,
+        (settle_peaks, transit_ms): (u32, f64),
         speed: f64,
         start_strain: f64,
         (max_strain, stop): (f64, f64),
     ) -> Result<(Vec<Sample>, Self)> {
-        rig.settle(settle_peaks, 200_000)?;
+        rig.settle(settle_peaks, 200_000, (2.0 * transit_ms / rig.dt()).ceil() as u64)?;
         let every = ((max_strain * rig.h0 / speed / rig.dt()) as u64 / 2000).max(1);
         let mut series = Vec::new();
         let branch = Self::start(rig, speed, start_strain, max_strain, stop, &mut series, every)?;

@@ -108,3 +108,38 @@ fn every_registered_kind_parses_with_defaults_and_round_trips_through_its_json()
         assert!(kind_names().contains(k.name));
     }
 }
+
+#[test]
+fn a_vibration_peaks_each_half_period_and_a_fall_peaks_after_the_rise_limit() {
+    use super::rig::Peaks;
+    // A vibration's kinetic energy, zeroed at each peak as the settling does (the velocities
+    // stopped, the energy starts again from 0 and rises for a quarter period): sin² of a
+    // 100-step quarter period peaks at step 100 of each rise, whatever the limit above it.
+    let mut p = Peaks::new(0.0, 250);
+    let mut peaks = Vec::new();
+    let mut t = 0u64;
+    for step in 1..=1000u64 {
+        t += 1;
+        let ke = (std::f64::consts::FRAC_PI_2 * t as f64 / 100.0).sin().powi(2);
+        if p.after(ke) {
+            peaks.push(step);
+            t = 0;
+        }
+    }
+    assert_eq!(peaks, [101, 202, 303, 404, 505, 606, 707, 808, 909], "{peaks:?}");
+    // A grain falling from rest: ½ m (g t)², rising for as long as it falls. Without the limit
+    // it never peaks; with it, a rise of `rise_steps` (250) steps past the one that starts it
+    // ends in a peak: every 251 steps.
+    let mut p = Peaks::new(0.0, 250);
+    let mut t = 0u64;
+    let mut peaks = Vec::new();
+    for step in 1..=1000u64 {
+        t += 1;
+        if p.after(0.5 * (9.81e-3 * t as f64).powi(2)) {
+            peaks.push(step);
+            t = 0;
+        }
+    }
+    assert_eq!(peaks, [251, 502, 753], "{peaks:?}");
+    assert_eq!(p.seen, 3);
+}
