@@ -201,10 +201,10 @@ mod tests {
     #[test]
     fn a_rough_specimen_is_met_by_scaling_k_at_a_kappa_whose_ratio_fits() {
         // One specimen's f_ct/E jumps by up to ±10 % from one 2 % step of κ to the next, and E/k
-        // by ±3 % (measured on the 2,192-sphere calibration cylinder, docs/MATERIALS.md); stresses
+        // by ±3 % (the 2,192-sphere calibration cylinder showed up to ±9 %, docs/MATERIALS.md); stresses
         // stay proportional to k. A search that chases the jumps misses E or f_ct trial after
-        // trial; one that averages them and then scales k meets every class within the default
-        // eight trials, on each of 50 such specimens.
+        // trial; one that averages them and then scales k meets every class within eight
+        // trials (the default allows 12), on each of 50 such specimens.
         // Near the first trial as measured there: E/k 3.2e-4 and f_ct/E 9e-5 at κ 1e-7, the
         // slopes of f_ct/E 0.5, 0.75 or 1 (the cylinder's pours gave 0.5 … 0.95).
         let rough_model = |salt: u64, k: f64, kappa: f64| {

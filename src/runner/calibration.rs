@@ -35,7 +35,7 @@ pub struct Calibration {
     pub pack: PackParams,
     /// The curing protocol; its k and κ are what the search sets.
     pub cure: CureParams,
-    /// The most trials before giving up. Default 8.
+    /// The most trials before giving up. Default 12 (C40/50 takes 7 on the default cylinder).
     pub max_trials: usize,
 }
 

@@ -47,7 +47,7 @@ pub struct CalibrateArgs {
     #[arg(long, value_name = "REL", default_value_t = 0.05)]
     fct_tol: f64,
     /// The most trials before giving up
-    #[arg(long, value_name = "N", default_value_t = 8)]
+    #[arg(long, value_name = "N", default_value_t = 12)]
     max_trials: usize,
     /// Print JSON: {material_id, target: {name, e_mpa, fct_mpa, fc_mpa}, params, achieved, iterations, trials}
     #[arg(long)]
