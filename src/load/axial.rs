@@ -12,7 +12,7 @@ use super::gauge::moduli;
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, LoadCase, Loaded, Param, Peak, Progress, Report, Sample, Specimen, broken_between, check_end,
-    finite, marks, read_table, scale_free_speed, transit_ms,
+    finite, marks, read_table, scale_free_speed,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -240,7 +240,7 @@ impl LoadCase for Axial {
                     }
                     None => a.start_strain,
                 };
-                let transit = transit_ms(on, rig.h0);
+                let transit = on.cure.transit_ms(rig.h0, &on.state.d_mm, &on.state.m_g);
                 let (series, mut branch) =
                     Monotonic::begin(&mut rig, (a.settle_peaks, transit), speed, start_strain, end)?;
                 branch.past_peak = a.stop_bond_strains_past_peak.map(|n| n * on.cure.bond_strain());

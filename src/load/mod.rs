@@ -470,11 +470,6 @@ pub(crate) fn finite(x: f64) -> Option<f64> {
     x.is_finite().then_some(x)
 }
 
-/// The time of one wave transit across `h_mm` of the specimen `on`, ms.
-fn transit_ms(on: &Specimen<'_>, h_mm: f64) -> f64 {
-    h_mm / on.cure.wave_speed_mm_per_ms(&on.state.d_mm, &on.state.m_g)
-}
-
 /// The platen speed that moves one bond strain of the height in `transits` wave transits:
 /// √(2κ/3) c / transits with c the chain wave speed of the specimen's law, mm/ms
 /// (docs/LOAD_CASES.md, "Loading rate").

@@ -265,7 +265,6 @@ pub(super) struct Monotonic {
 /// What a branch runs after each step (the triaxial test's lateral servo).
 pub(super) type Servo<'a> = &'a mut dyn FnMut(&mut Rig) -> Result<()>;
 
-/// A monotonic branch reports its progress at least every this many steps.
 /// The peaks of a kinetic energy that is zeroed at each one ([`Rig::settle`]).
 #[derive(Debug)]
 pub(super) struct Peaks {
@@ -298,6 +297,7 @@ impl Peaks {
     }
 }
 
+/// A monotonic branch reports its progress at least every this many steps.
 const PROGRESS_STEPS: u64 = 2000;
 
 impl Monotonic {

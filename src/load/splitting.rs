@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 use super::rig::{Monotonic, Rig};
 use super::{
     Common, HistoryAxes, LoadCase, Loaded, Loading, Param, Peak, Progress, Report, Sample, Specimen,
-    broken_between, check_end, finite, marks, read_table, scale_free_speed, transit_ms, z_extent,
+    broken_between, check_end, finite, marks, read_table, scale_free_speed, z_extent,
 };
 use crate::checkpoint::Checkpoints;
 use crate::cure::check;
@@ -202,7 +202,7 @@ impl LoadCase for Splitting {
                     .platen_speed_mm_per_ms
                     .unwrap_or_else(|| scale_free_speed(on, self.transits_per_bond_strain));
                 let (start_strain, end) = (0.02 * self.max_strain, (self.max_strain, self.stop_fraction));
-                let transit = transit_ms(on, rig.h0);
+                let transit = on.cure.transit_ms(rig.h0, &on.state.d_mm, &on.state.m_g);
                 let (series, branch) =
                     Monotonic::begin(&mut rig, (self.settle_peaks, transit), speed, start_strain, end)?;
                 (rig, series, branch)
