@@ -213,54 +213,112 @@ pub(crate) fn pair_kernel<L: NormalLaw, M: Modes>(
     (f, cross(n, f))
 }
 
-/// Sorts the pairs of one row into those that overlap now and those that touched before but no
-/// longer do. Its buffers only grow, so that short rows cost no clearing.
+/// A listed pair that overlaps now: its centre distance D and 1/D, slot, row owner and partner.
+#[derive(Debug, Clone, Copy, Default)]
+pub(crate) struct Hit {
+    pub(crate) dist: [f64; 2],
+    pub(crate) slot: u32,
+    pub(crate) owner: u32,
+    pub(crate) partner: u32,
+}
+
+/// The listed pairs of a block of rows, sorted into those that overlap now (the *hits*) and
+/// those that touched before but no longer do, and the hits' outputs once the kernel has
+/// computed them. Its buffers only grow, so that short blocks cost no clearing.
 #[derive(Default)]
 pub(crate) struct RowSorter {
-    hits: Vec<u32>,
-    /// The centre distance D and 1/D of each hit.
-    dist: Vec<[f64; 2]>,
+    pub(crate) hits: Vec<Hit>,
+    /// Each hit's force on the row owner and n × F, as the kernel leaves them.
+    pub(crate) out: Vec<[Vec3; 2]>,
+    /// Where each row's hits begin, and one past the last row's end.
+    pub(crate) row_hits: Vec<u32>,
     ended: Vec<u32>,
+    /// The number of hits.
+    n: usize,
 }
 
 impl RowSorter {
-    /// For the row of particle `x` (`row` holds the partners, `touch` their flags from the last
-    /// force pass, slots numbered from `first`): the slots that overlap now with their centre
-    /// distances D and 1/D, and the slots that ended; updates `touch`. The pass is
-    /// branch-free, so the force pass that follows has no unpredictable branch, and it takes
-    /// the square root and the division of every listed pair, where they overlap each other
-    /// (in the kernel they would wait on each other, pair after pair).
+    /// For the rows `rows` (their slots from `row_start`, numbered from `first` in `partner`
+    /// and `touch`, whose flags are those of the last force pass): the slots that overlap now
+    /// with their centre distances D and 1/D, and the slots that ended; updates `touch`. The
+    /// test is branch-free, so the force pass that follows has no unpredictable branch; the
+    /// square roots and divisions are then taken of the touching pairs only, two at a time
+    /// where the target has lanes (`src/dem/lanes.rs`), where they overlap each other (in the
+    /// kernel they would wait on each other, pair after pair). Each lane's root and quotient
+    /// are the correctly rounded ones, so the numbers do not depend on how they are grouped.
+    /// Returns the ended slots.
     #[inline(always)]
     pub(crate) fn sort(
         &mut self,
-        x: &[f64; 4],
+        rows: std::ops::Range<usize>,
+        row_start: &[u32],
         xr: &[[f64; 4]],
         first: usize,
-        row: &[u32],
+        partner: &[u32],
         touch: &mut [u8],
-    ) -> (&[u32], &[[f64; 2]], &[u32]) {
-        if self.hits.len() < row.len() {
-            self.hits.resize(row.len(), 0);
-            self.dist.resize(row.len(), [0.0; 2]);
-            self.ended.resize(row.len(), 0);
+    ) -> &[u32] {
+        let listed = (row_start[rows.end] - row_start[rows.start]) as usize;
+        if self.hits.len() < listed {
+            self.hits.resize(listed, Hit::default());
+            self.out.resize(listed, [[0.0; 3]; 2]);
+            self.ended.resize(listed, 0);
         }
+        // Slices held in locals: stores through the vectors' buffers could otherwise alias the
+        // vectors themselves, and their pointers and lengths would be loaded at every pair.
+        let (hits, ended) = (&mut self.hits[..listed], &mut self.ended[..listed]);
+        let row_hits = &mut self.row_hits;
+        row_hits.clear();
         let (mut n, mut m) = (0, 0);
-        for (k, (&j, t)) in row.iter().zip(touch.iter_mut()).enumerate() {
-            let p = &xr[j as usize];
-            let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
-            let cut = x[3] + p[3];
-            let d2 = norm2(d);
-            let now = u8::from(d2 < cut * cut);
-            let s = (first + k) as u32;
-            let dist = d2.sqrt();
-            self.dist[n] = [dist, 1.0 / dist];
-            self.hits[n] = s;
-            self.ended[m] = s;
-            n += usize::from(now);
-            m += usize::from(*t & !now);
-            *t = now;
+        for i in rows {
+            row_hits.push(n as u32);
+            let x = &xr[i];
+            let row = row_start[i] as usize - first..row_start[i + 1] as usize - first;
+            for (k, (&j, t)) in partner[row.clone()].iter().zip(&mut touch[row.clone()]).enumerate() {
+                let p = &xr[j as usize];
+                let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+                let cut = x[3] + p[3];
+                let d2 = norm2(d);
+                let now = u8::from(d2 < cut * cut);
+                let s = (row.start + k) as u32;
+                // D² for now; `distances` makes it [D, 1/D].
+                hits[n] = Hit { dist: [d2, 0.0], slot: s, owner: i as u32, partner: j };
+                ended[m] = s;
+                n += usize::from(now);
+                m += usize::from(*t & !now);
+                *t = now;
+            }
         }
-        (&self.hits[..n], &self.dist[..n], &self.ended[..m])
+        row_hits.push(n as u32);
+        distances(&mut hits[..n]);
+        self.n = n;
+        &self.ended[..m]
+    }
+
+    /// The number of hits of the last [`RowSorter::sort`].
+    pub(crate) fn len(&self) -> usize {
+        self.n
+    }
+}
+
+/// Turns each hit's `[D², _]` into `[D, 1/D]`, two at a time where the target has lanes.
+#[inline(always)]
+fn distances(hits: &mut [Hit]) {
+    #[cfg(target_arch = "x86_64")]
+    let hits = {
+        use safe_arch::{div_m128d, m128d, set_splat_m128d, sqrt_m128d};
+        let mut pairs = hits.chunks_exact_mut(2);
+        for p in &mut pairs {
+            let root = sqrt_m128d(m128d::from_array([p[0].dist[0], p[1].dist[0]]));
+            let inv = div_m128d(set_splat_m128d(1.0), root).to_array();
+            let root = root.to_array();
+            p[0].dist = [root[0], inv[0]];
+            p[1].dist = [root[1], inv[1]];
+        }
+        pairs.into_remainder()
+    };
+    for p in hits {
+        let root = p.dist[0].sqrt();
+        p.dist = [root, 1.0 / root];
     }
 }
 

@@ -4,7 +4,7 @@
 use std::f64::consts::PI;
 use std::ops::{Add, Div, Mul, Sub};
 
-use super::contact::{Kept, Modes, Runtime, Slot, SpringOnly};
+use super::contact::{Kept, Modes, RowSorter, Runtime, Slot, SpringOnly};
 use super::law::{LaneLaw, NormalLaw, Tangential};
 use super::vec3::Vec3;
 
@@ -344,19 +344,12 @@ pub(crate) enum Lane {
 }
 
 impl Lane {
-    /// [`Rows::row`] with this kernel: the touching pairs `hits` of row `i`, their outputs to `out`.
+    /// [`Rows::block`] with this kernel: the outputs of the hits of the block of rows in `sorter`.
     #[inline(always)]
-    pub(crate) fn row<O: PairOut>(
-        &self,
-        rows: &mut Rows<'_>,
-        i: usize,
-        hits: &[u32],
-        dist: &[[f64; 2]],
-        out: &mut O,
-    ) {
+    pub(crate) fn block(&self, rows: &mut Rows<'_>, sorter: &mut RowSorter) {
         match self {
-            Lane::Hooke(k) => rows.row(k, i, hits, dist, out),
-            Lane::Volume(k) => rows.row(k, i, hits, dist, out),
+            Lane::Hooke(k) => rows.block(k, sorter),
+            Lane::Volume(k) => rows.block(k, sorter),
         }
     }
 
@@ -382,12 +375,6 @@ impl Lane {
     }
 }
 
-/// Where a row's pair outputs go, pair after pair in the order of the row.
-pub(crate) trait PairOut {
-    /// The force `f` on the row owner and n × F `nxf` of the pair in `slot` with partner `j`.
-    fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3);
-}
-
 /// Where the pair passes put a row's pairs (`src/dem/world/row_pass.rs`, `RowPass::rows`): each
 /// pair's force is subtracted from its partner's sum in `acc` (the particles from `base`) and
 /// added to the row owner's `[F, Σ n × F]`, n × F to both torques' sums, pair after pair. With
@@ -406,9 +393,10 @@ pub(crate) struct Sums<'a, const SPLIT: bool> {
     pub(crate) slots: &'a mut [Slot],
 }
 
-impl<const SPLIT: bool> PairOut for Sums<'_, SPLIT> {
+impl<const SPLIT: bool> Sums<'_, SPLIT> {
+    /// Adds the force `f` on the row owner and n × F `nxf` of the pair in `slot` with partner `j`.
     #[inline(always)]
-    fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3) {
+    pub(crate) fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3) {
         use crate::dem::vec3::{add, sub};
         let later = SPLIT && self.deferred[j];
         if SPLIT && (later || self.owner_deferred) {
@@ -422,10 +410,10 @@ impl<const SPLIT: bool> PairOut for Sums<'_, SPLIT> {
     }
 }
 
-/// The arrays a row of a pair pass reads and writes (see `RowPass::rows`): the
-/// partners, springs, κ and kept terms by slot (numbered from the start of the slices).
+/// The arrays the rows of a pair pass read and write (see `RowPass::rows`): the positions
+/// and velocities, and the springs, κ and kept terms by slot (numbered from the start of the
+/// slices).
 pub(crate) struct Rows<'a> {
-    pub(crate) partner: &'a [u32],
     pub(crate) xr: &'a [[f64; 4]],
     pub(crate) vw: &'a [[Vec3; 2]],
     pub(crate) hist: &'a mut [Vec3],
@@ -435,47 +423,43 @@ pub(crate) struct Rows<'a> {
 }
 
 impl Rows<'_> {
-    /// The touching pairs `hits` (slots, with their [D, 1/D] `dist`) of row `i`, two at a time
-    /// where the target has lanes, their outputs to `out` pair after pair in the order of `hits`.
+    /// The outputs of the hits of the block of rows in `sorter` (its [`RowSorter::sort`]), two
+    /// at a time across rows where the target has lanes, into `sorter.out`; updates their
+    /// springs.
     #[inline(always)]
-    pub(crate) fn row<K: LaneKernel, O: PairOut>(
-        &mut self,
-        k: &K,
-        i: usize,
-        hits: &[u32],
-        dist: &[[f64; 2]],
-        out: &mut O,
-    ) {
+    pub(crate) fn block<K: LaneKernel>(&mut self, k: &K, sorter: &mut RowSorter) {
+        let n = sorter.len();
         #[cfg(target_arch = "x86_64")]
-        let (hits, dist) = self.pairs::<F2, K, O>(k, i, hits, dist, out);
-        self.pairs::<f64, K, O>(k, i, hits, dist, out);
+        let from = self.pairs::<F2, K>(k, sorter, 0, n);
+        #[cfg(not(target_arch = "x86_64"))]
+        let from = 0;
+        self.pairs::<f64, K>(k, sorter, from, n);
     }
 
-    /// [`Rows::row`] in chunks of `R::LANES` pairs; returns the pairs left over.
+    /// The hits `from..to` of `sorter` in chunks of `R::LANES`; returns where the chunks end.
     #[inline(always)]
-    fn pairs<'h, R: Real, K: LaneKernel, O: PairOut>(
+    fn pairs<R: Real, K: LaneKernel>(
         &mut self,
         k: &K,
-        i: usize,
-        hits: &'h [u32],
-        dist: &'h [[f64; 2]],
-        out: &mut O,
-    ) -> (&'h [u32], &'h [[f64; 2]]) {
-        let (xr, vw, partner) = (self.xr, self.vw, self.partner);
-        let (x, [v, w]) = (xr[i], vw[i]);
-        let xi = [R::splat(x[0]), R::splat(x[1]), R::splat(x[2]), R::splat(x[3])];
-        let (vi, wi) = (v3(|_| v), v3(|_| w));
+        sorter: &mut RowSorter,
+        from: usize,
+        to: usize,
+    ) -> usize {
+        let (xr, vw) = (self.xr, self.vw);
         let spring = k.spring();
-        let mut hs = hits.chunks_exact(R::LANES);
-        let mut ds = dist.chunks_exact(R::LANES);
-        for (h, d) in (&mut hs).zip(&mut ds) {
-            let slot = |l: usize| h[l] as usize;
-            let j = |l: usize| partner[slot(l)] as usize;
+        let end = from + (to - from) / R::LANES * R::LANES;
+        // Slices held in locals (see `RowSorter::sort`).
+        let RowSorter { hits, out, .. } = sorter;
+        let (hits, out) = (&hits[..to], &mut out[..to]);
+        let (hist, kappas, terms, kappa_new) = (&mut *self.hist, self.kappa, self.terms, self.kappa_new);
+        for c in (from..end).step_by(R::LANES) {
+            let slot = |l: usize| hits[c + l].slot as usize;
+            let i = |l: usize| hits[c + l].owner as usize;
+            let j = |l: usize| hits[c + l].partner as usize;
             let (mut kappa, mut kept) = (R::splat(0.0), [R::splat(0.0); 6]);
             if K::BONDED {
-                kappa =
-                    R::from_fn(|l| if self.kappa.is_empty() { self.kappa_new } else { self.kappa[slot(l)] });
-                if let Some(t) = self.terms {
+                kappa = R::from_fn(|l| if kappas.is_empty() { kappa_new } else { kappas[slot(l)] });
+                if let Some(t) = terms {
                     let e = |l: usize| &t[slot(l)];
                     kept = [
                         R::from_fn(|l| e(l).kb),
@@ -488,33 +472,27 @@ impl Rows<'_> {
                 }
             }
             let p = PairIn {
-                xi,
-                vi,
-                wi,
-                xj: [
-                    R::from_fn(|l| xr[j(l)][0]),
-                    R::from_fn(|l| xr[j(l)][1]),
-                    R::from_fn(|l| xr[j(l)][2]),
-                    R::from_fn(|l| xr[j(l)][3]),
-                ],
+                xi: x4(|l| xr[i(l)]),
+                vi: v3(|l| vw[i(l)][0]),
+                wi: v3(|l| vw[i(l)][1]),
+                xj: x4(|l| xr[j(l)]),
                 vj: v3(|l| vw[j(l)][0]),
                 wj: v3(|l| vw[j(l)][1]),
-                dist: R::from_fn(|l| d[l][0]),
-                inv_dist: R::from_fn(|l| d[l][1]),
+                dist: R::from_fn(|l| hits[c + l].dist[0]),
+                inv_dist: R::from_fn(|l| hits[c + l].dist[1]),
                 kappa,
                 kept,
             };
-            let hist = &*self.hist;
             let mut s = if spring { v3(|l| hist[slot(l)]) } else { [R::splat(0.0); 3] };
             let (f, nxf) = k.pair(&p, &mut s);
             for l in 0..R::LANES {
                 if spring {
-                    self.hist[slot(l)] = lane(s, l);
+                    hist[slot(l)] = lane(s, l);
                 }
-                out.pair(slot(l), j(l), lane(f, l), lane(nxf, l));
+                out[c + l] = [lane(f, l), lane(nxf, l)];
             }
         }
-        (hs.remainder(), ds.remainder())
+        end
     }
 }
 
@@ -522,6 +500,12 @@ impl Rows<'_> {
 #[inline(always)]
 fn v3<R: Real>(f: impl Fn(usize) -> Vec3) -> V<R> {
     [R::from_fn(|l| f(l)[0]), R::from_fn(|l| f(l)[1]), R::from_fn(|l| f(l)[2])]
+}
+
+/// The lanes of centre-and-radius records `f(l)`.
+#[inline(always)]
+fn x4<R: Real>(f: impl Fn(usize) -> [f64; 4]) -> [R; 4] {
+    [R::from_fn(|l| f(l)[0]), R::from_fn(|l| f(l)[1]), R::from_fn(|l| f(l)[2]), R::from_fn(|l| f(l)[3])]
 }
 
 /// Lane `l` of `v`.

@@ -5,7 +5,7 @@
 use std::ops::Range;
 
 use crate::dem::contact::{Kept, Modes, RowSorter, Side, Slot, end_contacts, pair_kernel};
-use crate::dem::lanes::{Lane, PairOut, Rows, Sums};
+use crate::dem::lanes::{Lane, Rows, Sums};
 use crate::dem::law::{NormalLaw, Tangential};
 use crate::dem::neighbours::NeighbourList;
 use crate::dem::vec3::{Vec3, scale};
@@ -101,11 +101,24 @@ pub(super) struct RowState<'a> {
     pub(super) slots: &'a mut [Slot],
 }
 
+/// Rows per block of a pair pass: the listed pairs of a block are tested, their contacts'
+/// forces computed and then summed in row order, each as one loop over the block
+/// ([`RowPass::rows`]).
+const BLOCK_ROWS: usize = 64;
+
 impl<L: NormalLaw> RowPass<'_, L> {
     /// The rows `rows_of`, their forces summed into `acc` (the particles from `base`) by
     /// [`Sums`]: on one thread (`SPLIT` false) every pair; in a segment of the parallel pass
     /// the pairs without a `deferred` side, the others into their slots. Returns how many bonds
     /// broke.
+    ///
+    /// Block by block of [`BLOCK_ROWS`] rows: the test of every listed pair
+    /// ([`RowSorter::sort`]), the ended contacts, the forces of the touching pairs (two at a time
+    /// across rows where the laws have a lane kernel), then the sums, pair after pair in row
+    /// order. Each pair's force depends only on the state before the pass, and each sum takes
+    /// its terms in the order of the rows, so the bits are those of a pass that finishes each
+    /// row before the next; the loops are longer than a row (about one touching pair each in a
+    /// pour), and the lanes are filled across rows.
     pub(super) fn rows<M: Modes, const SPLIT: bool>(
         &self,
         rows_of: Range<usize>,
@@ -121,56 +134,57 @@ impl<L: NormalLaw> RowPass<'_, L> {
         let (partner, terms) = (&list.partner[first..], self.terms.map(|t| &t[first..]));
         let mut dummy = [0.0; 3];
         let mut broken = 0;
-        for i in rows_of.clone() {
+        for b in rows_of.clone().step_by(BLOCK_ROWS) {
+            let block = b..(b + BLOCK_ROWS).min(rows_of.end);
             if self.ahead {
-                prefetch_ahead(list, xr, rows_of.start, i);
-            }
-            let row = list.row_start[i] as usize - first..list.row_start[i + 1] as usize - first;
-            let owner_deferred = SPLIT && deferred[i];
-            if row.is_empty() {
-                // No pair: only the torque's −r (of the pairs where i is the partner).
-                if !owner_deferred {
-                    let [fi, ti] = acc[i - base];
-                    acc[i - base] = [fi, scale(ti, -xr[i][3])];
+                for i in block.clone() {
+                    prefetch_ahead(list, xr, rows_of.start, i);
                 }
-                continue;
             }
-            let (hits, dist, ended) =
-                sorter.sort(&xr[i], xr, row.start, &partner[row.clone()], &mut touch[row]);
+            let ended = sorter.sort(block.clone(), &list.row_start, xr, first, partner, touch);
             let ended_slots = if SPLIT { Some(&mut slots[..]) } else { None };
             broken += end_contacts(ended, ended_slots, hist, kappa, self.kappa_new);
-            let owner = acc[i - base];
-            let mut out = Sums::<SPLIT> {
-                acc: &mut *acc,
-                base,
-                owner,
-                owner_deferred,
-                deferred,
-                slots: &mut slots[..],
-            };
-            if hits.is_empty() {
-                // Nothing touches: the sums are as they were.
-            } else if let Some(kernel) = self.lanes {
+            if let Some(kernel) = self.lanes {
                 // With a lane kernel, every pair goes through it; else one at a time below.
-                let mut rows = Rows { partner, xr, vw, hist, kappa, kappa_new: self.kappa_new, terms };
-                kernel.row(&mut rows, i, hits, dist, &mut out);
+                let mut rows = Rows { xr, vw, hist, kappa, kappa_new: self.kappa_new, terms };
+                kernel.block(&mut rows, sorter);
             } else {
-                let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
-                for (&s, &dist) in hits.iter().zip(dist) {
-                    let s = s as usize;
-                    let j = partner[s] as usize;
+                for k in 0..sorter.len() {
+                    let h = sorter.hits[k];
+                    let (s, i, j) = (h.slot as usize, h.owner as usize, h.partner as usize);
+                    let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
                     let kap = if kappa.is_empty() { self.kappa_new } else { kappa[s] };
                     let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
                     let kept = terms.map(|t| &t[s]);
-                    let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, dist, xi, kap, kept, self.dt);
-                    out.pair(s, j, f, nxf);
+                    let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, h.dist, xi, kap, kept, self.dt);
+                    sorter.out[k] = [f, nxf];
                 }
             }
-            if !owner_deferred {
-                // Torque −r (n × F) for both partners of a pair.
-                let [fi, ti] = out.owner;
-                acc[i - base] = [fi, scale(ti, -xr[i][3])];
+            // Slices held in locals (see `RowSorter::sort`).
+            let (row_hits, hits, outs) = (&sorter.row_hits[..], &sorter.hits[..], &sorter.out[..]);
+            for i in block.clone() {
+                let owner_deferred = SPLIT && deferred[i];
+                let mut out = Sums::<SPLIT> {
+                    acc: &mut *acc,
+                    base,
+                    owner: [[0.0; 3]; 2],
+                    owner_deferred,
+                    deferred,
+                    slots: &mut slots[..],
+                };
+                if !owner_deferred {
+                    out.owner = out.acc[i - base];
+                }
+                for k in row_hits[i - b] as usize..row_hits[i - b + 1] as usize {
+                    let [f, nxf] = outs[k];
+                    out.pair(hits[k].slot as usize, hits[k].partner as usize, f, nxf);
+                }
+                if !owner_deferred {
+                    // Torque −r (n × F) for both partners of a pair.
+                    let [fi, ti] = out.owner;
+                    acc[i - base] = [fi, scale(ti, -xr[i][3])];
+                }
             }
         }
         broken
