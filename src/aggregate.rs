@@ -115,7 +115,7 @@ pub struct Particles {
     pub d_mm: Vec<f64>,
     /// Masses, g.
     pub m_g: Vec<f64>,
-    /// Sieve class: index j of the curve's sieve interval (sieves_mm[j−1], sieves_mm[j]], or 0 for
+    /// Sieve class: index j of the curve's sieve interval (`sieves_mm[j−1]`, `sieves_mm[j]`], or 0 for
     /// particles below the first sieve.
     pub class: Vec<u16>,
 }

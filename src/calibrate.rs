@@ -131,7 +131,7 @@ fn fit(trials: &[Trial], y: fn(&Trial) -> f64) -> (f64, f64) {
 /// its κ, the same κ with k scaled by the target's E over the measured one: at a fixed κ every
 /// stress is proportional to k, so that specimen gives the target E and keeps its f_ct/E.
 /// Otherwise κ where the fitted f_ct/E line meets the target ratio (at most a factor of 100
-/// from the last trial, below 0.1, and away from the κ tried: [`KAPPA_STEP`]), and k that gives
+/// from the last trial, below 0.1, and away from the κ tried: `KAPPA_STEP`), and k that gives
 /// E there by the fitted E/k line.
 pub fn next(trials: &[Trial], t: &Target) -> (f64, f64) {
     let (last, earlier) = trials.split_last().expect("at least one trial");

@@ -10,7 +10,7 @@
 //! - [`calibration`]: calibrating to a named concrete, trial by stored trial.
 //! - [`nominal`]: specimens poured to their nominal height.
 //! - [`series`]: ParaView series of load cases.
-//! - [`bench`]: the cured-material benchmark, each stage timed.
+//! - [`bench`](mod@bench): the cured-material benchmark, each stage timed.
 
 pub mod bench;
 pub mod calibration;

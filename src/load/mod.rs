@@ -212,7 +212,7 @@ impl Case {
         Self::parse(&text, path)
     }
 
-    /// A case from its JSON form ([`LoadCase::to_json`], as the catalog keeps it).
+    /// A case from its JSON form ([`Case::to_json`], as the catalog keeps it).
     pub fn from_json(v: &Value) -> Result<Self> {
         let table: toml::Table = serde_json::from_value(strip_nulls(v.clone()))
             .map_err(|e| Error::Store(format!("case {v}: {e}")))?;

@@ -7,9 +7,9 @@
 //! The study layer builds parameters and calls the runner; it has no physics and no storage of
 //! its own (docs/ARCHITECTURE.md).
 //!
-//! - [`file`]: the study file and its grid.
-//! - [`plan`]: what is stored already, what would run, and an estimate of the time.
-//! - [`run`]: computing the missing stages and results.
+//! - [`file`](mod@file): the study file and its grid.
+//! - [`plan`](mod@plan): what is stored already, what would run, and an estimate of the time.
+//! - [`run`](mod@run): computing the missing stages and results.
 //! - [`table`]: the study's results table and its group table (mean ± sd over seeds).
 //! - [`plots`]: the study's plots.
 //! - [`checks`]: the Cavalieri check of clones.
