@@ -233,8 +233,6 @@ pub(crate) struct RowSorter {
     /// Where each row's hits begin, and one past the last row's end.
     pub(crate) row_hits: Vec<u32>,
     ended: Vec<u32>,
-    /// The number of hits.
-    n: usize,
 }
 
 impl RowSorter {
@@ -290,13 +288,12 @@ impl RowSorter {
         }
         row_hits.push(n as u32);
         distances(&mut hits[..n]);
-        self.n = n;
         &self.ended[..m]
     }
 
-    /// The number of hits of the last [`RowSorter::sort`].
+    /// The number of hits of the last [`RowSorter::sort`] (where the last row's hits end).
     pub(crate) fn len(&self) -> usize {
-        self.n
+        self.row_hits.last().map_or(0, |&n| n as usize)
     }
 }
 

@@ -149,8 +149,8 @@ impl<L: NormalLaw> RowPass<'_, L> {
                 let mut rows = Rows { xr, vw, hist, kappa, kappa_new: self.kappa_new, terms };
                 kernel.block(&mut rows, sorter);
             } else {
-                for k in 0..sorter.len() {
-                    let h = sorter.hits[k];
+                let n = sorter.len();
+                for (h, out) in sorter.hits[..n].iter().zip(&mut sorter.out[..n]) {
                     let (s, i, j) = (h.slot as usize, h.owner as usize, h.partner as usize);
                     let bi = Side { xr: &xr[i], vw: &vw[i], inv_m: mass[i][1] };
                     let xi = if M::spring(tang) { &mut hist[s] } else { &mut dummy };
@@ -158,7 +158,7 @@ impl<L: NormalLaw> RowPass<'_, L> {
                     let bj = Side { xr: &xr[j], vw: &vw[j], inv_m: mass[j][1] };
                     let kept = terms.map(|t| &t[s]);
                     let (f, nxf) = pair_kernel::<L, M>(law, tang, bi, bj, h.dist, xi, kap, kept, self.dt);
-                    sorter.out[k] = [f, nxf];
+                    *out = [f, nxf];
                 }
             }
             // Slices held in locals (see `RowSorter::sort`).
