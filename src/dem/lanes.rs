@@ -375,18 +375,15 @@ impl Lane {
     }
 }
 
-/// Where the pair passes put a row's pairs (`src/dem/world/row_pass.rs`, `RowPass::rows`): each
-/// pair's force is subtracted from its partner's sum in `acc` (the particles from `base`) and
-/// added to the row owner's `[F, Σ n × F]`, n × F to both torques' sums, pair after pair. With
-/// `SPLIT` (a segment of the parallel pass, `src/dem/world/segments.rs`), a pair with a deferred
-/// side writes its force to its slot instead, for the gather: a deferred partner's sum is not
-/// touched, and a deferred owner's `owner` is not used.
+/// Where the pair passes put a block's pairs (`src/dem/world/row_pass.rs`, `RowPass::rows`):
+/// each pair's force is subtracted from its partner's sum in `acc` (the particles from `base`)
+/// and added to the row owner's `[F, Σ n × F]`, n × F to both torques' sums, pair after pair in
+/// row order. With `SPLIT` (a segment of the parallel pass, `src/dem/world/segments.rs`), a pair
+/// with a deferred side writes its force to its slot instead, for the gather: a deferred side's
+/// sum is not touched.
 pub(crate) struct Sums<'a, const SPLIT: bool> {
     pub(crate) acc: &'a mut [[Vec3; 2]],
     pub(crate) base: usize,
-    pub(crate) owner: [Vec3; 2],
-    /// Whether the row owner is deferred (`SPLIT` only).
-    pub(crate) owner_deferred: bool,
     /// Whether each particle is deferred (`SPLIT` only; every particle of the world).
     pub(crate) deferred: &'a [bool],
     /// The pass's slots, numbered as the rows' (`SPLIT` only).
@@ -394,19 +391,23 @@ pub(crate) struct Sums<'a, const SPLIT: bool> {
 }
 
 impl<const SPLIT: bool> Sums<'_, SPLIT> {
-    /// Adds the force `f` on the row owner and n × F `nxf` of the pair in `slot` with partner `j`.
+    /// Adds the force `f` on the row owner `i` and n × F `nxf` of the pair in `slot` with
+    /// partner `j`.
     #[inline(always)]
-    pub(crate) fn pair(&mut self, slot: usize, j: usize, f: Vec3, nxf: Vec3) {
+    pub(crate) fn pair(&mut self, slot: usize, i: usize, j: usize, f: Vec3, nxf: Vec3) {
         use crate::dem::vec3::{add, sub};
-        let later = SPLIT && self.deferred[j];
-        if SPLIT && (later || self.owner_deferred) {
+        let (owner_deferred, later) = (SPLIT && self.deferred[i], SPLIT && self.deferred[j]);
+        if SPLIT && (later || owner_deferred) {
             self.slots[slot] = Slot { f, nxf };
         }
         if !later {
             let a = &mut self.acc[j - self.base];
             *a = [sub(a[0], f), add(a[1], nxf)];
         }
-        self.owner = [add(self.owner[0], f), add(self.owner[1], nxf)];
+        if !owner_deferred {
+            let a = &mut self.acc[i - self.base];
+            *a = [add(a[0], f), add(a[1], nxf)];
+        }
     }
 }
 

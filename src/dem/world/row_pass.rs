@@ -162,28 +162,19 @@ impl<L: NormalLaw> RowPass<'_, L> {
                 }
             }
             // Slices held in locals (see `RowSorter::sort`).
-            let (row_hits, hits, outs) = (&sorter.row_hits[..], &sorter.hits[..], &sorter.out[..]);
+            let (n, hits, outs) = (sorter.len(), &sorter.hits[..], &sorter.out[..]);
+            let mut out = Sums::<SPLIT> { acc: &mut *acc, base, deferred, slots: &mut slots[..] };
+            // One loop over the block's hits, not one a row: a row's hits are few and vary in
+            // number, and the end of each row's loop would be a mispredicted branch.
+            for (h, &[f, nxf]) in hits[..n].iter().zip(&outs[..n]) {
+                out.pair(h.slot as usize, h.owner as usize, h.partner as usize, f, nxf);
+            }
             for i in block.clone() {
-                let owner_deferred = SPLIT && deferred[i];
-                let mut out = Sums::<SPLIT> {
-                    acc: &mut *acc,
-                    base,
-                    owner: [[0.0; 3]; 2],
-                    owner_deferred,
-                    deferred,
-                    slots: &mut slots[..],
-                };
-                if !owner_deferred {
-                    out.owner = out.acc[i - base];
-                }
-                for k in row_hits[i - b] as usize..row_hits[i - b + 1] as usize {
-                    let [f, nxf] = outs[k];
-                    out.pair(hits[k].slot as usize, hits[k].partner as usize, f, nxf);
-                }
-                if !owner_deferred {
-                    // Torque −r (n × F) for both partners of a pair.
-                    let [fi, ti] = out.owner;
-                    acc[i - base] = [fi, scale(ti, -xr[i][3])];
+                if !(SPLIT && deferred[i]) {
+                    // Torque −r (n × F) for both partners of a pair: no pair adds to a row's
+                    // owner after its row.
+                    let t = &mut acc[i - base][1];
+                    *t = scale(*t, -xr[i][3]);
                 }
             }
         }
