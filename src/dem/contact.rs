@@ -230,21 +230,25 @@ pub(crate) struct RowSorter {
     pub(crate) hits: Vec<Hit>,
     /// Each hit's force on the row owner and n × F, as the kernel leaves them.
     pub(crate) out: Vec<[Vec3; 2]>,
-    /// Where each row's hits begin, and one past the last row's end.
-    pub(crate) row_hits: Vec<u32>,
+    /// The number of hits of the last sort.
+    n: usize,
     ended: Vec<u32>,
+    /// How many of the block's rows start at each of its slots (and one past the last).
+    starts: Vec<u8>,
 }
 
 impl RowSorter {
-    /// For the rows `rows` (their slots from `row_start`, numbered from `first` in `partner`
-    /// and `touch`, whose flags are those of the last force pass): the slots that overlap now
-    /// with their centre distances D and 1/D, and the slots that ended; updates `touch`. The
-    /// test is branch-free, so the force pass that follows has no unpredictable branch; the
-    /// square roots and divisions are then taken of the touching pairs only, two at a time
-    /// where the target has lanes (`src/dem/lanes.rs`), where they overlap each other (in the
-    /// kernel they would wait on each other, pair after pair). Each lane's root and quotient
-    /// are the correctly rounded ones, so the numbers do not depend on how they are grouped.
-    /// Returns the ended slots.
+    /// For the rows `rows` (at most 255; their slots from `row_start`, numbered from `first` in
+    /// `partner` and `touch`, whose flags are those of the last force pass): the slots that
+    /// overlap now with their centre distances D and 1/D, in slot order, and the slots that
+    /// ended; updates `touch`. The test is one branch-free loop over the block's slots (a row's
+    /// slots are few and vary in number, and the end of each row's loop would be a
+    /// mispredicted branch), whose row owner follows from the count of rows that start at or
+    /// before each slot. The square roots and divisions are then taken of the touching pairs
+    /// only, two at a time where the target has lanes (`src/dem/lanes.rs`), where they overlap
+    /// each other (in the kernel they would wait on each other, pair after pair). Each lane's
+    /// root and quotient are the correctly rounded ones, so the numbers do not depend on how
+    /// they are grouped. Returns the ended slots.
     #[inline(always)]
     pub(crate) fn sort(
         &mut self,
@@ -255,45 +259,53 @@ impl RowSorter {
         partner: &[u32],
         touch: &mut [u8],
     ) -> &[u32] {
-        let listed = (row_start[rows.end] - row_start[rows.start]) as usize;
+        let (s0, s1) = (row_start[rows.start] as usize, row_start[rows.end] as usize);
+        let listed = s1 - s0;
         if self.hits.len() < listed {
             self.hits.resize(listed, Hit::default());
             self.out.resize(listed, [[0.0; 3]; 2]);
             self.ended.resize(listed, 0);
         }
+        if self.starts.len() < listed + 1 {
+            self.starts.resize(listed + 1, 0);
+        }
+        let starts = &mut self.starts[..=listed];
+        starts.fill(0);
+        for i in rows.clone() {
+            starts[row_start[i] as usize - s0] += 1;
+        }
         // Slices held in locals: stores through the vectors' buffers could otherwise alias the
         // vectors themselves, and their pointers and lengths would be loaded at every pair.
         let (hits, ended) = (&mut self.hits[..listed], &mut self.ended[..listed]);
-        let row_hits = &mut self.row_hits;
-        row_hits.clear();
+        let slots = s0 - first..s1 - first;
+        let (partner, touch) = (&partner[slots.clone()], &mut touch[slots.clone()]);
         let (mut n, mut m) = (0, 0);
-        for i in rows {
-            row_hits.push(n as u32);
-            let x = &xr[i];
-            let row = row_start[i] as usize - first..row_start[i + 1] as usize - first;
-            for (k, (&j, t)) in partner[row.clone()].iter().zip(&mut touch[row.clone()]).enumerate() {
-                let p = &xr[j as usize];
-                let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
-                let cut = x[3] + p[3];
-                let d2 = norm2(d);
-                let now = u8::from(d2 < cut * cut);
-                let s = (row.start + k) as u32;
-                // D² for now; `distances` makes it [D, 1/D].
-                hits[n] = Hit { dist: [d2, 0.0], slot: s, owner: i as u32, partner: j };
-                ended[m] = s;
-                n += usize::from(now);
-                m += usize::from(*t & !now);
-                *t = now;
-            }
+        // The first slot is the first row's: the count there is at least 1.
+        let mut owner = rows.start.wrapping_sub(1);
+        for (k, ((&j, t), &c)) in partner.iter().zip(touch.iter_mut()).zip(&starts[..listed]).enumerate() {
+            owner = owner.wrapping_add(usize::from(c));
+            let x = &xr[owner];
+            let p = &xr[j as usize];
+            let d = [x[0] - p[0], x[1] - p[1], x[2] - p[2]];
+            let cut = x[3] + p[3];
+            let d2 = norm2(d);
+            let now = u8::from(d2 < cut * cut);
+            let s = (slots.start + k) as u32;
+            // D² for now; `distances` makes it [D, 1/D].
+            hits[n] = Hit { dist: [d2, 0.0], slot: s, owner: owner as u32, partner: j };
+            ended[m] = s;
+            n += usize::from(now);
+            m += usize::from(*t & !now);
+            *t = now;
         }
-        row_hits.push(n as u32);
+        self.n = n;
         distances(&mut hits[..n]);
         &self.ended[..m]
     }
 
-    /// The number of hits of the last [`RowSorter::sort`] (where the last row's hits end).
+    /// The number of hits of the last [`RowSorter::sort`].
     pub(crate) fn len(&self) -> usize {
-        self.row_hits.last().map_or(0, |&n| n as usize)
+        self.n
     }
 }
 
