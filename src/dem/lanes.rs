@@ -30,6 +30,8 @@ pub(crate) trait Real:
     fn eq(self, other: Self) -> Self::Mask;
     /// `m ? a : b`, per lane.
     fn select(m: Self::Mask, a: Self, b: Self) -> Self;
+    /// `self > 0 ? self : +0`, per lane (+0 for NaN and −0).
+    fn positive(self) -> Self;
     /// Whether any lane is true.
     fn any(m: Self::Mask) -> bool;
 }
@@ -76,6 +78,10 @@ impl Real for f64 {
     #[inline(always)]
     fn select(m: bool, a: Self, b: Self) -> Self {
         if m { a } else { b }
+    }
+    #[inline(always)]
+    fn positive(self) -> Self {
+        if self > 0.0 { self } else { 0.0 }
     }
     #[inline(always)]
     fn any(m: bool) -> bool {
@@ -129,6 +135,11 @@ impl Real for F2 {
     #[inline(always)]
     fn select(m: F2, a: Self, b: Self) -> Self {
         safe_arch::bitand_m128d(m, a) | safe_arch::bitandnot_m128d(m, b)
+    }
+    #[inline(always)]
+    fn positive(self) -> Self {
+        // MAXPD gives its second operand unless the first is greater: +0 for NaN and −0.
+        safe_arch::max_m128d(self, safe_arch::zeroed_m128d())
     }
     #[inline(always)]
     fn any(m: F2) -> bool {
@@ -248,12 +259,13 @@ impl LaneKernel for HookeSpring {
     fn pair<R: Real>(&self, p: &PairIn<R>, xi: &mut V<R>) -> (V<R>, V<R>) {
         let [kn, cn, kt, damping, mu, dt] = self.0;
         let (n, vrel, h, vn, spin) = geometry(p);
-        let x = R::splat(kn) * h - R::splat(cn) * vn;
-        let zero = R::splat(0.0);
-        let f_n = R::select(x.gt(zero), x, zero);
+        // f⊥ = max(k_n h − c_n v⊥, 0), +0 where it is not positive.
+        let f_n = (R::splat(kn) * h - R::splat(cn) * vn).positive();
         let vc = sub(vrel, cross(spin, n));
         let vt = sub(vc, scale(n, dot(vc, n)));
-        let limit = R::splat(mu) * (f_n + zero).abs();
+        // μ|f⊥ + 0|, as `contact::contact_force` takes it without cohesion: f⊥ is +0 or
+        // positive, so the sum and the absolute value are f⊥ itself.
+        let limit = R::splat(mu) * f_n;
         let (s, ft) = coulomb_spring(n, vt, *xi, R::splat(kt), R::splat(damping), limit, dt);
         *xi = s;
         let force = add(scale(n, f_n), ft);
