@@ -248,8 +248,9 @@ impl RowSorter {
     /// only, two at a time where the target has lanes (`src/dem/lanes.rs`), where they overlap
     /// each other (in the kernel they would wait on each other, pair after pair). Each lane's
     /// root and quotient are the correctly rounded ones, so the numbers do not depend on how
-    /// they are grouped. Returns the ended slots.
-    #[inline(always)]
+    /// they are grouped. Returns the ended slots. Out of line: inlined into the pass, its loop
+    /// kept its pointers and bounds on the stack (BENCHMARKS.md, "What the engine's choices buy").
+    #[inline(never)]
     pub(crate) fn sort(
         &mut self,
         rows: std::ops::Range<usize>,

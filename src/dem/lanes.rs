@@ -438,8 +438,8 @@ pub(crate) struct Rows<'a> {
 impl Rows<'_> {
     /// The outputs of the hits of the block of rows in `sorter` (its [`RowSorter::sort`]), two
     /// at a time across rows where the target has lanes, into `sorter.out`; updates their
-    /// springs.
-    #[inline(always)]
+    /// springs. Out of line, as `RowSorter::sort`, for its loop's registers.
+    #[inline(never)]
     pub(crate) fn block<K: LaneKernel>(&mut self, k: &K, sorter: &mut RowSorter) {
         let n = sorter.len();
         #[cfg(target_arch = "x86_64")]
