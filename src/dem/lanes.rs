@@ -463,12 +463,13 @@ impl Rows<'_> {
         let end = from + (to - from) / R::LANES * R::LANES;
         // Slices held in locals (see `RowSorter::sort`).
         let RowSorter { hits, out, .. } = sorter;
-        let (hits, out) = (&hits[..to], &mut out[..to]);
+        let (hits, out) = (&hits[from..end], &mut out[from..end]);
         let (hist, kappas, terms, kappa_new) = (&mut *self.hist, self.kappa, self.terms, self.kappa_new);
-        for c in (from..end).step_by(R::LANES) {
-            let slot = |l: usize| hits[c + l].slot as usize;
-            let i = |l: usize| hits[c + l].owner as usize;
-            let j = |l: usize| hits[c + l].partner as usize;
+        // Chunks of a length known at compile time: no bounds check on a lane's hit or output.
+        for (h, o) in hits.chunks_exact(R::LANES).zip(out.chunks_exact_mut(R::LANES)) {
+            let slot = |l: usize| h[l].slot as usize;
+            let i = |l: usize| h[l].owner as usize;
+            let j = |l: usize| h[l].partner as usize;
             let (mut kappa, mut kept) = (R::splat(0.0), [R::splat(0.0); 6]);
             if K::BONDED {
                 kappa = R::from_fn(|l| if kappas.is_empty() { kappa_new } else { kappas[slot(l)] });
@@ -491,8 +492,8 @@ impl Rows<'_> {
                 xj: x4(|l| xr[j(l)]),
                 vj: v3(|l| vw[j(l)][0]),
                 wj: v3(|l| vw[j(l)][1]),
-                dist: R::from_fn(|l| hits[c + l].dist[0]),
-                inv_dist: R::from_fn(|l| hits[c + l].dist[1]),
+                dist: R::from_fn(|l| h[l].dist[0]),
+                inv_dist: R::from_fn(|l| h[l].dist[1]),
                 kappa,
                 kept,
             };
@@ -502,7 +503,7 @@ impl Rows<'_> {
                 if spring {
                     hist[slot(l)] = lane(s, l);
                 }
-                out[c + l] = [lane(f, l), lane(nxf, l)];
+                o[l] = [lane(f, l), lane(nxf, l)];
             }
         }
         end
