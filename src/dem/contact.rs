@@ -260,6 +260,8 @@ impl RowSorter {
         partner: &[u32],
         touch: &mut [u8],
     ) -> &[u32] {
+        // The counts of `starts` are bytes.
+        assert!(rows.len() <= usize::from(u8::MAX), "a block of {} rows, at most 255", rows.len());
         let (s0, s1) = (row_start[rows.start] as usize, row_start[rows.end] as usize);
         let listed = s1 - s0;
         if self.hits.len() < listed {
