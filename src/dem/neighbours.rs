@@ -224,8 +224,8 @@ pub fn build_into<T>(
             let reach = ri + g.r_max + skin;
             let (lo, hi) = (g.cell(xi, -reach), g.cell(xi, reach));
             let own = if b == a { g.index(g.cell(xi, 0.0)) } else { 0 };
-            for cz in lo[2]..=hi[2] {
-                for cy in lo[1]..=hi[1] {
+            for cz in lo[2]..hi[2] + 1 {
+                for cy in lo[1]..hi[1] + 1 {
                     let first = g.index([lo[0], cy, cz]);
                     let last = g.index([hi[0], cy, cz]);
                     // The cells of this run that lie at or after i's own (all, across levels):
