@@ -198,20 +198,32 @@ fn the_lens_volume_in_lanes_is_the_scalar_one_bit_for_bit() {
 }
 
 #[test]
-fn positive_is_the_select_of_a_positive_value_on_every_special_value() {
-    let values =
-        [-0.0, 0.0, f64::NAN, -f64::NAN, -1.5, 2.5, f64::INFINITY, f64::NEG_INFINITY, 1e-310, -1e-310];
-    let select = |x: f64| if x > 0.0 { x } else { 0.0 };
-    for x in values {
-        assert_eq!(x.positive().to_bits(), select(x).to_bits(), "{x:?}");
+fn positive_gives_positive_values_and_plus_zero_for_every_other_value() {
+    // (x, the stated result: x where x > 0, else +0), on the values where a max and a
+    // select could differ: zeros of both signs, NaNs of both signs, infinities, subnormals.
+    let cases = [
+        (-0.0, 0.0),
+        (0.0, 0.0),
+        (f64::NAN, 0.0),
+        (-f64::NAN, 0.0),
+        (-1.5, 0.0),
+        (2.5, 2.5),
+        (f64::INFINITY, f64::INFINITY),
+        (f64::NEG_INFINITY, 0.0),
+        (1e-310, 1e-310),
+        (-1e-310, 0.0),
+    ];
+    for (x, want) in cases {
+        assert_eq!(x.positive().to_bits(), want.to_bits(), "{x:?}");
     }
     #[cfg(target_arch = "x86_64")]
-    for p in values.chunks_exact(2) {
-        let two = F2::from_array([p[0], p[1]]);
+    for p in cases.chunks_exact(2) {
+        let two = F2::from_array([p[0].0, p[1].0]);
+        // The masked select the Hooke lanes took before MAXPD: the same bits.
         let by_mask = F2::select(two.gt(F2::splat(0.0)), two, F2::splat(0.0));
-        for (l, &x) in p.iter().enumerate() {
-            assert_eq!(two.positive().get(l).to_bits(), select(x).to_bits(), "{x:?}");
-            assert_eq!(by_mask.get(l).to_bits(), select(x).to_bits(), "{x:?}");
+        for (l, &(x, want)) in p.iter().enumerate() {
+            assert_eq!(two.positive().get(l).to_bits(), want.to_bits(), "{x:?}");
+            assert_eq!(by_mask.get(l).to_bits(), want.to_bits(), "{x:?}");
         }
     }
 }

@@ -171,8 +171,10 @@ impl<L: NormalLaw> RowPass<'_, L> {
             }
             for i in block.clone() {
                 if !(SPLIT && deferred[i]) {
-                    // Torque −r (n × F) for both partners of a pair: no pair adds to a row's
-                    // owner after its row.
+                    // Torque −r (n × F) for both partners of a pair, once the sum is whole: a
+                    // partner's index is larger than its row owner's (the list is a half list
+                    // by the smaller index, `neighbours::build_into`), so no later pair adds to
+                    // this row's owner.
                     let t = &mut acc[i - base][1];
                     *t = scale(*t, -xr[i][3]);
                 }
