@@ -458,7 +458,8 @@ impl Rows<'_> {
         from: usize,
         to: usize,
     ) -> usize {
-        let (xr, vw) = (self.xr, self.vw);
+        // Both of one length, so that one bounds check of a particle covers both arrays.
+        let (xr, vw) = (self.xr, &self.vw[..self.xr.len()]);
         let spring = k.spring();
         let end = from + (to - from) / R::LANES * R::LANES;
         // Slices held in locals (see `RowSorter::sort`).
