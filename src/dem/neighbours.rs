@@ -224,6 +224,8 @@ pub fn build_into<T>(
             let reach = ri + g.r_max + skin;
             let (lo, hi) = (g.cell(xi, -reach), g.cell(xi, reach));
             let own = if b == a { g.index(g.cell(xi, 0.0)) } else { 0 };
+            // Half-open ranges, not `lo..=hi`: an inclusive range's loop keeps a flag of its own
+            // and branches on it (BENCHMARKS.md, "What the engine's choices buy").
             for cz in lo[2]..hi[2] + 1 {
                 for cy in lo[1]..hi[1] + 1 {
                     let first = g.index([lo[0], cy, cz]);
