@@ -3,9 +3,13 @@
 //! half Verlet list they produce.
 //!
 //! Particles are put into levels by size: level 0 holds diameters in (d_max/2, d_max], level 1 in
-//! (d_max/4, d_max/2], and so on. A particle searches its own level (pairs with a larger index)
-//! and every coarser level (larger particles), always in the 3×3×3 block of cells around it; so
-//! the cross-level search runs from small to large and finds each pair exactly once.
+//! (d_max/4, d_max/2], and so on. A particle searches its own level (pairs with a larger index,
+//! in the 2×2×2 or 3×3×3 block of cells around it) and every finer level (smaller particles,
+//! in the block of that level's cells within its reach); so the cross-level search runs from
+//! large to small and finds each pair exactly once. Large to small, not small to large: the
+//! few large particles each read runs of several small cells, which hold many candidates, where
+//! the many small ones would each read a few large cells, short runs that mostly hold nothing
+//! (BENCHMARKS.md, "What the engine's choices buy"). The list is the same either way.
 //!
 //! The list is a CSR half list: row i holds the partners j > i with |x_i − x_j| < r_i + r_j +
 //! skin, sorted; `lo` holds, for every particle, the slots of the rows where it is the partner.
@@ -212,7 +216,7 @@ pub fn build_into<T>(
         })
         .collect();
 
-    // Each particle's partners: same level, and all coarser levels. On its own level a particle
+    // Each particle's partners: same level, and all finer levels. On its own level a particle
     // looks only forward (cells after its own in storage order, and in its own cell particles
     // with a larger index), so each pair is met once; both ranges hold both cells, because the
     // reach covers the pair's cut-off. Found in parallel over fixed blocks of particles into
@@ -220,7 +224,7 @@ pub fn build_into<T>(
     let search = |i: usize, out: &mut Vec<u32>| {
         let a = level[i] as usize;
         let (xi, ri) = (centre(&xr[i]), xr[i][3]);
-        for (b, g) in grids.iter().enumerate().take(a + 1) {
+        for (b, g) in grids.iter().enumerate().skip(a) {
             let reach = ri + g.r_max + skin;
             let (lo, hi) = (g.cell(xi, -reach), g.cell(xi, reach));
             let own = if b == a { g.index(g.cell(xi, 0.0)) } else { 0 };
