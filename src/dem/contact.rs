@@ -233,6 +233,8 @@ pub(crate) struct RowSorter {
     /// The number of hits of the last sort.
     n: usize,
     ended: Vec<u32>,
+    /// 1 where the slot's contact ended (the block's slots, padded with 0 to a multiple of 8).
+    gone: Vec<u8>,
     /// How many of the block's rows start at each of its slots (and one past the last).
     starts: Vec<u8>,
 }
@@ -272,6 +274,9 @@ impl RowSorter {
         if self.starts.len() < listed + 1 {
             self.starts.resize(listed + 1, 0);
         }
+        if self.gone.len() < listed.next_multiple_of(8) {
+            self.gone.resize(listed.next_multiple_of(8), 0);
+        }
         let starts = &mut self.starts[..=listed];
         starts.fill(0);
         for i in rows.clone() {
@@ -279,13 +284,22 @@ impl RowSorter {
         }
         // Slices held in locals: stores through the vectors' buffers could otherwise alias the
         // vectors themselves, and their pointers and lengths would be loaded at every pair.
-        let (hits, ended) = (&mut self.hits[..listed], &mut self.ended[..listed]);
+        let hits = &mut self.hits[..listed];
         let slots = s0 - first..s1 - first;
         let (partner, touch) = (&partner[slots.clone()], &mut touch[slots.clone()]);
-        let (mut n, mut m) = (0, 0);
+        // Whether each slot's contact ended, by slot: a store at the loop's own index, where a
+        // list of the ended would need a bounds check and a count of its own.
+        let gone = &mut self.gone[..listed.next_multiple_of(8)];
+        let mut n = 0;
         // The first slot is the first row's: the count there is at least 1.
         let mut owner = rows.start.wrapping_sub(1);
-        for (k, ((&j, t), &c)) in partner.iter().zip(touch.iter_mut()).zip(&starts[..listed]).enumerate() {
+        for ((((&j, t), &c), g), s) in partner
+            .iter()
+            .zip(touch.iter_mut())
+            .zip(&starts[..listed])
+            .zip(gone.iter_mut())
+            .zip(slots.start as u32..)
+        {
             owner = owner.wrapping_add(usize::from(c));
             let x = &xr[owner];
             let p = &xr[j as usize];
@@ -293,16 +307,28 @@ impl RowSorter {
             let cut = x[3] + p[3];
             let d2 = norm2(d);
             let now = u8::from(d2 < cut * cut);
-            let s = (slots.start + k) as u32;
             // D² for now; `distances` makes it [D, 1/D].
             hits[n] = Hit { dist: [d2, 0.0], slot: s, owner: owner as u32, partner: j };
-            ended[m] = s;
             n += usize::from(now);
-            m += usize::from(*t & !now);
+            *g = *t & !now;
             *t = now;
         }
+        gone[listed..].fill(0);
         self.n = n;
         distances(&mut hits[..n]);
+        // The ended slots in order, eight flags at a time: few contacts end in a step.
+        let mut m = 0;
+        for (w, flags) in gone.chunks_exact(8).enumerate() {
+            let word = u64::from_le_bytes(flags.try_into().expect("eight flags"));
+            if word != 0 {
+                for (b, &f) in flags.iter().enumerate() {
+                    if f != 0 {
+                        self.ended[m] = (slots.start + 8 * w + b) as u32;
+                        m += 1;
+                    }
+                }
+            }
+        }
         &self.ended[..m]
     }
 
