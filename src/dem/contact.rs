@@ -318,9 +318,8 @@ impl RowSorter {
         distances(&mut hits[..n]);
         // The ended slots in order, eight flags at a time: few contacts end in a step.
         let mut m = 0;
-        for (w, flags) in gone.chunks_exact(8).enumerate() {
-            let word = u64::from_le_bytes(flags.try_into().expect("eight flags"));
-            if word != 0 {
+        for (w, flags) in gone.as_chunks::<8>().0.iter().enumerate() {
+            if u64::from_le_bytes(*flags) != 0 {
                 for (b, &f) in flags.iter().enumerate() {
                     if f != 0 {
                         self.ended[m] = (slots.start + 8 * w + b) as u32;
