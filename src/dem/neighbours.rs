@@ -4,7 +4,7 @@
 //!
 //! Particles are put into levels by size: level 0 holds diameters in (d_max/2, d_max], level 1 in
 //! (d_max/4, d_max/2], and so on. A particle searches its own level (pairs with a larger index,
-//! in the 2×2×2 or 3×3×3 block of cells around it) and every finer level (smaller particles,
+//! in at most the 3×3×3 block of cells around it) and every finer level (smaller particles,
 //! in the block of that level's cells within its reach); so the cross-level search runs from
 //! large to small and finds each pair exactly once. Large to small, not small to large: the
 //! few large particles each read runs of several small cells, which hold many candidates, where
