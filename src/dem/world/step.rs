@@ -391,18 +391,18 @@ impl Kick {
     /// [`Kick::one`] over a chunk of particles, with the choices made at compile time: `AXIAL`
     /// (read prescribed axial velocities from `axial`), `KICK` (`kick_dt` ≠ 0) and `DRIFT`;
     /// the general case `<true, true, true>` reads them at run time. Returns the largest
-    /// squared speed and squared displacement (∞ if any is NaN).
+    /// squared speed and squared displacement (∞ if any is NaN or infinite, or their sum over the chunk overflows).
     #[inline(always)]
     fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(&self, p: KickSlices<'_>) -> (f64, f64) {
         let KickSlices { xr, vw, ft, mass, x_ref, axial } = p;
-        let (mut v_max2, mut moved, mut nan) = (0.0, 0.0, false);
+        let (mut v_max2, mut moved, mut sum) = (0.0, 0.0, [0.0; 2]);
         let (kick, drift) = if AXIAL { (self.kick_dt != 0.0, self.drift) } else { (KICK, DRIFT) };
         for (j, ((((p, vwk), ftk), m), x0)) in xr.iter_mut().zip(vw).zip(ft).zip(mass).zip(x_ref).enumerate()
         {
             let fixed = if AXIAL && !axial.is_empty() { axial[j] } else { f64::NAN };
             let (v2, d2) = self.one::<AXIAL>(kick, drift, p, vwk, ftk, m, x0, fixed);
-            // A comparison skips a NaN; the flag remembers it.
-            nan |= v2.is_nan() | d2.is_nan();
+            // A comparison skips a NaN; the sums keep it (and an infinity).
+            sum = [sum[0] + v2, sum[1] + d2];
             if v2 > v_max2 {
                 v_max2 = v2;
             }
@@ -410,7 +410,7 @@ impl Kick {
                 moved = d2;
             }
         }
-        if nan { (f64::INFINITY, f64::INFINITY) } else { (v_max2, moved) }
+        if (sum[0] + sum[1]).is_finite() { (v_max2, moved) } else { (f64::INFINITY, f64::INFINITY) }
     }
 
     /// One particle: with `kick`, v += F/m·`kick_dt`, ω += T/I·`kick_dt` (a prescribed axial
