@@ -307,8 +307,9 @@ impl RowSorter {
             let cut = x[3] + p[3];
             let d2 = norm2(d);
             let now = u8::from(d2 < cut * cut);
-            // D² for now; `distances` makes it [D, 1/D].
-            hits[n] = Hit { dist: [d2, 0.0], slot: s, owner: owner as u32, partner: j };
+            // D² for now; `distances` makes it [D, 1/D] (so 1/D is not written here).
+            let h = &mut hits[n];
+            (h.dist[0], h.slot, h.owner, h.partner) = (d2, s, owner as u32, j);
             n += usize::from(now);
             *g = *t & !now;
             *t = now;
