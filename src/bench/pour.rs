@@ -186,6 +186,10 @@ pub struct PourReport {
     pub steps: u64,
     /// Wall-clock time of the stepping loop, s.
     pub loop_s: f64,
+    /// The loop's wall-clock time so far after each run of 1,000 steps (the last after the
+    /// last step, equal to `loop_s`), s: the cost of each stage of a pour, from free fall to a
+    /// settled bed (BENCHMARKS.md, "Against LIGGGHTS").
+    pub split_s: Vec<f64>,
     /// n × steps / loop_s.
     pub particle_steps_per_s: f64,
     /// Neighbour-list builds.
@@ -338,15 +342,16 @@ pub fn run(initial: Vec<([f64; 3], f64)>, p: &PourParams, progress: &mut dyn FnM
 
 fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut(u64)) -> Result<PourRun> {
     let start = Instant::now();
-    // In runs of 1000 steps, with the progress between them.
-    let mut done = 0;
+    // In runs of 1000 steps, with the progress and the time so far between them.
+    let (mut done, mut split_s) = (0, Vec::new());
     while done < p.steps {
         let run = (p.steps - done).min(1000);
         w.run(run)?;
         done += run;
+        split_s.push(start.elapsed().as_secs_f64());
         progress(done);
     }
-    let loop_s = start.elapsed().as_secs_f64();
+    let loop_s = split_s.last().copied().unwrap_or(0.0);
     let peak_rss_kib = memory_kib("VmHWM:").unwrap_or(0);
     let n = w.len();
     let (
@@ -362,6 +367,7 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         n,
         steps: p.steps,
         loop_s,
+        split_s,
         particle_steps_per_s: n as f64 * p.steps as f64 / loop_s,
         rebuilds: w.diagnostics().rebuilds,
         z95_mm,

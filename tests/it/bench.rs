@@ -12,6 +12,7 @@ fn a_small_pour_reports_every_key_and_the_same_state_on_one_and_two_threads() {
         "n",
         "steps",
         "loop_s",
+        "split_s",
         "particle_steps_per_s",
         "rebuilds",
         "peak_rss_mib",
@@ -29,6 +30,15 @@ fn a_small_pour_reports_every_key_and_the_same_state_on_one_and_two_threads() {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     assert_eq!(one["glibc_tunables"], "glibc.malloc.mmap_threshold=65536:glibc.malloc.trim_threshold=65536");
     assert_eq!(one["steps"], 400);
+    // One split a run of 1,000 steps, the last the loop's time.
+    assert_eq!(one["split_s"].as_array().map(Vec::len), Some(1), "{one}");
+    assert_eq!(one["split_s"][0], one["loop_s"]);
+    let longer =
+        vspec_json(dir.path(), &["bench", "pour", "--n", "100", "--steps", "2500", "--threads", "1"]);
+    let split: Vec<f64> = longer["split_s"].as_array().unwrap().iter().map(|t| t.as_f64().unwrap()).collect();
+    assert_eq!(split.len(), 3, "{longer}");
+    assert!(split.windows(2).all(|w| w[0] <= w[1]) && split[0] > 0.0, "{split:?}");
+    assert_eq!(longer["split_s"][2], longer["loop_s"]);
     let two = vspec_json(dir.path(), &[&args[..], &["--threads", "2"]].concat());
     assert_eq!(one["state_sha256"], two["state_sha256"]);
     let volume = vspec_json(dir.path(), &[&args[..], &["--law", "volume"]].concat());

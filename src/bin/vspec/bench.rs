@@ -151,7 +151,7 @@ pub struct PourArgs {
     /// vy vz, SI units, 17 digits), for its postproc.py
     #[arg(long, value_name = "FILE")]
     dump: Option<PathBuf>,
-    /// Print JSON: {n, steps, loop_s, particle_steps_per_s, rebuilds, peak_rss_mib,
+    /// Print JSON: {n, steps, loop_s, split_s, particle_steps_per_s, rebuilds, peak_rss_mib,
     /// kib_per_particle, z95_mm, phi_core, contacts_per_particle, ke_per_particle_mj,
     /// max_rel_overlap, p999_rel_overlap, state_sha256, threads, glibc_tunables, law}
     #[arg(long)]
