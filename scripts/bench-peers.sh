@@ -19,8 +19,11 @@
 # particle_steps_per_s, z95_mm, phi_core, z_contacts_pp, max_rel_overlap, ...}; both codes' final
 # states are analysed by the same postproc.py, from dumps at 17 significant digits (the copied
 # LIGGGHTS deck gets a dump_modify format line: LAMMPS's default %g keeps 6 digits, too few for
-# overlaps of tens of nanometres). Then one summary line per workload: each code's median loop
-# time and the ratio of the medians (LIGGGHTS / vspec: above 1, vspec is faster).
+# overlaps of tens of nanometres). Each run's split_s gives its loop's time so far every 5,000
+# steps ({step: s}; LIGGGHTS's thermo CPU column, vspec's JSON split_s). Then one summary line per
+# workload: each code's median loop time and the ratio of the medians (LIGGGHTS / vspec: above
+# 1, vspec is faster), and stages_s: for each stage of 5,000 steps, each code's median time
+# and their ratio (free fall first, the settled bed last).
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 PAIRS=${1:-${PAIRS:-3}}
@@ -63,9 +66,27 @@ prepare() {
     (cd "$dir" && python3 gen_particles.py "$n" >&2)
 }
 
+# LIGGGHTS's row, with its loop's time so far at each of its thermo lines (every 5,000 steps)
+# as split_s {step: s}.
 run_liggghts() {
     local dir=$1 n=$2 steps=$3
-    (cd "$dir" && python3 bench.py liggghts "$n" 1 "$steps" | tail -1)
+    local row
+    row=$(cd "$dir" && python3 bench.py liggghts "$n" 1 "$steps" | tail -1)
+    python3 - "$row" "$dir/results/liggghts_N${n}_t1_s${steps}.log" <<'EOF'
+import json, sys
+row, split, col = json.loads(sys.argv[1]), {}, None
+for line in open(sys.argv[2], errors="replace"):
+    f = line.split()
+    if f[:1] == ["Step"]:
+        col = f.index("CPU") if "CPU" in f else None
+    elif col is not None and len(f) > col and f[0].isdigit():
+        if int(f[0]) > 0:
+            split[f[0]] = float(f[col])
+    else:
+        col = None
+row["split_s"] = split
+print(json.dumps(row))
+EOF
 }
 
 run_vspec() {
@@ -80,7 +101,9 @@ import postproc
 v = json.load(open(sys.argv[1] + "/results/vspec.json"))
 row = {"code": "vspec", "N": v["n"], "threads": v["threads"], "steps": v["steps"], "loop_s": round(v["loop_s"], 2),
        "particle_steps_per_s": round(v["particle_steps_per_s"]), "peak_rss_MiB": round(v["peak_rss_mib"], 1),
-       "kib_per_particle": round(v["kib_per_particle"], 3), "state_sha256": v["state_sha256"]}
+       "kib_per_particle": round(v["kib_per_particle"], 3), "state_sha256": v["state_sha256"],
+       "split_s": {str(min(1000 * (k + 1), v["steps"])): round(t, 3) for k, t in enumerate(v["split_s"])
+                   if (k + 1) % 5 == 0 or k + 1 == len(v["split_s"])}}
 row.update(postproc.analyse(sys.argv[2], "yade", 0.1, 0.1, 2650.0))
 print(json.dumps(row))
 EOF
@@ -118,7 +141,17 @@ for w in dict.fromkeys(r["workload"] for r in rows):
     med = {c: statistics.median(r["loop_s"] for r in mine if r["code"] == c) for c in ("liggghts", "vspec")}
     same = {c: {k: statistics.median(r[k] for r in mine if r["code"] == c)
                 for k in ("z_contacts_pp", "max_rel_overlap", "z95_mm", "phi_core")} for c in med}
+    # Each stage of 5,000 steps: its median time for each code, and their ratio.
+    def stages(r):
+        marks = sorted(int(k) for k in r.get("split_s", {}))
+        t = [0.0] + [r["split_s"][str(m)] for m in marks]
+        return {f"{a}-{m}": t[k + 1] - t[k] for k, (a, m) in enumerate(zip([0] + marks, marks))}
+    per = {c: [stages(r) for r in mine if r["code"] == c] for c in med}
+    names = [k for k in (per["vspec"][0] if per["vspec"] else {}) if all(k in s for c in per for s in per[c])]
+    stage = {k: {c: round(statistics.median(s[k] for s in per[c]), 3) for c in per} for k in names}
+    for v in stage.values():
+        v["ratio"] = round(v["liggghts"] / v["vspec"], 3) if v["vspec"] > 0 else None
     print(json.dumps({"session": sys.argv[2], "summary": w, "pairs": sum(r["code"] == "vspec" for r in mine),
                       "median_loop_s": med, "ratio_of_medians": round(med["liggghts"] / med["vspec"], 3),
-                      "medians": same}))
+                      "medians": same, "stages_s": stage}))
 EOF
