@@ -391,7 +391,8 @@ impl Kick {
     /// [`Kick::one`] over a chunk of particles, with the choices made at compile time: `AXIAL`
     /// (read prescribed axial velocities from `axial`), `KICK` (`kick_dt` ≠ 0) and `DRIFT`;
     /// the general case `<true, true, true>` reads them at run time. Returns the largest
-    /// squared speed and squared displacement (∞ if any is NaN or infinite, or their sum over the chunk overflows).
+    /// squared speed and squared displacement (∞ for both if any is NaN or infinite, or if
+    /// their sum over the chunk overflows).
     #[inline(always)]
     fn chunk<const AXIAL: bool, const KICK: bool, const DRIFT: bool>(&self, p: KickSlices<'_>) -> (f64, f64) {
         let KickSlices { xr, vw, ft, mass, x_ref, axial } = p;
