@@ -351,7 +351,8 @@ fn drive<L: NormalLaw>(mut w: World<L>, p: &PourParams, progress: &mut dyn FnMut
         split_s.push(start.elapsed().as_secs_f64());
         progress(done);
     }
-    let loop_s = split_s.last().copied().unwrap_or(0.0);
+    // A run of no steps has no split: its loop time is still measured (and its rate 0, not NaN).
+    let loop_s = split_s.last().copied().unwrap_or_else(|| start.elapsed().as_secs_f64());
     let peak_rss_kib = memory_kib("VmHWM:").unwrap_or(0);
     let n = w.len();
     let (

@@ -39,6 +39,9 @@ fn a_small_pour_reports_every_key_and_the_same_state_on_one_and_two_threads() {
     assert_eq!(split.len(), 3, "{longer}");
     assert!(split.windows(2).all(|w| w[0] <= w[1]) && split[0] > 0.0, "{split:?}");
     assert_eq!(longer["split_s"][2], longer["loop_s"]);
+    let none = vspec_json(dir.path(), &["bench", "pour", "--n", "100", "--steps", "0", "--threads", "1"]);
+    assert_eq!(none["split_s"].as_array().map(Vec::len), Some(0), "{none}");
+    assert_eq!(none["particle_steps_per_s"], 0.0, "{none}");
     let two = vspec_json(dir.path(), &[&args[..], &["--threads", "2"]].concat());
     assert_eq!(one["state_sha256"], two["state_sha256"]);
     let volume = vspec_json(dir.path(), &[&args[..], &["--law", "volume"]].concat());
