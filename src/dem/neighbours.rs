@@ -94,7 +94,9 @@ impl NeighbourList {
 /// memory in order).
 struct Grid {
     origin: Vec3,
-    cell: f64,
+    /// 1/cell width, 1/mm: a cell coordinate is a product, not a quotient (any monotone map of
+    /// the coordinates gives the same pairs, as long as the insertion and the queries share it).
+    inv_cell: f64,
     dims: [usize; 3],
     start: Vec<u32>,
     items: Vec<u32>,
@@ -108,7 +110,7 @@ impl Grid {
     /// library call on the baseline x86-64 target).
     #[inline(always)]
     fn coord(&self, x: f64, axis: usize) -> usize {
-        (((x - self.origin[axis]) / self.cell) as isize).clamp(0, self.dims[axis] as isize - 1) as usize
+        (((x - self.origin[axis]) * self.inv_cell) as isize).clamp(0, self.dims[axis] as isize - 1) as usize
     }
 
     /// The cell coordinates of the point `x` + (`shift`, `shift`, `shift`), clamped (written
@@ -118,8 +120,23 @@ impl Grid {
         [self.coord(x[0] + shift, 0), self.coord(x[1] + shift, 1), self.coord(x[2] + shift, 2)]
     }
 
+    #[inline(always)]
     fn index(&self, c: [usize; 3]) -> usize {
         (c[2] * self.dims[1] + c[1]) * self.dims[0] + c[0]
+    }
+
+    /// Pushes onto `out` the pairs of particle `i` (centre `xi`, radius `ri`) with the
+    /// particles j of `items[k0..k1]` closer than r_i + r_j + `skin`, as [row, partner]: the
+    /// smaller index first.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn close(&self, i: u32, xi: Vec3, ri: f64, skin: f64, k0: usize, k1: usize, out: &mut Vec<[u32; 2]>) {
+        for (p, &j) in self.pts[k0..k1].iter().zip(&self.items[k0..k1]) {
+            let cut = ri + p[3] + skin;
+            if norm2(sub(xi, centre(p))) < cut * cut {
+                out.push([i.min(j), i.max(j)]);
+            }
+        }
     }
 }
 
@@ -173,15 +190,17 @@ pub fn build_into<T>(
     let level: Vec<u8> = xr.par_iter().map(|s| level_of(s[3]) as u8).collect();
     let levels = level.iter().copied().max().unwrap_or(0) as usize + 1;
     let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
-    for p in xr {
+    let mut r_max = [0.0f64; MAX_LEVELS];
+    for (p, &l) in xr.iter().zip(&level) {
         for a in 0..3 {
             lo[a] = lo[a].min(p[a]);
             hi[a] = hi[a].max(p[a]);
         }
+        r_max[l as usize] = r_max[l as usize].max(p[3]);
     }
-    let grids: Vec<Grid> = (0..levels)
-        .map(|l| {
-            let r_max = (0..n).filter(|&i| level[i] as usize == l).map(|i| xr[i][3]).fold(0.0, f64::max);
+    let mut grids: Vec<Grid> = r_max[..levels]
+        .iter()
+        .map(|&r_max| {
             let mut cell = (2.0 * r_max + skin).max(1e-9);
             // Keep the number of cells near the number of particles in sparse domains.
             let cells =
@@ -190,109 +209,97 @@ pub fn build_into<T>(
                 cell *= 1.5;
             }
             let dims = [0, 1, 2].map(|a| ((hi[a] - lo[a]) / cell).floor() as usize + 1);
-            let mut g =
-                Grid { origin: lo, cell, dims, start: Vec::new(), items: Vec::new(), pts: Vec::new(), r_max };
             let ncell = dims[0] * dims[1] * dims[2];
-            let cell_of = |i: usize| g.index(g.cell(centre(&xr[i]), 0.0));
-            let mut count = vec![0u32; ncell + 1];
-            let members: Vec<usize> = (0..n).filter(|&i| level[i] as usize == l).collect();
-            let cells_of: Vec<usize> = members.iter().map(|&i| cell_of(i)).collect();
-            for &c in &cells_of {
-                count[c + 1] += 1;
+            let inv_cell = 1.0 / cell;
+            Grid {
+                origin: lo,
+                inv_cell,
+                dims,
+                start: vec![0; ncell + 1],
+                items: Vec::new(),
+                pts: Vec::new(),
+                r_max,
             }
-            for c in 0..ncell {
-                count[c + 1] += count[c];
-            }
-            let mut fill = count.clone();
-            let mut items = vec![0u32; members.len()];
-            for (&i, &c) in members.iter().zip(&cells_of) {
-                items[fill[c] as usize] = i as u32;
-                fill[c] += 1;
-            }
-            g.pts = items.iter().map(|&i| xr[i as usize]).collect();
-            g.start = count;
-            g.items = items;
-            g
         })
         .collect();
+    // Each particle counted in its cell of its level's grid, then counting-sorted in the order
+    // of the particles, so that a cell's items ascend; `at[i]`: i's place in its level's items.
+    let mut at = vec![0u32; n];
+    for ((p, &l), a) in xr.iter().zip(&level).zip(&mut at) {
+        let g = &mut grids[l as usize];
+        let c = g.index(g.cell(centre(p), 0.0));
+        g.start[c + 1] += 1;
+        // The cell for now, its place below.
+        *a = c as u32;
+    }
+    for g in &mut grids {
+        for c in 1..g.start.len() {
+            g.start[c] += g.start[c - 1];
+        }
+        let members = g.start[g.start.len() - 1] as usize;
+        g.items = vec![0; members];
+        g.pts = vec![[0.0; 4]; members];
+    }
+    {
+        let mut fill: Vec<Vec<u32>> = grids.iter().map(|g| g.start.clone()).collect();
+        for (i, ((p, &l), a)) in xr.iter().zip(&level).zip(&mut at).enumerate() {
+            let (g, f) = (&mut grids[l as usize], &mut fill[l as usize][*a as usize]);
+            g.items[*f as usize] = i as u32;
+            g.pts[*f as usize] = *p;
+            *a = *f;
+            *f += 1;
+        }
+    }
 
     // Each particle's partners: same level, and all finer levels. On its own level a particle
-    // looks only forward (cells after its own in storage order, and in its own cell particles
-    // with a larger index), so each pair is met once; both ranges hold both cells, because the
-    // reach covers the pair's cut-off. Found in parallel over fixed blocks of particles into
-    // one flat buffer of partners j per block, with each searching particle's count.
-    let search = |i: usize, out: &mut Vec<u32>| {
+    // looks only forward (cells after its own in storage order, and in its own cell the
+    // particles after it, which have the larger indices), so each pair is met once; both
+    // ranges hold both cells, because the reach covers the pair's cut-off. Found in parallel
+    // over fixed blocks of particles into one flat buffer of pairs per block.
+    let search = |i: usize, out: &mut Vec<[u32; 2]>| {
         let a = level[i] as usize;
         let (xi, ri) = (centre(&xr[i]), xr[i][3]);
         for (b, g) in grids.iter().enumerate().skip(a) {
             let reach = ri + g.r_max + skin;
             let (lo, hi) = (g.cell(xi, -reach), g.cell(xi, reach));
-            let own = if b == a { g.index(g.cell(xi, 0.0)) } else { 0 };
             // Half-open ranges, not `lo..=hi`: an inclusive range's loop keeps a flag of its own
             // and branches on it (BENCHMARKS.md, "What the engine's choices buy").
-            for cz in lo[2]..hi[2] + 1 {
-                for cy in lo[1]..hi[1] + 1 {
-                    let first = g.index([lo[0], cy, cz]);
-                    let last = g.index([hi[0], cy, cz]);
-                    // The cells of this run that lie at or after i's own (all, across levels):
-                    // one range of `items`, since they are sorted by cell.
-                    let from = first.max(own);
-                    if from > last {
-                        continue;
-                    }
-                    let (mut k0, k1) = (g.start[from] as usize, g.start[last + 1] as usize);
-                    let mut close = |k: usize| {
-                        let p = &g.pts[k];
-                        let cut = ri + p[3] + skin;
-                        if norm2(sub(xi, centre(p))) < cut * cut {
-                            out.push(g.items[k]);
-                        }
-                    };
-                    if b == a && from == own {
-                        // In its own cell only the particles after i.
-                        let own_end = g.start[own + 1] as usize;
-                        for k in k0..own_end {
-                            if g.items[k] as usize > i {
-                                close(k);
-                            }
-                        }
-                        k0 = own_end;
-                    }
-                    for k in k0..k1 {
-                        close(k);
-                    }
+            let (mut z0, mut y0) = (lo[2], lo[1]);
+            if b == a {
+                // The rest of i's own run of cells, from just after i, then the runs after it.
+                let c = g.index(g.cell(xi, 0.0));
+                let (oy, oz) = ((c / g.dims[0]) % g.dims[1], c / (g.dims[0] * g.dims[1]));
+                let last = g.index([hi[0], oy, oz]);
+                g.close(i as u32, xi, ri, skin, at[i] as usize + 1, g.start[last + 1] as usize, out);
+                (z0, y0) = (oz, oy + 1);
+            }
+            for cz in z0..hi[2] + 1 {
+                for cy in y0..hi[1] + 1 {
+                    let (first, last) = (g.index([lo[0], cy, cz]), g.index([hi[0], cy, cz]));
+                    g.close(i as u32, xi, ri, skin, g.start[first] as usize, g.start[last + 1] as usize, out);
                 }
+                y0 = lo[1];
             }
         }
     };
-    let found: Vec<(usize, Vec<u32>, Vec<u32>)> = (0..n)
+    let found: Vec<Vec<[u32; 2]>> = (0..n)
         .step_by(BLOCK)
         .collect::<Vec<_>>()
         .into_par_iter()
         .map(|a| {
-            let (mut counts, mut out) = (Vec::with_capacity(BLOCK), Vec::new());
+            let mut out = Vec::new();
             for i in a..(a + BLOCK).min(n) {
-                let before = out.len();
                 search(i, &mut out);
-                counts.push((out.len() - before) as u32);
             }
-            (a, counts, out)
+            out
         })
         .collect();
     // The grids are not needed beyond the search (nor their copy of the centres).
     drop(grids);
     drop(level);
-    // Every found pair (i, j), in the order found.
-    let each_pair = |f: &mut dyn FnMut(u32, u32)| {
-        for (a, counts, js) in &found {
-            let mut js = js.iter();
-            for (i, &c) in (*a as u32..).zip(counts) {
-                for &j in js.by_ref().take(c as usize) {
-                    f(i, j);
-                }
-            }
-        }
-    };
+    drop(at);
+    // Every found pair [row, partner], in the order found.
+    let pairs = || found.iter().flatten();
 
     let out = last(list);
     list.lo_start.clear();
@@ -302,17 +309,18 @@ pub fn build_into<T>(
     // as the cursor, which ends at the next row's start and is shifted back.
     let row_start = &mut list.row_start;
     refill(row_start, n + 1, 0);
-    each_pair(&mut |i, j| row_start[i.min(j) as usize + 1] += 1);
+    for &[row, _] in pairs() {
+        row_start[row as usize + 1] += 1;
+    }
     for i in 0..n {
         row_start[i + 1] += row_start[i];
     }
     let partner = &mut list.partner;
     refill(partner, row_start[n] as usize, 0);
-    each_pair(&mut |i, j| {
-        let (row, other) = if j > i { (i as usize, j) } else { (j as usize, i) };
-        partner[row_start[row] as usize] = other;
-        row_start[row] += 1;
-    });
+    for &[row, other] in pairs() {
+        partner[row_start[row as usize] as usize] = other;
+        row_start[row as usize] += 1;
+    }
     drop(found);
     row_start.copy_within(0..n, 1);
     row_start[0] = 0;
