@@ -15,7 +15,7 @@
 
 use rayon::prelude::*;
 
-use super::contact::Slot;
+use super::contact::{RowSorter, Slot};
 use super::law::{ContactGeom, NormalLaw, Tangential, VolumeLaw};
 use super::neighbours::NeighbourList;
 use super::vec3::{Vec3, dot, norm2, sub};
@@ -206,6 +206,10 @@ pub struct World<L: NormalLaw> {
     /// The parallel pass's segments of the current list (`segments`).
     #[serde(skip)]
     segments: segments::Segments,
+    /// The pair passes' row sorters, one a segment (the serial pass uses the first), kept
+    /// between steps so that their buffers are not grown anew at every step.
+    #[serde(skip)]
+    sorters: Vec<RowSorter>,
 }
 
 impl<L: NormalLaw> World<L> {
@@ -267,6 +271,7 @@ impl<L: NormalLaw> World<L> {
             bonds: Default::default(),
             prefetch_from: row_pass::prefetch_from(),
             segments: Default::default(),
+            sorters: Vec::new(),
         };
         drop(bodies);
         let dt_max = world.dt_max();

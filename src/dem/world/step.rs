@@ -61,7 +61,9 @@ impl<L: NormalLaw> World<L> {
         // This pass does not keep the parallel pass's slots up to date: a later one starts them anew.
         self.slots.clear();
         let n = self.xr.len();
-        let mut sorter = RowSorter::default();
+        let mut sorters = std::mem::take(&mut self.sorters);
+        sorters.resize_with(sorters.len().max(1), RowSorter::default);
+        let sorter = &mut sorters[0];
         let mut wall_force = vec![[0.0; 3]; self.walls];
         let mut peaks = (0.0, 0.0);
         let mut bonds = std::mem::take(&mut self.bonds);
@@ -78,7 +80,7 @@ impl<L: NormalLaw> World<L> {
                 kappa: &mut self.kappa,
                 slots: &mut [],
             };
-            broken += pass.rows::<M, false>(a..b, &mut sorter, &mut at, &mut self.ft, 0, &[]);
+            broken += pass.rows::<M, false>(a..b, sorter, &mut at, &mut self.ft, 0, &[]);
             let at = wall_pass!(self);
             let (ws, we) = (self.wall_start[a] as usize, self.wall_start[b] as usize);
             let wh = if self.wall_hist.is_empty() { &mut [][..] } else { &mut self.wall_hist[ws..we] };
@@ -91,6 +93,7 @@ impl<L: NormalLaw> World<L> {
             peaks = (f64::max(peaks.0, v2), f64::max(peaks.1, d2));
         }
         self.bonds = bonds;
+        self.sorters = sorters;
         self.diag.broken += broken;
         self.wall_force = wall_force;
         self.ft_is_gravity = k.drift;
@@ -129,22 +132,26 @@ impl<L: NormalLaw> World<L> {
         let hist_parts = split_blocks(&mut self.hist, &lens);
         let kappa_parts = split_blocks(&mut self.kappa, &lens);
         let pass = row_pass!(self, terms, &lanes);
+        let mut sorters = std::mem::take(&mut self.sorters);
+        sorters.resize_with(sorters.len().max(spans.len()), RowSorter::default);
         let broken: u64 = spans
             .into_par_iter()
+            .zip(&mut sorters[..])
             .zip(ft_parts)
             .zip(slot_parts)
             .zip(touch_parts)
             .zip(hist_parts)
             .zip(kappa_parts)
-            .map(|((((((a, b), ft), slots), touch), hist), kappa)| {
+            .map(|(((((((a, b), sorter), ft), slots), touch), hist), kappa)| {
                 if reset {
                     set_weights(ft, &mass[a..b], g);
                 }
                 let mut at = RowState { first: row_start[a] as usize, touch, hist, kappa, slots };
-                pass.rows::<M, true>(a..b, &mut RowSorter::default(), &mut at, ft, a, deferred)
+                pass.rows::<M, true>(a..b, sorter, &mut at, ft, a, deferred)
             })
             .sum();
         self.bonds = bonds;
+        self.sorters = sorters;
         self.diag.broken += broken;
     }
 
