@@ -233,8 +233,8 @@ pub(crate) struct RowSorter {
     /// The number of hits of the last sort.
     n: usize,
     ended: Vec<u32>,
-    /// 1 where the slot's contact ended (the block's slots, padded with 0 to a multiple of 8).
-    gone: Vec<u8>,
+    /// 1 where the slot's pair touches now (the block's slots), 0 where not.
+    now: Vec<u8>,
     /// How many of the block's rows start at each of its slots (and one past the last).
     starts: Vec<u8>,
 }
@@ -274,8 +274,8 @@ impl RowSorter {
         if self.starts.len() < listed + 1 {
             self.starts.resize(listed + 1, 0);
         }
-        if self.gone.len() < listed.next_multiple_of(8) {
-            self.gone.resize(listed.next_multiple_of(8), 0);
+        if self.now.len() < listed {
+            self.now.resize(listed, 0);
         }
         let starts = &mut self.starts[..=listed];
         starts.fill(0);
@@ -287,18 +287,15 @@ impl RowSorter {
         let hits = &mut self.hits[..listed];
         let slots = s0 - first..s1 - first;
         let (partner, touch) = (&partner[slots.clone()], &mut touch[slots.clone()]);
-        // Whether each slot's contact ended, by slot: a store at the loop's own index, where a
-        // list of the ended would need a bounds check and a count of its own.
-        let gone = &mut self.gone[..listed.next_multiple_of(8)];
+        // Whether each slot's pair touches now, by slot: a store at the loop's own index; the
+        // ended contacts are found from these and `touch` after the loop, eight slots at a time
+        // (a list of them in the loop would need a bounds check and a count of its own).
+        let now_flags = &mut self.now[..listed];
         let mut n = 0;
         // The first slot is the first row's: the count there is at least 1.
         let mut owner = rows.start.wrapping_sub(1);
-        for ((((&j, t), &c), g), s) in partner
-            .iter()
-            .zip(touch.iter_mut())
-            .zip(&starts[..listed])
-            .zip(gone.iter_mut())
-            .zip(slots.start as u32..)
+        for (((&j, &c), f), s) in
+            partner.iter().zip(&starts[..listed]).zip(now_flags.iter_mut()).zip(slots.start as u32..)
         {
             owner = owner.wrapping_add(usize::from(c));
             let x = &xr[owner];
@@ -311,23 +308,35 @@ impl RowSorter {
             let h = &mut hits[n];
             (h.dist[0], h.slot, h.owner, h.partner) = (d2, s, owner as u32, j);
             n += usize::from(now);
-            *g = *t & !now;
-            *t = now;
+            *f = now;
         }
-        gone[listed..].fill(0);
         self.n = n;
         distances(&mut hits[..n]);
-        // The ended slots in order, eight flags at a time: few contacts end in a step.
+        // The ended slots in order: touching at the last pass and not now (the flags are 0 or
+        // 1), eight slots at a time, since few contacts end in a step; `touch` then takes the
+        // new flags.
         let mut m = 0;
-        for (w, flags) in gone.as_chunks::<8>().0.iter().enumerate() {
-            if u64::from_le_bytes(*flags) != 0 {
-                for (b, &f) in flags.iter().enumerate() {
-                    if f != 0 {
+        let (touch_words, touch_rest) = touch.as_chunks_mut::<8>();
+        let (now_words, now_rest) = now_flags.as_chunks::<8>();
+        for (w, (t, f)) in touch_words.iter_mut().zip(now_words).enumerate() {
+            let gone = u64::from_le_bytes(*t) & !u64::from_le_bytes(*f);
+            if gone != 0 {
+                for b in 0..8 {
+                    if (gone >> (8 * b)) & 0xff != 0 {
                         self.ended[m] = (slots.start + 8 * w + b) as u32;
                         m += 1;
                     }
                 }
             }
+            *t = *f;
+        }
+        let rest = slots.start + 8 * touch_words.len();
+        for (k, (t, &f)) in touch_rest.iter_mut().zip(now_rest).enumerate() {
+            if *t & !f != 0 {
+                self.ended[m] = (rest + k) as u32;
+                m += 1;
+            }
+            *t = f;
         }
         &self.ended[..m]
     }
