@@ -267,8 +267,7 @@ pub fn build_into<T>(
             let (mut z0, mut y0) = (lo[2], lo[1]);
             if b == a {
                 // The rest of i's own run of cells, from just after i, then the runs after it.
-                let c = g.index(g.cell(xi, 0.0));
-                let (oy, oz) = ((c / g.dims[0]) % g.dims[1], c / (g.dims[0] * g.dims[1]));
+                let [_, oy, oz] = g.cell(xi, 0.0);
                 let last = g.index([hi[0], oy, oz]);
                 g.close(i as u32, xi, ri, skin, at[i] as usize + 1, g.start[last + 1] as usize, out);
                 (z0, y0) = (oz, oy + 1);
