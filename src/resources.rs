@@ -1,5 +1,6 @@
-//! What the machine can hold: runs that would not fit in memory are refused up front, with the
-//! estimate, instead of dying halfway through.
+//! What the machine can hold and run: runs that would not fit in memory are refused up front,
+//! with the estimate, instead of dying halfway through; a build that uses instructions the
+//! processor lacks says so at start.
 
 use crate::{Error, Result};
 
@@ -86,6 +87,27 @@ pub fn check_duration(field: &str, value: &str, steps: f64, units: f64) -> Resul
     ))
 }
 
+/// Why this build cannot run on this processor, if it cannot: x86-64 builds use AVX
+/// (`.cargo/config.toml`), and a processor without it would stop at the first AVX instruction
+/// with no word of why. `None` where the processor has what the build uses.
+pub fn unsupported_processor() -> Option<&'static str> {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx"))]
+    return avx_missing(std::arch::is_x86_feature_detected!("avx"));
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "avx")))]
+    None
+}
+
+/// The message of [`unsupported_processor`] for a build with AVX, given whether the processor
+/// has it.
+#[cfg_attr(not(all(target_arch = "x86_64", target_feature = "avx")), allow(dead_code))]
+fn avx_missing(has_avx: bool) -> Option<&'static str> {
+    (!has_avx).then_some(
+        "processor = without AVX: expected one with AVX, which this build of vspec uses (every \
+         x86-64 processor since 2011-2013); build the baseline x86-64 build, the same numbers bit \
+         for bit, with `RUSTFLAGS= cargo build --release`",
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -113,5 +135,15 @@ mod tests {
             assert!(e.contains("8.192 TB of memory") && e.contains("available"), "{e}");
         }
         assert!(check_fits("fill", f64::NAN, 1.0).is_err());
+    }
+
+    #[test]
+    fn a_processor_without_avx_is_told_how_to_build_for_it() {
+        assert_eq!(avx_missing(true), None);
+        let message = avx_missing(false).expect("a message");
+        assert!(message.starts_with("processor = without AVX: expected "), "{message}");
+        assert!(message.contains("RUSTFLAGS= cargo build --release"), "{message}");
+        // This build on this processor (CI's has AVX).
+        assert_eq!(unsupported_processor(), None);
     }
 }

@@ -199,6 +199,11 @@ fn with_allocator_tunables() {
 }
 
 fn main() -> ExitCode {
+    // First, before anything this build compiled with AVX runs in earnest.
+    if let Some(why) = vspec::resources::unsupported_processor() {
+        report(why, std::env::args().any(|a| a == "--json"));
+        return ExitCode::from(FAILED);
+    }
     with_allocator_tunables();
     quiet_on_closed_pipes();
     let json = std::env::args().any(|a| a == "--json");
