@@ -1,5 +1,6 @@
-//! Two contacts at once: the numbers of the contact kernel in lanes (SSE2's two f64 of one
-//! register on x86-64), each lane the same IEEE operations as the scalar kernel.
+//! Contacts in lanes: the numbers of the contact kernel four at a time (AVX's four f64 of one
+//! register, where the build targets AVX) or two (SSE2's two, on every x86-64), each lane the
+//! same IEEE operations as the scalar kernel.
 
 use std::f64::consts::PI;
 
@@ -10,6 +11,8 @@ use super::vec3::Vec3;
 mod real;
 #[cfg(target_arch = "x86_64")]
 pub(crate) use real::F2;
+#[cfg(target_feature = "avx")]
+pub(crate) use real::F4;
 pub(crate) use real::Real;
 
 /// A 3-vector of lanes.
@@ -301,16 +304,18 @@ pub(crate) struct Rows<'a> {
 }
 
 impl Rows<'_> {
-    /// The outputs of the hits of the block of rows in `sorter` (its [`RowSorter::sort`]), two
-    /// at a time across rows where the target has lanes, into `sorter.out`; updates their
+    /// The outputs of the hits of the block of rows in `sorter` (its [`RowSorter::sort`]), four
+    /// or two at a time across rows where the target has lanes, into `sorter.out`; updates their
     /// springs. Out of line, as `RowSorter::sort`, for its loop's registers.
     #[inline(never)]
     pub(crate) fn block<K: LaneKernel>(&mut self, k: &K, sorter: &mut RowSorter) {
         let n = sorter.len();
-        #[cfg(target_arch = "x86_64")]
-        let from = self.pairs::<F2, K>(k, sorter, 0, n);
-        #[cfg(not(target_arch = "x86_64"))]
+        #[cfg(target_feature = "avx")]
+        let from = self.pairs::<F4, K>(k, sorter, 0, n);
+        #[cfg(not(target_feature = "avx"))]
         let from = 0;
+        #[cfg(target_arch = "x86_64")]
+        let from = self.pairs::<F2, K>(k, sorter, from, n);
         self.pairs::<f64, K>(k, sorter, from, n);
     }
 

@@ -105,7 +105,7 @@ pub trait NormalLaw: Sync + Send {
     fn name(&self) -> &'static str;
     /// Whether `force` reads `ContactGeom::m_eff` (so that it can be skipped when not).
     fn uses_mass(&self) -> bool;
-    /// The law's numbers where the one-thread pass computes its pairs two at a time
+    /// The law's numbers where the one-thread pass computes its pairs in lanes
     /// (`src/dem/lanes.rs`), with the same operations. Default none: one at a time.
     fn lanes(&self) -> Option<LaneLaw> {
         None

@@ -340,7 +340,7 @@ fn a_thousand_dense_steps_are_bit_identical_on_1_2_and_5_threads_and_in_runs() {
             "prefetched, 2 threads"
         );
     }
-    // Both passes take these laws' pairs two at a time (src/dem/lanes.rs; its tests hold the
+    // Both passes take these laws' pairs in lanes (src/dem/lanes.rs; its tests hold the
     // lanes to the scalar kernel) and sum them at once, the parallel pass those of its deferred
     // particles through their slots and gather: also without a spring, and with bonds whose
     // cohesion lifts the Coulomb limit.

@@ -4,6 +4,9 @@
 
 use std::ops::{Add, Div, Mul, Sub};
 
+#[cfg(target_arch = "x86_64")]
+use safe_arch::*;
+
 /// A number or a set of lanes of numbers, with the operations of the contact kernel.
 pub(crate) trait Real:
     Copy + Add<Output = Self> + Sub<Output = Self> + Mul<Output = Self> + Div<Output = Self>
@@ -85,60 +88,92 @@ impl Real for f64 {
     }
 }
 
+/// `Real` for a register type of `safe_arch`: its lane count, its functions and its comparisons
+/// (each false for NaN, as on numbers).
+macro_rules! real_lanes {
+    ($t:ty, $lanes:literal, [$splat:path, $sqrt:path, $and:path, $andnot:path, $max:path, $mask:path],
+     [$gt:expr, $ge:expr, $le:expr, $eq:expr]) => {
+        impl Real for $t {
+            type Mask = $t;
+            const LANES: usize = $lanes;
+            #[inline(always)]
+            fn from_fn(f: impl FnMut(usize) -> f64) -> Self {
+                <$t>::from_array(std::array::from_fn(f))
+            }
+            #[inline(always)]
+            fn get(self, l: usize) -> f64 {
+                self.to_array()[l]
+            }
+            #[inline(always)]
+            fn splat(x: f64) -> Self {
+                $splat(x)
+            }
+            #[inline(always)]
+            fn sqrt(self) -> Self {
+                $sqrt(self)
+            }
+            #[inline(always)]
+            fn abs(self) -> Self {
+                $andnot(Self::splat(-0.0), self)
+            }
+            #[inline(always)]
+            fn gt(self, other: Self) -> Self {
+                $gt(self, other)
+            }
+            #[inline(always)]
+            fn ge(self, other: Self) -> Self {
+                $ge(self, other)
+            }
+            #[inline(always)]
+            fn le(self, other: Self) -> Self {
+                $le(self, other)
+            }
+            #[inline(always)]
+            fn eq(self, other: Self) -> Self {
+                $eq(self, other)
+            }
+            #[inline(always)]
+            fn select(m: Self, a: Self, b: Self) -> Self {
+                $and(m, a) | $andnot(m, b)
+            }
+            #[inline(always)]
+            fn positive(self) -> Self {
+                // MAXPD gives its second operand unless the first is greater: +0 for NaN and −0.
+                $max(self, Self::splat(0.0))
+            }
+            #[inline(always)]
+            fn any(m: Self) -> bool {
+                $mask(m) != 0
+            }
+        }
+    };
+}
+
+/// Two lanes: SSE2's register of two f64.
 #[cfg(target_arch = "x86_64")]
 pub(crate) use safe_arch::m128d as F2;
 
 #[cfg(target_arch = "x86_64")]
-impl Real for F2 {
-    type Mask = F2;
-    const LANES: usize = 2;
-    #[inline(always)]
-    fn from_fn(mut f: impl FnMut(usize) -> f64) -> Self {
-        F2::from_array([f(0), f(1)])
-    }
-    #[inline(always)]
-    fn get(self, l: usize) -> f64 {
-        self.to_array()[l]
-    }
-    #[inline(always)]
-    fn splat(x: f64) -> Self {
-        safe_arch::set_splat_m128d(x)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Self {
-        safe_arch::sqrt_m128d(self)
-    }
-    #[inline(always)]
-    fn abs(self) -> Self {
-        safe_arch::bitandnot_m128d(safe_arch::set_splat_m128d(-0.0), self)
-    }
-    #[inline(always)]
-    fn gt(self, other: Self) -> F2 {
-        safe_arch::cmp_gt_mask_m128d(self, other)
-    }
-    #[inline(always)]
-    fn ge(self, other: Self) -> F2 {
-        safe_arch::cmp_ge_mask_m128d(self, other)
-    }
-    #[inline(always)]
-    fn le(self, other: Self) -> F2 {
-        safe_arch::cmp_le_mask_m128d(self, other)
-    }
-    #[inline(always)]
-    fn eq(self, other: Self) -> F2 {
-        safe_arch::cmp_eq_mask_m128d(self, other)
-    }
-    #[inline(always)]
-    fn select(m: F2, a: Self, b: Self) -> Self {
-        safe_arch::bitand_m128d(m, a) | safe_arch::bitandnot_m128d(m, b)
-    }
-    #[inline(always)]
-    fn positive(self) -> Self {
-        // MAXPD gives its second operand unless the first is greater: +0 for NaN and −0.
-        safe_arch::max_m128d(self, safe_arch::zeroed_m128d())
-    }
-    #[inline(always)]
-    fn any(m: F2) -> bool {
-        safe_arch::move_mask_m128d(m) != 0
-    }
-}
+real_lanes!(
+    F2,
+    2,
+    [set_splat_m128d, sqrt_m128d, bitand_m128d, bitandnot_m128d, max_m128d, move_mask_m128d],
+    [cmp_gt_mask_m128d, cmp_ge_mask_m128d, cmp_le_mask_m128d, cmp_eq_mask_m128d]
+);
+
+/// Four lanes: AVX's register of four f64, where the build targets AVX (`.cargo/config.toml`).
+#[cfg(target_feature = "avx")]
+pub(crate) use safe_arch::m256d as F4;
+
+#[cfg(target_feature = "avx")]
+real_lanes!(
+    F4,
+    4,
+    [set_splat_m256d, sqrt_m256d, bitand_m256d, bitandnot_m256d, max_m256d, move_mask_m256d],
+    [
+        cmp_op_mask_m256d::<{ safe_arch::cmp_op!(GreaterThanOrdered) }>,
+        cmp_op_mask_m256d::<{ safe_arch::cmp_op!(GreaterEqualOrdered) }>,
+        cmp_op_mask_m256d::<{ safe_arch::cmp_op!(LessEqualOrdered) }>,
+        cmp_op_mask_m256d::<{ safe_arch::cmp_op!(EqualOrdered) }>
+    ]
+);

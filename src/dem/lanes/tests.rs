@@ -100,14 +100,15 @@ fn on_lanes<R: Real, L: NormalLaw>(kernel: &Lane, law: &L, uses_mass: bool, c: &
 /// Every case through `contact::pair_kernel` with modes `M`, computing every term itself (as the
 /// scalar passes take it while no terms are kept), through it with the kept terms where the law
 /// keeps them, and through the lane kernel of the same laws (with the kept terms where the law
-/// keeps them), on numbers and two at a time: the same bits.
+/// keeps them), on numbers, two and four at a time (where the build has the lanes): the same
+/// bits.
 fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
     let dt = 1.5e-3;
     let lane = Lane::choose(law, tang, law.keeps_terms(), dt).expect("a lane kernel for these laws");
     let uses_mass = M::mass(law, tang);
     let bits = |(f, nxf, s): Out| [f, nxf, s].map(|v| v.map(f64::to_bits));
     let cases = cases(2000);
-    for pair in cases.chunks_exact(2) {
+    for pair in cases.chunks_exact(4) {
         let want: Vec<Out> = pair
             .iter()
             .map(|c| {
@@ -131,8 +132,14 @@ fn lanes_match<L: NormalLaw, M: Modes>(law: &L, tang: &Tangential) {
             assert_eq!(bits(on_lanes::<f64, L>(&lane, law, uses_mass, &[*c])[0]), bits(*w), "{c:?}");
         }
         #[cfg(target_arch = "x86_64")]
-        for (l, got) in on_lanes::<F2, L>(&lane, law, uses_mass, pair).into_iter().enumerate() {
-            assert_eq!(bits(got), bits(want[l]), "lane {l} of {pair:?}");
+        for (two, want) in pair.chunks_exact(2).zip(want.chunks_exact(2)) {
+            for (l, got) in on_lanes::<F2, L>(&lane, law, uses_mass, two).into_iter().enumerate() {
+                assert_eq!(bits(got), bits(want[l]), "lane {l} of two: {two:?}");
+            }
+        }
+        #[cfg(target_feature = "avx")]
+        for (l, got) in on_lanes::<F4, L>(&lane, law, uses_mass, pair).into_iter().enumerate() {
+            assert_eq!(bits(got), bits(want[l]), "lane {l} of four: {pair:?}");
         }
     }
 }
@@ -187,12 +194,18 @@ fn the_lens_volume_in_lanes_is_the_scalar_one_bit_for_bit() {
     }
     assert!(kinds.iter().all(|&k| k > 0), "apart, overlapping and engulfed cases: {kinds:?}");
     #[cfg(target_arch = "x86_64")]
-    for p in cases.chunks_exact(2) {
-        let two = |k: usize| F2::from_array([p[0][k], p[1][k]]);
-        let (r1, r2, d) = (two(0), two(1), two(2));
-        let v = lens_volume(r1, r2, r1 + r2 - d, d, F2::splat(1.0) / d);
+    lens_in_lanes::<F2>(&cases, scalar);
+    #[cfg(target_feature = "avx")]
+    lens_in_lanes::<F4>(&cases, scalar);
+}
+
+/// The lens volume of `cases` ([r1, r2, D]) `R::LANES` at a time against `scalar`'s.
+fn lens_in_lanes<R: Real>(cases: &[[f64; 3]], scalar: impl Fn([f64; 3]) -> f64) {
+    for p in cases.chunks_exact(R::LANES) {
+        let [r1, r2, d] = [0, 1, 2].map(|k| R::from_fn(|l| p[l][k]));
+        let v = lens_volume(r1, r2, r1 + r2 - d, d, R::splat(1.0) / d);
         for (l, c) in p.iter().enumerate() {
-            assert_eq!(v.get(l).to_bits(), scalar(*c).to_bits(), "{c:?}");
+            assert_eq!(v.get(l).to_bits(), scalar(*c).to_bits(), "lane {l} of {}: {c:?}", R::LANES);
         }
     }
 }
@@ -217,13 +230,21 @@ fn positive_gives_positive_values_and_plus_zero_for_every_other_value() {
         assert_eq!(x.positive().to_bits(), want.to_bits(), "{x:?}");
     }
     #[cfg(target_arch = "x86_64")]
-    for p in cases.chunks_exact(2) {
-        let two = F2::from_array([p[0].0, p[1].0]);
-        // The masked select the Hooke lanes took before MAXPD: the same bits.
-        let by_mask = F2::select(two.gt(F2::splat(0.0)), two, F2::splat(0.0));
-        for (l, &(x, want)) in p.iter().enumerate() {
-            assert_eq!(two.positive().get(l).to_bits(), want.to_bits(), "{x:?}");
-            assert_eq!(by_mask.get(l).to_bits(), want.to_bits(), "{x:?}");
+    positive_in_lanes::<F2>(&cases);
+    // Ten cases: the last two again in the first lanes of a third set of four.
+    #[cfg(target_feature = "avx")]
+    positive_in_lanes::<F4>(&[&cases[..], &cases[..2]].concat());
+}
+
+/// `positive` on `cases` (x, the stated result) `R::LANES` at a time, and the masked select
+/// the Hooke lanes took before MAXPD: the same bits.
+fn positive_in_lanes<R: Real>(cases: &[(f64, f64)]) {
+    for p in cases.chunks_exact(R::LANES) {
+        let x = R::from_fn(|l| p[l].0);
+        let by_mask = R::select(x.gt(R::splat(0.0)), x, R::splat(0.0));
+        for (l, &(x_l, want)) in p.iter().enumerate() {
+            assert_eq!(x.positive().get(l).to_bits(), want.to_bits(), "lane {l} of {}: {x_l:?}", R::LANES);
+            assert_eq!(by_mask.get(l).to_bits(), want.to_bits(), "lane {l} of {}: {x_l:?}", R::LANES);
         }
     }
 }

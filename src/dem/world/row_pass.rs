@@ -1,5 +1,5 @@
 //! The rows of a pair pass: each listed pair's contact test, the force of each touching pair
-//! (two at a time in lanes where the laws have a lane kernel, `src/dem/lanes.rs`) and where it
+//! (four or two at a time in lanes where the laws have a lane kernel, `src/dem/lanes.rs`) and where it
 //! goes — the one-thread pass's sums, or a parallel segment's (`src/dem/world/segments.rs`).
 
 use std::ops::Range;
@@ -113,7 +113,7 @@ impl<L: NormalLaw> RowPass<'_, L> {
     /// broke.
     ///
     /// Block by block of [`BLOCK_ROWS`] rows: the test of every listed pair
-    /// ([`RowSorter::sort`]), the ended contacts, the forces of the touching pairs (two at a time
+    /// ([`RowSorter::sort`]), the ended contacts, the forces of the touching pairs (four or two at a time
     /// across rows where the laws have a lane kernel), then the sums, pair after pair in row
     /// order. Each pair's force depends only on the state before the pass, and each sum takes
     /// its terms in the order of the rows, so the bits are those of a pass that finishes each
