@@ -66,7 +66,8 @@ pub(super) struct RowPass<'a, L> {
     /// κ of a contact that forms anew; Δt, ms.
     pub(super) kappa_new: f64,
     pub(super) dt: f64,
-    /// Whether to prefetch the partners' positions ([`prefetch_ahead`]).
+    /// Whether to prefetch the partners' positions ([`prefetch_ahead`]) and the next block's
+    /// own sums.
     pub(super) ahead: bool,
 }
 
@@ -139,6 +140,13 @@ impl<L: NormalLaw> RowPass<'_, L> {
             if self.ahead {
                 for i in block.clone() {
                     prefetch_ahead(list, xr, rows_of.start, i);
+                }
+                // The next block's own sums: the last step's kick wrote them, and this pass's
+                // torque loop is the first to touch them again (in a large world, from memory).
+                let next = (block.end.saturating_sub(base)).min(acc.len())
+                    ..((block.end + BLOCK_ROWS).saturating_sub(base)).min(acc.len());
+                for f in &acc[next] {
+                    prefetch(f);
                 }
             }
             let ended = sorter.sort(block.clone(), &list.row_start, xr, first, partner, touch);
