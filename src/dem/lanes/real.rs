@@ -1,6 +1,6 @@
-//! The numbers of the lane kernels: one f64, or SSE2's two f64 of one register on x86-64 (see
-//! `src/dem/lanes.rs`), with the operations of the contact kernel, each lane the same IEEE
-//! operations as on a number.
+//! The numbers of the lane kernels: one f64, SSE2's two f64 of one register on x86-64, or AVX's
+//! four where the build targets AVX (see `src/dem/lanes.rs`), with the operations of the contact
+//! kernel, each lane the same IEEE operations as on a number.
 
 use std::ops::{Add, Div, Mul, Sub};
 
